@@ -1,0 +1,85 @@
+"""The FastAPI application: routers, static pages, and the rigs' life cycle."""
+
+from __future__ import annotations
+
+import logging
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.responses import JSONResponse, RedirectResponse
+from fastapi.staticfiles import StaticFiles
+
+from server import __version__
+from server.api import console_socket, rest, watch_socket
+from server.api.pairing import PairingCodes
+from server.api.state import AppState
+from server.config import ServerConfig
+from server.control.rig import Rig
+from server.robots.factory import make_driver
+from server.study.db import default_url, make_engine, session_factory
+
+log = logging.getLogger(__name__)
+ROOT = Path(__file__).resolve().parents[2]
+WATCH_APP = ROOT / "watch_app"
+WEB = ROOT / "web"
+
+
+def create_app(config: ServerConfig) -> FastAPI:
+    """The app for a config; the database must already be migrated (cli.serve does it)."""
+    engine = make_engine(config.database_url or default_url(config.data_dir))
+    state = AppState(config=config, sessions=session_factory(engine))
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):  # noqa: ANN202
+        rig = Rig("sim" if config.robot == "sim" else "robot", make_driver(config.robot),
+                  control_rate=config.control_rate, settings=config.controller_settings(),
+                  on_gesture=state.log_gesture)
+        state.rigs[rig.name] = rig
+        state.pairing[rig.name] = PairingCodes(config.pairing_ttl, config.pairing_code)
+        await rig.start()
+        try:
+            yield
+        finally:
+            # Robots are stopped before anything else goes away.
+            for rig in state.rigs.values():
+                await rig.close()
+            engine.dispose()
+
+    app = FastAPI(title="WristPilot", version=__version__, lifespan=lifespan)
+    app.state.wristpilot = state
+    # Tokens travel in headers, never cookies, so any origin may call the API: a packaged
+    # Tizen app runs from its own origin.
+    app.add_middleware(CORSMiddleware, allow_origins=["*"], allow_methods=["*"],
+                       allow_headers=["*"])
+
+    @app.exception_handler(RequestValidationError)
+    async def validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
+        fields = []
+        for error in exc.errors():
+            where = ".".join(str(part) for part in error["loc"] if part != "body")
+            fields.append({"field": where, "message": error["msg"]})
+        detail = "; ".join(f"{f['field']}: {f['message']}" for f in fields)
+        return JSONResponse(status_code=422, content={"detail": detail, "errors": fields})
+
+    app.include_router(rest.router)
+    app.include_router(watch_socket.router)
+    app.include_router(console_socket.router)
+
+    @app.get("/", include_in_schema=False)
+    def root() -> RedirectResponse:
+        return RedirectResponse("/console/")
+
+    @app.get("/watch", include_in_schema=False)
+    def watch_redirect() -> RedirectResponse:
+        return RedirectResponse("/watch/")
+
+    @app.get("/console", include_in_schema=False)
+    def console_redirect() -> RedirectResponse:
+        return RedirectResponse("/console/")
+
+    app.mount("/watch/", StaticFiles(directory=WATCH_APP, html=True), name="watch")
+    app.mount("/console/", StaticFiles(directory=WEB, html=True), name="console")
+    return app

@@ -1,0 +1,70 @@
+"""The console's WebSocket, /ws/console/{rig}: live state of a rig at up to 10 Hz.
+
+Browsers cannot set headers on a WebSocket, so the admin token comes in the first
+frame, {"type": "hello", "token": "..."}.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+
+from server.api.auth import is_admin_token
+from server.api.protocol import CLOSE_PROTOCOL, CLOSE_UNAUTHORIZED, ProtocolError, parse_frame
+from server.api.socket_io import receive_text, refuse
+from server.api.state import AppState
+from server.api.watch_socket import HELLO_TIMEOUT
+
+router = APIRouter()
+CLOSE_NO_SUCH_RIG = 4404
+
+
+@router.websocket("/ws/console/{rig_name}")
+async def console_socket(websocket: WebSocket, rig_name: str) -> None:
+    state: AppState = websocket.app.state.wristpilot
+    await websocket.accept()
+    rig = state.rigs.get(rig_name)
+    if rig is None:
+        await refuse(websocket, ProtocolError("invalid_message", f"rig: no rig called "
+                                               f"{rig_name!r}"), CLOSE_NO_SUCH_RIG)
+        return
+    try:
+        hello = parse_frame(await asyncio.wait_for(receive_text(websocket), HELLO_TIMEOUT))
+    except (TimeoutError, ProtocolError):
+        await refuse(websocket, ProtocolError("invalid_message", "the first frame must be "
+                                               '{"type": "hello", "token": ...}'),
+                      CLOSE_PROTOCOL)
+        return
+    except WebSocketDisconnect:
+        return
+    if hello.get("type") != "hello" or not is_admin_token(state, hello.get("token")):
+        await refuse(websocket, ProtocolError("unauthorized", "token: wrong admin token"),
+                      CLOSE_UNAUTHORIZED)
+        return
+    queue = rig.subscribe()
+    reader = asyncio.create_task(_drain(websocket))
+    try:
+        await websocket.send_json({"type": "state", **rig.state()})
+        while not reader.done():
+            getter = asyncio.create_task(queue.get())
+            done, _ = await asyncio.wait({getter, reader}, return_when=asyncio.FIRST_COMPLETED)
+            if getter in done:
+                await websocket.send_json(getter.result())
+            else:
+                getter.cancel()
+    except (WebSocketDisconnect, RuntimeError):
+        pass
+    finally:
+        rig.unsubscribe(queue)
+        reader.cancel()
+        with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect):
+            await reader
+
+
+async def _drain(websocket: WebSocket) -> None:
+    """Read (and ignore) what the console sends, to notice when it goes away."""
+    with contextlib.suppress(WebSocketDisconnect):
+        while True:
+            await receive_text(websocket)

@@ -1,0 +1,153 @@
+"""The watch wire protocol (version 1): parsing and validation of frames.
+
+Pure functions: each turns a text frame into a message or raises ProtocolError with the
+documented error code and a detail that names the offending field, e.g.
+`samples[3][2]: not a finite number`. A rejected imu frame is dropped whole, so bad
+input can never move the robot.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+PROTOCOL_VERSION = 1
+MAX_FRAME_BYTES = 16 * 1024  # a full batch of 50 samples is about 5 KB
+MAX_SAMPLES = 50
+MAX_ACCEL = 16 * 9.80665  # m/s^2: beyond any watch accelerometer's range
+MAX_RATE = 35.0  # rad/s: about 2000 deg/s, a gyroscope's widest range
+MAX_DEVICE_TEXT = 200
+
+# Close codes for errors that end the connection.
+CLOSE_PROTOCOL = 4400
+CLOSE_UNAUTHORIZED = 4401
+CLOSE_HELLO_TIMEOUT = 4408
+CLOSE_RIG_BUSY = 4409
+
+
+class ProtocolError(Exception):
+    def __init__(self, code: str, detail: str) -> None:
+        super().__init__(detail)
+        self.code = code
+        self.detail = detail
+
+    def frame(self) -> dict:
+        return {"type": "error", "code": self.code, "detail": self.detail}
+
+
+@dataclass(frozen=True)
+class Hello:
+    token: str
+    hand: str
+    device: str
+
+
+@dataclass(frozen=True)
+class Imu:
+    seq: int
+    samples: np.ndarray  # (n, 7): t_ms, ax, ay, az, gx, gy, gz
+
+
+@dataclass(frozen=True)
+class Ping:
+    t: float
+
+
+def _reject_constant(name: str) -> float:
+    # JSON has no NaN or Infinity; parse them so the field check can name the field.
+    return float(name)
+
+
+def parse_frame(text: str | bytes) -> dict:
+    if isinstance(text, bytes):
+        raise ProtocolError("invalid_message", "frames must be JSON text, not binary")
+    if len(text) > MAX_FRAME_BYTES:
+        raise ProtocolError("too_large", f"frame of {len(text)} bytes; the limit is "
+                                         f"{MAX_FRAME_BYTES}")
+    try:
+        message = json.loads(text, parse_constant=_reject_constant)
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ProtocolError("invalid_message", f"not valid JSON: {exc}") from None
+    if not isinstance(message, dict):
+        raise ProtocolError("invalid_message", "a frame must be a JSON object")
+    kind = message.get("type")
+    if not isinstance(kind, str):
+        raise ProtocolError("invalid_message", "type: missing or not a string")
+    return message
+
+
+def _is_number(value: object) -> bool:
+    return type(value) in (int, float)
+
+
+def parse_hello(message: dict) -> Hello:
+    if message.get("type") != "hello":
+        raise ProtocolError("invalid_message", "the first frame must be hello, "
+                                               f"not {message.get('type')!r}")
+    protocol = message.get("protocol")
+    if type(protocol) is not int:
+        raise ProtocolError("invalid_message", "protocol: missing or not an integer")
+    if protocol != PROTOCOL_VERSION:
+        raise ProtocolError("protocol_version", f"protocol: this server speaks version "
+                                                f"{PROTOCOL_VERSION}, not {protocol}")
+    token = message.get("token")
+    if not isinstance(token, str) or not token:
+        raise ProtocolError("unauthorized", "token: missing")
+    hand = message.get("hand", "right")
+    if hand not in ("right", "left"):
+        raise ProtocolError("invalid_message", f"hand: must be 'right' or 'left', not {hand!r}")
+    device = message.get("device", "")
+    if not isinstance(device, str):
+        raise ProtocolError("invalid_message", "device: not a string")
+    return Hello(token, hand, device[:MAX_DEVICE_TEXT])
+
+
+def parse_imu(message: dict, last_seq: int, last_t_ms: float) -> Imu:
+    seq = message.get("seq")
+    if type(seq) is not int or seq < 0:
+        raise ProtocolError("invalid_message", "seq: missing or not a non-negative integer")
+    if seq <= last_seq:
+        raise ProtocolError("invalid_message", f"seq: {seq} is not after {last_seq}")
+    samples = message.get("samples")
+    if not isinstance(samples, list):
+        raise ProtocolError("invalid_message", "samples: missing or not a list")
+    if not 1 <= len(samples) <= MAX_SAMPLES:
+        raise ProtocolError("invalid_message",
+                            f"samples: {len(samples)} samples; a batch holds 1 to {MAX_SAMPLES}")
+    for i, row in enumerate(samples):
+        if not isinstance(row, list) or len(row) != 7:
+            raise ProtocolError("invalid_message",
+                                f"samples[{i}]: must be [t_ms, ax, ay, az, gx, gy, gz]")
+        for j, value in enumerate(row):
+            if not _is_number(value):
+                raise ProtocolError("invalid_message", f"samples[{i}][{j}]: not a number")
+            if not math.isfinite(value):
+                raise ProtocolError("invalid_message", f"samples[{i}][{j}]: not a finite number")
+            if 1 <= j <= 3 and abs(value) > MAX_ACCEL:
+                raise ProtocolError("invalid_message", f"samples[{i}][{j}]: acceleration "
+                                                       f"{value} m/s^2 is beyond 16 g")
+            if j >= 4 and abs(value) > MAX_RATE:
+                raise ProtocolError("invalid_message", f"samples[{i}][{j}]: angular rate "
+                                                       f"{value} rad/s is beyond {MAX_RATE}")
+    array = np.array(samples, dtype=float)
+    times = array[:, 0]
+    if times[0] < 0:
+        raise ProtocolError("invalid_message", "samples[0][0]: time must not be negative")
+    if times[0] < last_t_ms:
+        raise ProtocolError("invalid_message",
+                            f"samples[0][0]: time {times[0]} ms is before the previous batch")
+    backwards = np.nonzero(np.diff(times) < 0)[0]
+    if backwards.size:
+        i = int(backwards[0]) + 1
+        raise ProtocolError("invalid_message", f"samples[{i}][0]: time goes backwards")
+    return Imu(seq, array)
+
+
+def parse_ping(message: dict) -> Ping:
+    t = message.get("t")
+    if not _is_number(t) or not math.isfinite(t):
+        raise ProtocolError("invalid_message", "t: missing or not a finite number")
+    return Ping(float(t))

@@ -1,0 +1,169 @@
+"""The REST API under /api: health, pairing, rigs (state, mode, e-stop, settings)."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Depends, HTTPException, Request
+from pydantic import BaseModel, Field
+
+from server import __version__
+from server.api.auth import require_admin
+from server.api.state import AppState
+from server.control.controller import ControllerSettings
+from server.control.mapping import MappingSettings
+from server.control.modes import Mode
+from server.control.rig import Rig
+from server.sensing.wrist import WristSettings
+
+router = APIRouter(prefix="/api")
+admin = [Depends(require_admin)]
+
+
+def app_state(request: Request) -> AppState:
+    return request.app.state.wristpilot
+
+
+def get_rig(rig: str, state: Annotated[AppState, Depends(app_state)]) -> Rig:
+    if rig not in state.rigs:
+        raise HTTPException(404, detail=f"rig: no rig called {rig!r}")
+    return state.rigs[rig]
+
+
+class PairRequest(BaseModel):
+    code: str = Field(pattern=r"^\d{6}$", description="the 6-digit pairing code")
+    rig: str | None = None
+    device: str = Field(default="", max_length=200)
+
+
+class PairResponse(BaseModel):
+    token: str
+    rig: str
+
+
+class ModeRequest(BaseModel):
+    mode: Literal["autonomous", "teleoperated"]
+
+
+class EstopRequest(BaseModel):
+    engaged: bool
+
+
+DEG = math.pi / 180.0
+
+
+class RigSettings(BaseModel):
+    """Operator settings of a rig; angles in radians, speeds in m/s and rad/s."""
+
+    hand: Literal["right", "left"] = "right"
+    invert_roll: bool = False
+    invert_pitch: bool = False
+    max_roll: float = Field(ge=10 * DEG, le=90 * DEG)
+    max_pitch: float = Field(ge=10 * DEG, le=90 * DEG)
+    dead_band: float = Field(ge=0.0, le=30 * DEG)
+    max_linear: float | None = Field(default=None, gt=0.0)
+    max_angular: float | None = Field(default=None, gt=0.0)
+    max_linear_accel: float = Field(gt=0.0, le=10.0)
+    max_angular_accel: float = Field(gt=0.0, le=30.0)
+    dead_man_timeout: float = Field(ge=0.1, le=2.0)
+
+
+def settings_of(rig: Rig) -> RigSettings:
+    s = rig.controller.settings
+    return RigSettings(hand=s.wrist.hand, invert_roll=s.wrist.invert_roll,
+                       invert_pitch=s.wrist.invert_pitch, max_roll=s.mapping.max_roll,
+                       max_pitch=s.mapping.max_pitch, dead_band=s.mapping.dead_band,
+                       max_linear=s.max_linear, max_angular=s.max_angular,
+                       max_linear_accel=s.mapping.max_linear_accel,
+                       max_angular_accel=s.mapping.max_angular_accel,
+                       dead_man_timeout=s.safety.timeout)
+
+
+@router.get("/health")
+def health() -> dict:
+    return {"status": "ok", "version": __version__}
+
+
+@router.post("/pair", response_model=PairResponse)
+async def pair(body: PairRequest, request: Request,
+               state: Annotated[AppState, Depends(app_state)]) -> PairResponse:
+    client = request.client.host if request.client else "unknown"
+    rig_name = body.rig or next(iter(state.rigs))
+    if rig_name not in state.pairing:
+        raise HTTPException(404, detail=f"rig: no rig called {rig_name!r}")
+    codes = state.pairing[rig_name]
+    if codes.rate_limited(client):
+        raise HTTPException(429, detail="code: too many wrong codes; wait a minute")
+    if not codes.redeem(body.code, client):
+        raise HTTPException(401, detail="code: wrong or expired pairing code")
+    token = await state.create_device(rig_name, body.device)
+    return PairResponse(token=token, rig=rig_name)
+
+
+@router.get("/rigs", dependencies=admin)
+def list_rigs(state: Annotated[AppState, Depends(app_state)]) -> dict:
+    return {"rigs": [rig.state() for rig in state.rigs.values()]}
+
+
+@router.get("/rigs/{rig}", dependencies=admin)
+def rig_state(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
+    return rig.state()
+
+
+@router.get("/rigs/{rig}/pairing", dependencies=admin)
+def pairing_code(rig: Annotated[Rig, Depends(get_rig)],
+                 state: Annotated[AppState, Depends(app_state)]) -> dict:
+    current = state.pairing[rig.name].peek()
+    return {"code": current.code, "expires_in": round(current.expires_at - time.monotonic(), 1)}
+
+
+@router.post("/rigs/{rig}/mode", dependencies=admin)
+def set_mode(body: ModeRequest, rig: Annotated[Rig, Depends(get_rig)]) -> dict:
+    mode = Mode(body.mode)
+    if not rig.request_mode(mode):
+        reason = ("the e-stop is engaged" if rig.controller.modes.estop
+                  else "no watch is connected")
+        raise HTTPException(409, detail=f"mode: cannot switch to {mode}: {reason}")
+    return rig.state()
+
+
+@router.post("/rigs/{rig}/estop", dependencies=admin)
+def set_estop(body: EstopRequest, rig: Annotated[Rig, Depends(get_rig)]) -> dict:
+    rig.set_estop(body.engaged)
+    return rig.state()
+
+
+@router.get("/rigs/{rig}/settings", dependencies=admin, response_model=RigSettings)
+def get_settings(rig: Annotated[Rig, Depends(get_rig)]) -> RigSettings:
+    return settings_of(rig)
+
+
+@router.put("/rigs/{rig}/settings", dependencies=admin, response_model=RigSettings)
+def put_settings(body: RigSettings, rig: Annotated[Rig, Depends(get_rig)]) -> RigSettings:
+    current = rig.controller.settings
+    if body.dead_band >= min(body.max_roll, body.max_pitch) / 2:
+        raise HTTPException(422, detail="dead_band: must be under half of max_roll and "
+                                        "max_pitch")
+    settings = ControllerSettings(
+        mapping=MappingSettings(max_roll=body.max_roll, max_pitch=body.max_pitch,
+                                dead_band=body.dead_band,
+                                max_linear_accel=body.max_linear_accel,
+                                max_angular_accel=body.max_angular_accel),
+        safety=replace(current.safety, timeout=body.dead_man_timeout),
+        wrist=WristSettings(hand=body.hand, invert_roll=body.invert_roll,
+                            invert_pitch=body.invert_pitch),
+        max_linear=body.max_linear, max_angular=body.max_angular)
+    rig.controller.apply_settings(settings)
+    return settings_of(rig)
+
+
+@router.get("/rigs/{rig}/gestures", dependencies=admin)
+async def gesture_log(rig: Annotated[Rig, Depends(get_rig)],
+                      state: Annotated[AppState, Depends(app_state)],
+                      limit: int = 50) -> dict:
+    if not 1 <= limit <= 1000:
+        raise HTTPException(422, detail="limit: must be 1 to 1000")
+    return {"gestures": await state.recent_gestures(rig.name, limit)}

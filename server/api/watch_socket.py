@@ -1,0 +1,134 @@
+"""The watch's WebSocket, /ws/watch: handshake, imu batches, pings (protocol version 1).
+
+hello must come first (within HELLO_TIMEOUT) with a device token from pairing; then
+imu batches go to the rig. Bad frames are answered with an error frame and dropped,
+the connection stays; a bad token, a wrong protocol version, a missing hello or a rig
+another watch controls end it with the documented close codes. More than
+RATE_LIMIT frames per second (sustained) are answered rate_limited and dropped.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+
+from server.api.protocol import (
+    CLOSE_HELLO_TIMEOUT,
+    CLOSE_PROTOCOL,
+    CLOSE_RIG_BUSY,
+    CLOSE_UNAUTHORIZED,
+    PROTOCOL_VERSION,
+    ProtocolError,
+    parse_frame,
+    parse_hello,
+    parse_imu,
+    parse_ping,
+)
+from server.api.socket_io import receive_text, refuse
+from server.api.state import AppState
+from server.control.rig import RigBusy
+
+log = logging.getLogger(__name__)
+router = APIRouter()
+
+HELLO_TIMEOUT = 10.0
+RATE_LIMIT = 100.0  # frames per second, sustained; the watch sends about 25
+RATE_BURST = 200.0
+
+
+class TokenBucket:
+    def __init__(self, rate: float, burst: float) -> None:
+        self.rate, self.burst = rate, burst
+        self.tokens, self.last = burst, time.monotonic()
+
+    def take(self) -> bool:
+        now = time.monotonic()
+        self.tokens = min(self.burst, self.tokens + (now - self.last) * self.rate)
+        self.last = now
+        if self.tokens >= 1.0:
+            self.tokens -= 1.0
+            return True
+        return False
+
+
+@router.websocket("/ws/watch")
+async def watch_socket(websocket: WebSocket) -> None:
+    state: AppState = websocket.app.state.wristpilot
+    await websocket.accept()
+    lock = asyncio.Lock()
+
+    async def send(frame: dict) -> None:
+        async with lock:
+            await websocket.send_json(frame)
+
+    # Handshake.
+    try:
+        first = await asyncio.wait_for(receive_text(websocket), HELLO_TIMEOUT)
+        hello = parse_hello(parse_frame(first))
+    except TimeoutError:
+        await refuse(websocket, ProtocolError("invalid_message", "no hello within "
+                                               f"{HELLO_TIMEOUT:.0f} s"), CLOSE_HELLO_TIMEOUT)
+        return
+    except WebSocketDisconnect:
+        return
+    except ProtocolError as error:
+        code = CLOSE_UNAUTHORIZED if error.code == "unauthorized" else CLOSE_PROTOCOL
+        await refuse(websocket, error, code)
+        return
+    found = await state.find_device(hello.token)
+    if found is None:
+        await refuse(websocket, ProtocolError("unauthorized", "token: unknown or revoked; "
+                                               "pair again"), CLOSE_UNAUTHORIZED)
+        return
+    device_id, rig_name = found
+    rig = state.rigs.get(rig_name)
+    if rig is None:
+        await refuse(websocket, ProtocolError("unauthorized", f"token: paired with rig "
+                                               f"{rig_name!r}, which this server does not "
+                                               "run; pair again"), CLOSE_UNAUTHORIZED)
+        return
+    try:
+        session = rig.attach_watch(send, hello.hand, hello.device, device_id)
+    except RigBusy:
+        await refuse(websocket, ProtocolError("rig_busy", f"another watch controls rig "
+                                               f"{rig_name!r}"), CLOSE_RIG_BUSY)
+        return
+    log.info("watch %s connected to rig %s (%s)", device_id, rig_name, hello.device)
+    try:
+        await send({"type": "welcome", "protocol": PROTOCOL_VERSION, "rig": rig.name,
+                    "mode": str(rig.controller.mode)})
+        await _serve(websocket, send, rig, session)
+    except WebSocketDisconnect:
+        pass
+    finally:
+        rig.detach_watch(session)
+        log.info("watch %s disconnected from rig %s", device_id, rig_name)
+
+
+async def _serve(websocket: WebSocket, send, rig, session) -> None:  # noqa: ANN001
+    bucket = TokenBucket(RATE_LIMIT, RATE_BURST)
+    last_t_ms = float("-inf")
+    while True:
+        raw = await receive_text(websocket)
+        try:
+            if not bucket.take():
+                raise ProtocolError("rate_limited", f"more than {RATE_LIMIT:.0f} frames per "
+                                                    "second; frame dropped")
+            message = parse_frame(raw)
+            kind = message["type"]
+            if kind == "imu":
+                imu = parse_imu(message, session.last_seq, last_t_ms)
+                last_t_ms = float(imu.samples[-1, 0])
+                await rig.handle_imu(session, imu.seq, imu.samples)
+            elif kind == "ping":
+                ping = parse_ping(message)
+                await send({"type": "pong", "t": ping.t})
+            elif kind == "hello":
+                raise ProtocolError("invalid_message", "type: hello was already received")
+            else:
+                raise ProtocolError("invalid_message", f"type: unknown message type {kind!r}")
+        except ProtocolError as error:
+            await send(error.frame())

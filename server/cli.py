@@ -1,0 +1,174 @@
+"""The `wristpilot` command: serve, db upgrade, watch-package."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import zipfile
+from pathlib import Path
+from urllib.parse import urlparse
+
+from server.config import ServerConfig, default_data_dir, env
+
+
+def _serve_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("serve", help="serve the watch page, the console and the rig")
+    p.add_argument("--host", default=env("HOST", "0.0.0.0"))
+    p.add_argument("--port", type=int, default=int(env("PORT", "8443")))
+    p.add_argument("--http", action="store_true", default=env("HTTP") == "1",
+                   help="plain HTTP, for localhost development and tests")
+    p.add_argument("--cert", type=Path, default=env("CERT"),
+                   help="certificate file (e.g. made with mkcert)")
+    p.add_argument("--key", type=Path, default=env("KEY"), help="its private key")
+    p.add_argument("--robot", default=env("ROBOT", "sim"),
+                   help="sim | p2os:<serial device or socket://host:port> | rosbridge:<ws url>")
+    p.add_argument("--course", default=env("COURSE"))
+    p.add_argument("--data-dir", type=Path, default=default_data_dir())
+    p.add_argument("--database-url", default=env("DATABASE_URL"))
+    p.add_argument("--max-roll", type=float, default=float(env("MAX_ROLL", "50")),
+                   help="wrist roll (degrees) that gives full speed")
+    p.add_argument("--max-pitch", type=float, default=float(env("MAX_PITCH", "50")),
+                   help="wrist pitch (degrees) that gives the full turning rate")
+    p.add_argument("--dead-band", type=float, default=float(env("DEAD_BAND", "6")),
+                   help="degrees around neutral that give no motion")
+    p.add_argument("--dead-man", type=float, default=float(env("DEAD_MAN_TIMEOUT", "0.5")),
+                   help="seconds without a fresh sample before the robot is stopped")
+    p.add_argument("--no-qr", action="store_true", help="do not print the QR code")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="wristpilot",
+                                     description="Drive a mobile robot with a smartwatch.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _serve_parser(sub)
+    db = sub.add_parser("db", help="database maintenance")
+    db_sub = db.add_subparsers(dest="db_command", required=True)
+    up = db_sub.add_parser("upgrade", help="apply pending migrations")
+    up.add_argument("--data-dir", type=Path, default=default_data_dir())
+    up.add_argument("--database-url", default=env("DATABASE_URL"))
+    pkg = sub.add_parser("watch-package", help="write an unsigned Tizen .wgt of the watch app")
+    pkg.add_argument("--server-url", required=True,
+                     help="the server the watch app connects to, e.g. https://192.168.1.20:8443")
+    pkg.add_argument("--out", type=Path, default=Path("wristpilot.wgt"))
+    return parser
+
+
+def _database_url(args: argparse.Namespace) -> str:
+    from server.study.db import default_url
+
+    return args.database_url or default_url(args.data_dir)
+
+
+def db_upgrade(args: argparse.Namespace) -> int:
+    from server.study.db import upgrade
+
+    args.data_dir.mkdir(parents=True, exist_ok=True)
+    upgrade(_database_url(args))
+    print("database is up to date")
+    return 0
+
+
+def serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from server.api.app import create_app
+    from server.api.pairing import new_code
+    from server.api.tls import ensure_self_signed, lan_address
+    from server.robots.factory import make_driver
+    from server.study.db import upgrade
+
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        make_driver(args.robot)
+    except ValueError as exc:
+        print(f"wristpilot: {exc}", file=sys.stderr)
+        return 2
+    if bool(args.cert) != bool(args.key):
+        print("wristpilot: --cert and --key go together", file=sys.stderr)
+        return 2
+    args.data_dir.mkdir(parents=True, exist_ok=True)
+    config = ServerConfig(host=args.host, port=args.port, http=args.http, cert=args.cert,
+                          key=args.key, robot=args.robot, course=args.course,
+                          data_dir=args.data_dir, database_url=_database_url(args),
+                          max_roll_deg=args.max_roll, max_pitch_deg=args.max_pitch,
+                          dead_band_deg=args.dead_band, dead_man_timeout=args.dead_man)
+    config.admin_token = env("ADMIN_TOKEN") or config.admin_token
+    config.pairing_code = env("PAIRING_CODE") or new_code()
+    try:
+        config.controller_settings()
+    except ValueError as exc:
+        print(f"wristpilot: {exc}", file=sys.stderr)
+        return 2
+    upgrade(config.database_url)
+
+    loopback = args.host in ("127.0.0.1", "localhost", "::1")
+    address = "127.0.0.1" if loopback else lan_address()
+    ssl: dict = {}
+    if not args.http:
+        if args.cert:
+            cert, key = args.cert, args.key
+        else:
+            cert, key = ensure_self_signed(args.data_dir, address)
+        ssl = {"ssl_certfile": str(cert), "ssl_keyfile": str(key)}
+    scheme = "http" if args.http else "https"
+    base = f"{scheme}://{address}:{args.port}"
+    watch_url = f"{base}/watch/"
+    print("\nWristPilot is starting", flush=True)
+    print(f"  watch page:   {watch_url}")
+    print(f"  console:      {base}/console/")
+    print(f"  admin token:  {config.admin_token}")
+    print(f"  pairing code: {config.pairing_code}")
+    print(f"  robot:        {args.robot}")
+    if args.http and not loopback:
+        print("  note: over plain HTTP a phone or watch gets no motion sensors; "
+              "drop --http for HTTPS")
+    elif not args.http and not args.cert:
+        print("  note: the certificate is self-signed: accept it once in the watch's browser")
+    if not args.no_qr:
+        import segno
+
+        print("\nScan to open the watch page:")
+        segno.make(watch_url, error="m").terminal(compact=True)
+    print(flush=True)
+    uvicorn.run(create_app(config), host=args.host, port=args.port, ws_max_size=1 << 20,
+                log_level="info", **ssl)
+    return 0
+
+
+def watch_package(args: argparse.Namespace) -> int:
+    from server.api.app import WATCH_APP
+
+    url = urlparse(args.server_url)
+    if url.scheme not in ("https", "http") or not url.netloc:
+        print("wristpilot: --server-url must look like https://192.168.1.20:8443",
+              file=sys.stderr)
+        return 2
+    server_url = f"{url.scheme}://{url.netloc}"
+    with zipfile.ZipFile(args.out, "w", zipfile.ZIP_DEFLATED) as wgt:
+        for path in sorted(WATCH_APP.rglob("*")):
+            if path.is_dir():
+                continue
+            name = path.relative_to(WATCH_APP).as_posix()
+            if name == "config.js":
+                wgt.writestr(name, f"window.WRISTPILOT_SERVER = {server_url!r};\n")
+            else:
+                wgt.write(path, name)
+    print(f"wrote {args.out} (unsigned; sign it with Tizen Studio: "
+          f"tizen package -t wgt -s <profile> -- <dir>)")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "serve":
+        return serve(args)
+    if args.command == "db":
+        return db_upgrade(args)
+    if args.command == "watch-package":
+        return watch_package(args)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""Server configuration: command-line flags, then WRISTPILOT_* environment variables,
+then defaults (DESIGN.md). Degrees appear only here, at the edge; the rest is SI."""
+
+from __future__ import annotations
+
+import math
+import os
+import secrets
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from server.control.controller import ControllerSettings
+from server.control.mapping import MappingSettings
+from server.control.safety import SafetySettings
+
+
+def env(name: str, default: str | None = None) -> str | None:
+    return os.environ.get(f"WRISTPILOT_{name}", default)
+
+
+def default_data_dir() -> Path:
+    return Path(env("DATA_DIR") or Path.cwd() / "data")
+
+
+@dataclass
+class ServerConfig:
+    host: str = "0.0.0.0"
+    port: int = 8443
+    http: bool = False
+    cert: Path | None = None
+    key: Path | None = None
+    robot: str = "sim"
+    course: str | None = None
+    data_dir: Path = field(default_factory=default_data_dir)
+    database_url: str | None = None
+    admin_token: str = field(default_factory=lambda: secrets.token_urlsafe(24))
+    pairing_code: str | None = None
+    control_rate: float = 50.0
+    max_roll_deg: float = 50.0
+    max_pitch_deg: float = 50.0
+    dead_band_deg: float = 6.0
+    dead_man_timeout: float = 0.5
+    pairing_ttl: float = 600.0
+
+    def controller_settings(self) -> ControllerSettings:
+        mapping = MappingSettings(max_roll=math.radians(self.max_roll_deg),
+                                  max_pitch=math.radians(self.max_pitch_deg),
+                                  dead_band=math.radians(self.dead_band_deg))
+        mapping.validate()
+        return ControllerSettings(mapping=mapping,
+                                  safety=SafetySettings(timeout=self.dead_man_timeout))

@@ -1,0 +1,280 @@
+"""A rig: one robot with its driver, its controller and at most one controlling watch.
+
+The async shell around the synchronous core: imu batches from the watch socket go
+through the SamplePipeline (attitude, gestures) into the Controller; the control loop
+ticks at the control rate, and at once whenever a fresh batch arrives (so a sample
+reaches the driver within a millisecond instead of waiting for the next tick), and
+sends the command to the driver. State goes to the watch and to consoles at up to
+10 Hz, and at once on every change of mode.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from server.control.controller import Controller, ControllerSettings
+from server.control.modes import Mode, Transition
+from server.control.pipeline import SamplePipeline
+from server.recognition.spotter import SpotterSettings
+from server.recognition.starters import load_starters
+from server.recognition.template import Template
+from server.robots.base import RobotDriver
+from server.sensing.clock import DeviceClock
+
+log = logging.getLogger(__name__)
+
+Sender = Callable[[dict], Awaitable[None]]
+
+ACK_PATTERN = [80]
+REFUSED_PATTERN = [40, 40, 40, 40, 40]
+
+
+class RigBusy(Exception):
+    """Another watch controls this rig."""
+
+
+@dataclass
+class WatchSession:
+    send: Sender
+    hand: str
+    device: str
+    device_id: int | None
+    clock: DeviceClock
+    pipeline: SamplePipeline
+    last_seq: int = 0
+    lost_batches: int = 0
+    last_device_t: float = float("-inf")
+
+
+@dataclass
+class GestureRecord:
+    rig: str
+    gesture: str
+    score: float
+    action: str
+    mode: str
+    refused: str | None
+    device_id: int | None
+
+
+class Rig:
+    def __init__(self, name: str, driver: RobotDriver, control_rate: float = 50.0,
+                 settings: ControllerSettings | None = None,
+                 templates: dict[str, list[Template]] | None = None,
+                 spotter_settings: SpotterSettings | None = None,
+                 on_gesture: Callable[[GestureRecord], Awaitable[None]] | None = None) -> None:
+        self.name = name
+        self.driver = driver
+        self.period = 1.0 / control_rate
+        self.controller = Controller(driver.max_linear, driver.max_angular, settings)
+        self._templates = templates
+        self.spotter_settings = spotter_settings
+        self.on_gesture = on_gesture
+        self.watch: WatchSession | None = None
+        self.consoles: set[asyncio.Queue] = set()
+        self.last_gesture: dict | None = None
+        self._wake = asyncio.Event()
+        self._task: asyncio.Task | None = None
+        self._last_state_push = 0.0
+        self._background: set[asyncio.Task] = set()
+
+    def templates_for(self, hand: str) -> list[Template]:
+        if self._templates and hand in self._templates:
+            return self._templates[hand]
+        return list(load_starters(hand))
+
+    # Life cycle ---------------------------------------------------------------------
+
+    async def start(self) -> None:
+        await self.driver.start()
+        self._task = asyncio.create_task(self._loop(), name=f"rig-{self.name}")
+
+    async def close(self) -> None:
+        """Stop the robot first, then the loop, then the driver."""
+        self.controller.set_estop(True)
+        with contextlib.suppress(Exception):
+            await self.driver.stop()
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+        await self.driver.close()
+        for task in list(self._background):
+            task.cancel()
+
+    # The watch ----------------------------------------------------------------------
+
+    def attach_watch(self, send: Sender, hand: str, device: str,
+                     device_id: int | None) -> WatchSession:
+        if self.watch is not None:
+            raise RigBusy(self.name)
+        self.controller.settings.wrist.hand = hand
+        session = WatchSession(send, hand, device, device_id, DeviceClock(),
+                               SamplePipeline(self.templates_for(hand),
+                                              spotter_settings=self.spotter_settings))
+        self.watch = session
+        self.controller.set_watch_connected(True)
+        self._wake.set()
+        return session
+
+    def detach_watch(self, session: WatchSession) -> None:
+        if self.watch is not session:
+            return
+        self.watch = None
+        # Watch gone: Autonomous and stop.
+        self.controller.set_watch_connected(False)
+        self._wake.set()
+        self._broadcast_state(force=True)
+
+    async def handle_imu(self, session: WatchSession, seq: int, samples: np.ndarray) -> None:
+        """A validated batch: rows (t_ms, ax, ay, az, gx, gy, gz), in time order."""
+        now = time.monotonic()
+        if session.last_seq and seq > session.last_seq + 1:
+            session.lost_batches += seq - session.last_seq - 1
+        session.last_seq = seq
+        times = samples[:, 0] / 1000.0
+        # The newest sample of a batch is the least delayed: it bounds the clock offset.
+        session.clock.observe(float(times[-1]), now)
+        transitions: list[tuple[Transition, float]] = []
+        pipeline = session.pipeline
+        for t, row in zip(times.tolist(), samples[:, 1:], strict=True):
+            for event in pipeline.push(t, row):
+                transition = self.controller.on_gesture(
+                    event.gesture, session.clock.to_server(event.t), now)
+                if transition is not None:
+                    transitions.append((transition, event.score))
+        session.last_device_t = float(times[-1])
+        self.controller.on_attitude(session.clock.to_server(float(times[-1])), pipeline.up,
+                                    pipeline.angular_rate, now)
+        for transition, score in transitions:
+            await self._acknowledge(session, transition, score)
+        self._wake.set()
+
+    async def _acknowledge(self, session: WatchSession, transition: Transition,
+                           score: float) -> None:
+        self.last_gesture = {"gesture": transition.gesture, "at": time.time(),
+                             "score": round(score, 3)}
+        ack = {"type": "ack", "gesture": transition.gesture, "mode": str(transition.mode),
+               "vibrate": REFUSED_PATTERN if transition.refused else ACK_PATTERN}
+        if transition.refused:
+            ack["refused"] = transition.refused
+        await session.send(ack)
+        event = {"type": "gesture", "gesture": transition.gesture, "score": round(score, 3),
+                 "mode": str(transition.mode), "at": self.last_gesture["at"]}
+        if transition.refused:
+            event["refused"] = transition.refused
+        self._publish(event)
+        if transition.changed:
+            self._broadcast_state(force=True)
+        if self.on_gesture is not None:
+            record = GestureRecord(self.name, transition.gesture, score, str(transition.action),
+                                   str(transition.mode), transition.refused, session.device_id)
+            self._spawn(self.on_gesture(record))
+
+    # Experimenter -------------------------------------------------------------------
+
+    def request_mode(self, mode: Mode) -> bool:
+        ok = self.controller.request_mode(mode)
+        self._wake.set()
+        self._broadcast_state(force=True)
+        return ok
+
+    def set_estop(self, engaged: bool) -> None:
+        self.controller.set_estop(engaged)
+        self._wake.set()
+        self._broadcast_state(force=True)
+
+    # The loop -----------------------------------------------------------------------
+
+    async def _loop(self) -> None:
+        last = time.monotonic()
+        while True:
+            timeout = max(0.0, self.period - (time.monotonic() - last))
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._wake.wait(), timeout)
+            self._wake.clear()
+            now = time.monotonic()
+            dt, last = now - last, now
+            try:
+                await self._tick(now, dt)
+            except Exception:  # a driver fault must not end the loop that stops the robot
+                log.exception("rig %s: control tick failed", self.name)
+
+    async def _tick(self, now: float, dt: float) -> None:
+        was_stale = self.controller.stale
+        command = self.controller.tick(now, dt)
+        if command.stop:
+            await self.driver.stop()
+        elif command.send:
+            await self.driver.send(command.v, command.omega, stamp=now)
+        self._broadcast_state(force=self.controller.stale != was_stale)
+
+    # State out ----------------------------------------------------------------------
+
+    def state(self) -> dict:
+        pose = self.driver.pose
+        v, omega = self.driver.velocity
+        status = self.controller.status()
+        watch = self.watch
+        return {
+            "rig": self.name,
+            "mode": status["mode"],
+            "v": round(v, 4),
+            "omega": round(omega, 4),
+            "pose": {"x": round(pose.x, 4), "y": round(pose.y, 4),
+                     "theta": round(pose.theta, 5)},
+            "watch": {"connected": watch is not None,
+                      "device": watch.device if watch else None,
+                      "hand": watch.hand if watch else self.controller.settings.wrist.hand},
+            "stale": status["stale"],
+            "estop": status["estop"],
+            "armed": status["armed"],
+            "arming": status["arming"],
+            "wrist": {"roll": round(status["roll"], 4), "pitch": round(status["pitch"], 4)},
+            "driver": self.driver.status.to_json(),
+            "limits": {"v_max": round(self.controller.mapping.max_linear, 4),
+                       "omega_max": round(self.controller.mapping.max_angular, 4)},
+            "last_gesture": self.last_gesture,
+            "t": time.time(),
+        }
+
+    def _broadcast_state(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self._last_state_push < 0.1:
+            return
+        self._last_state_push = now
+        state = self.state()
+        self._publish({"type": "state", **state})
+        if self.watch is not None:
+            frame = {"type": "state", "mode": state["mode"], "v": state["v"],
+                     "omega": state["omega"], "stale": state["stale"],
+                     "estop": state["estop"], "armed": state["armed"]}
+            self._spawn(self.watch.send(frame))
+
+    def subscribe(self) -> asyncio.Queue:
+        queue: asyncio.Queue = asyncio.Queue(maxsize=64)
+        self.consoles.add(queue)
+        return queue
+
+    def unsubscribe(self, queue: asyncio.Queue) -> None:
+        self.consoles.discard(queue)
+
+    def _publish(self, message: dict) -> None:
+        for queue in list(self.consoles):
+            if queue.full():
+                # A slow console loses its oldest message, never blocks the rig.
+                with contextlib.suppress(asyncio.QueueEmpty):
+                    queue.get_nowait()
+            queue.put_nowait(message)
+
+    def _spawn(self, coroutine: Awaitable[None]) -> None:
+        task = asyncio.ensure_future(coroutine)
+        self._background.add(task)
+        task.add_done_callback(self._background.discard)

@@ -1,0 +1,2 @@
+"""Persistence and, later, the usability study: SQLAlchemy models, the database,
+migrations; statistics, questionnaires and exports come with the study issue."""
