@@ -20,6 +20,8 @@ from server.control.rig import Rig
 from server.sensing.wrist import WristSettings
 
 router = APIRouter(prefix="/api")
+# Handlers that touch a rig are async: they then run on the event loop that runs the rigs,
+# never in a worker thread beside it.
 admin = [Depends(require_admin)]
 
 
@@ -104,26 +106,26 @@ async def pair(body: PairRequest, request: Request,
 
 
 @router.get("/rigs", dependencies=admin)
-def list_rigs(state: Annotated[AppState, Depends(app_state)]) -> dict:
+async def list_rigs(state: Annotated[AppState, Depends(app_state)]) -> dict:
     return {"rigs": [rig.state() for rig in state.rigs.values()]}
 
 
 @router.get("/rigs/{rig}", dependencies=admin)
-def rig_state(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
+async def rig_state(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     return rig.state()
 
 
 @router.get("/rigs/{rig}/pairing", dependencies=admin)
-def pairing_code(rig: Annotated[Rig, Depends(get_rig)],
+async def pairing_code(rig: Annotated[Rig, Depends(get_rig)],
                  state: Annotated[AppState, Depends(app_state)]) -> dict:
     current = state.pairing[rig.name].peek()
     return {"code": current.code, "expires_in": round(current.expires_at - time.monotonic(), 1)}
 
 
 @router.post("/rigs/{rig}/mode", dependencies=admin)
-def set_mode(body: ModeRequest, rig: Annotated[Rig, Depends(get_rig)]) -> dict:
+async def set_mode(body: ModeRequest, rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     mode = Mode(body.mode)
-    if not rig.request_mode(mode):
+    if not await rig.request_mode(mode):
         reason = ("the e-stop is engaged" if rig.controller.modes.estop
                   else "no watch is connected")
         raise HTTPException(409, detail=f"mode: cannot switch to {mode}: {reason}")
@@ -131,18 +133,18 @@ def set_mode(body: ModeRequest, rig: Annotated[Rig, Depends(get_rig)]) -> dict:
 
 
 @router.post("/rigs/{rig}/estop", dependencies=admin)
-def set_estop(body: EstopRequest, rig: Annotated[Rig, Depends(get_rig)]) -> dict:
-    rig.set_estop(body.engaged)
+async def set_estop(body: EstopRequest, rig: Annotated[Rig, Depends(get_rig)]) -> dict:
+    await rig.set_estop(body.engaged)
     return rig.state()
 
 
 @router.get("/rigs/{rig}/settings", dependencies=admin, response_model=RigSettings)
-def get_settings(rig: Annotated[Rig, Depends(get_rig)]) -> RigSettings:
+async def get_settings(rig: Annotated[Rig, Depends(get_rig)]) -> RigSettings:
     return settings_of(rig)
 
 
 @router.put("/rigs/{rig}/settings", dependencies=admin, response_model=RigSettings)
-def put_settings(body: RigSettings, rig: Annotated[Rig, Depends(get_rig)]) -> RigSettings:
+async def put_settings(body: RigSettings, rig: Annotated[Rig, Depends(get_rig)]) -> RigSettings:
     current = rig.controller.settings
     if body.dead_band >= min(body.max_roll, body.max_pitch) / 2:
         raise HTTPException(422, detail="dead_band: must be under half of max_roll and "

@@ -180,14 +180,19 @@ class Rig:
 
     # Experimenter -------------------------------------------------------------------
 
-    def request_mode(self, mode: Mode) -> bool:
+    async def request_mode(self, mode: Mode) -> bool:
+        before = self.controller.mode
         ok = self.controller.request_mode(mode)
+        if before is Mode.TELEOPERATED and self.controller.mode is Mode.AUTONOMOUS:
+            await self.driver.stop()  # now, not at the next tick
         self._wake.set()
         self._broadcast_state(force=True)
         return ok
 
-    def set_estop(self, engaged: bool) -> None:
+    async def set_estop(self, engaged: bool) -> None:
         self.controller.set_estop(engaged)
+        if engaged:
+            await self.driver.stop()  # now, not at the next tick
         self._wake.set()
         self._broadcast_state(force=True)
 

@@ -68,7 +68,7 @@ def imu_from_motion(t: np.ndarray, azimuth: np.ndarray, elevation: np.ndarray,
     return np.column_stack([accel, gyro])
 
 
-def _sample(t_fine: np.ndarray, imu: np.ndarray, rate_hz: float, rng: np.random.Generator,
+def sample_at_rate(t_fine: np.ndarray, imu: np.ndarray, rate_hz: float, rng: np.random.Generator,
             accel_noise: float, gyro_noise: float) -> np.ndarray:
     every = int(round(SIM_RATE_HZ / rate_hz))
     out = imu[::every].copy()
@@ -123,7 +123,7 @@ def synth_gesture(name: str, rate_hz: float = 50.0, hand: str = "right",
     t = np.arange(0.0, duration, 1.0 / SIM_RATE_HZ)
     da, de, dr = gesture_angles(name, t, margin, amplitude, speed)
     imu = imu_from_motion(t, posture[0] + da, posture[1] + de, posture[2] + dr, hand=hand)
-    return _sample(t, imu, rate_hz, rng, accel_noise, gyro_noise)
+    return sample_at_rate(t, imu, rate_hz, rng, accel_noise, gyro_noise)
 
 
 def _smooth_random(t: np.ndarray, rng: np.random.Generator, amplitude: float,
@@ -179,7 +179,7 @@ def synth_stream(duration: float, kind: str = "rest",
         da, de, dr = gesture_angles(name, t, t0, amplitude, speed)
         azimuth, elevation, roll = azimuth + da, elevation + de, roll + dr
     imu = imu_from_motion(t, azimuth, elevation, roll, body=body, hand=hand)
-    return _sample(t, imu, rate_hz, rng, accel_noise, gyro_noise)
+    return sample_at_rate(t, imu, rate_hz, rng, accel_noise, gyro_noise)
 
 
 def starter_templates(rate_hz: float = 50.0, hand: str = "right", repetitions: int = 30,

@@ -22,11 +22,16 @@ class DriverStatus:
     kind: str
     status: str  # "connecting" | "connected" | "disconnected" | "error"
     detail: str = ""
+    # Server monotonic time (s) at which the robot last came to a stop, where known:
+    # lets a console (and the tests) tell how long stopping took.
+    stopped_at: float | None = None
 
     def to_json(self) -> dict:
-        out = {"kind": self.kind, "status": self.status}
+        out: dict = {"kind": self.kind, "status": self.status}
         if self.detail:
             out["detail"] = self.detail
+        if self.stopped_at is not None:
+            out["stopped_at"] = round(self.stopped_at, 4)
         return out
 
 

@@ -100,4 +100,5 @@ class SimDriver(RobotDriver):
 
     @property
     def status(self) -> DriverStatus:
-        return DriverStatus(self.kind, "connected" if self._task else "disconnected")
+        return DriverStatus(self.kind, "connected" if self._task else "disconnected",
+                            stopped_at=self.stopped_at)

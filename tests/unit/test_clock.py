@@ -1,0 +1,68 @@
+"""Mapping the watch's clock onto the server's (server/sensing/clock.py)."""
+
+import numpy as np
+import pytest
+
+from server.sensing.clock import DeviceClock
+
+TRUE_OFFSET = 1234.5  # server time - device time, s
+
+
+def observe_batch(clock, device_times, delays):
+    for d, delay in zip(device_times, delays, strict=True):
+        clock.observe(d, d + TRUE_OFFSET + delay)
+
+
+def test_offset_is_the_minimum_delay():
+    rng = np.random.default_rng(0)
+    clock = DeviceClock()
+    device = np.arange(0.0, 5.0, 0.02)
+    delays = rng.uniform(0.004, 0.08, len(device))
+    delays[137] = 0.0015
+    observe_batch(clock, device, delays)
+    assert clock.offset == pytest.approx(TRUE_OFFSET + 0.0015, abs=1e-9)
+
+
+def test_a_later_delayed_batch_does_not_change_the_offset():
+    clock = DeviceClock()
+    device = np.arange(0.0, 2.0, 0.02)
+    observe_batch(clock, device, np.full(len(device), 0.003))
+    before = clock.offset
+    later = np.arange(2.0, 3.0, 0.02)
+    observe_batch(clock, later, np.full(len(later), 1.5))  # a stalled network
+    assert clock.offset == before
+
+
+def test_a_sample_delayed_by_one_second_reads_one_second_old():
+    clock = DeviceClock()
+    device = np.arange(0.0, 2.0, 0.02)
+    observe_batch(clock, device, np.full(len(device), 0.002))
+    d = 2.5
+    arrival = d + TRUE_OFFSET + 0.002 + 1.0
+    clock.observe(d, arrival)
+    age = arrival - clock.to_server(d)
+    assert age == pytest.approx(1.0, abs=1e-6)
+    # A prompt sample reads fresh.
+    d2 = 2.6
+    arrival2 = d2 + TRUE_OFFSET + 0.002
+    clock.observe(d2, arrival2)
+    assert arrival2 - clock.to_server(d2) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_to_server_before_any_sample_raises():
+    with pytest.raises(RuntimeError):
+        DeviceClock().to_server(1.0)
+
+
+def test_offset_follows_drift_after_the_horizon():
+    clock = DeviceClock(horizon=30.0, buckets=6)
+    device = np.arange(0.0, 10.0, 0.1)
+    observe_batch(clock, device, np.full(len(device), 0.001))
+    assert clock.offset == pytest.approx(TRUE_OFFSET + 0.001)
+    # The device clock has drifted: the true offset is now 0.2 s larger.
+    for d in np.arange(10.0, 60.0, 0.1):
+        clock.observe(d, d + TRUE_OFFSET + 0.2 + 0.001)
+        if d < 20.0:
+            # Within the horizon the old minimum still holds.
+            assert clock.offset == pytest.approx(TRUE_OFFSET + 0.001)
+    assert clock.offset == pytest.approx(TRUE_OFFSET + 0.201)

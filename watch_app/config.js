@@ -1,0 +1,1 @@
+window.WRISTPILOT_SERVER = "";

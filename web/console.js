@@ -1,0 +1,202 @@
+// WristPilot experimenter console: the shell. Sign-in with the admin token, the header
+// (page nav, rig picker, live indicator, sign-out), the E-STOP banner, notices, and a
+// small hash router. Pages are classes with mount(el) / unmount(), listed in PAGES;
+// the study-management pages get added there.
+
+import { api, getToken, setToken, clearToken, onUnauthorized } from './api.js';
+import { LivePage } from './live.js';
+
+const RIG_KEY = 'wristpilot.console.rig';
+const NOTICE_MS = 8000;
+const MAX_NOTICES = 4;
+
+const PAGES = {
+  live: { title: 'Live', needsRig: true, create: (ctx) => new LivePage(ctx) },
+};
+const DEFAULT_PAGE = 'live';
+
+const $ = (id) => document.getElementById(id);
+const el = {
+  signinView: $('signin-view'), signinForm: $('signin-form'), tokenInput: $('admin-token'),
+  signIn: $('sign-in'), signinError: $('signin-error'),
+  appView: $('app-view'), nav: $('nav'), rig: $('rig'), rigPick: $('rig-pick'), rigName: $('rig-name'),
+  live: $('live'), liveText: $('live-text'), signOut: $('sign-out'),
+  banner: $('estop-banner'), page: $('page'), notices: $('notices'),
+};
+
+const shell = { token: '', rigs: [], rig: null, page: null, pageName: null };
+
+// ------------------------------------------------------------ sign-in
+
+function showSignIn(error = '') {
+  unmountPage();
+  el.appView.hidden = true;
+  el.signinView.hidden = false;
+  el.signinError.textContent = error;
+  el.signinError.hidden = !error;
+  el.signIn.disabled = false;
+  el.tokenInput.focus();
+}
+
+async function signIn(token, { stored = false } = {}) {
+  el.signIn.disabled = true;
+  el.signinError.hidden = true;
+  let data;
+  try {
+    data = await api('/api/rigs', { token });
+  } catch (err) {
+    if (err.status === 401) {
+      if (stored) clearToken();
+      el.tokenInput.value = '';
+      showSignIn(stored
+        ? 'The stored admin token is no longer valid (wrong token). The server prints a new one at start-up.'
+        : 'wrong token: the server refused it. Copy the admin token that “wristpilot serve” printed at start-up.');
+    } else {
+      if (stored) el.tokenInput.value = token;
+      showSignIn(`${err.message} ${err.status ? '' : 'Is the server running? '}Sign in to try again.`.trim());
+    }
+    return;
+  }
+  shell.token = token;
+  setToken(token);
+  el.tokenInput.value = '';
+  shell.rigs = Array.isArray(data && data.rigs) ? data.rigs.filter((r) => r && r.rig) : [];
+  let saved = null;
+  try { saved = localStorage.getItem(RIG_KEY); } catch { /* ignore */ }
+  shell.rig = (shell.rigs.find((r) => r.rig === saved) || shell.rigs[0] || {}).rig || null;
+  renderRigPicker();
+  el.signinView.hidden = true;
+  el.appView.hidden = false;
+  route();
+}
+
+function signOut(reason = '') {
+  shell.token = '';
+  clearToken();
+  setLive('offline');
+  showSignIn(reason);
+}
+
+// ------------------------------------------------------------ header
+
+function renderNav() {
+  el.nav.innerHTML = '';
+  for (const [name, page] of Object.entries(PAGES)) {
+    const a = document.createElement('a');
+    a.href = `#/${name}`;
+    a.textContent = page.title;
+    a.dataset.page = name;
+    el.nav.append(a);
+  }
+}
+
+function renderRigPicker() {
+  el.rig.innerHTML = '';
+  for (const r of shell.rigs) {
+    const opt = document.createElement('option');
+    opt.value = r.rig;
+    opt.textContent = r.rig;
+    el.rig.append(opt);
+  }
+  el.rig.value = shell.rig || '';
+  el.rigPick.hidden = shell.rigs.length < 2;
+  el.rigName.hidden = shell.rigs.length !== 1;
+  el.rigName.textContent = shell.rig ? `rig ${shell.rig}` : '';
+}
+
+function setLive(status, detail = '') {
+  el.live.dataset.state = status;
+  el.liveText.textContent = {
+    live: 'live',
+    connecting: 'connecting…',
+    reconnecting: detail ? `reconnecting · ${detail}` : 'reconnecting…',
+    offline: 'offline',
+  }[status] || status;
+}
+
+function setEstop(engaged) {
+  el.banner.hidden = !engaged;
+  document.body.classList.toggle('estop-engaged', engaged);
+}
+
+function notify(text, kind = 'info') {
+  const item = document.createElement('div');
+  item.className = `notice ${kind}`;
+  item.setAttribute('role', kind === 'error' ? 'alert' : 'status');
+  const span = document.createElement('span');
+  span.textContent = text;
+  const close = document.createElement('button');
+  close.type = 'button';
+  close.className = 'notice-close';
+  close.setAttribute('aria-label', 'Dismiss');
+  close.textContent = '×';
+  close.addEventListener('click', () => item.remove());
+  item.append(span, close);
+  el.notices.append(item);
+  while (el.notices.children.length > MAX_NOTICES) el.notices.firstElementChild.remove();
+  setTimeout(() => item.remove(), NOTICE_MS);
+}
+
+// ------------------------------------------------------------ pages
+
+function currentPageName() {
+  const name = location.hash.replace(/^#\/?/, '').split('/')[0];
+  return name in PAGES ? name : DEFAULT_PAGE;
+}
+
+function unmountPage() {
+  if (shell.page) {
+    try { shell.page.unmount(); } catch (err) { console.error(err); }
+  }
+  shell.page = null;
+  shell.pageName = null;
+  setEstop(false);
+}
+
+function route() {
+  if (!shell.token) return;
+  const name = currentPageName();
+  for (const a of el.nav.querySelectorAll('a')) a.classList.toggle('active', a.dataset.page === name);
+  unmountPage();
+  const def = PAGES[name];
+  document.title = `${def.title} · WristPilot console`;
+  if (def.needsRig && !shell.rig) {
+    el.page.innerHTML = '<p class="empty">The server runs no rig.</p>';
+    setLive('offline');
+    return;
+  }
+  shell.pageName = name;
+  shell.page = def.create({
+    rig: shell.rig,
+    token: shell.token,
+    initialState: shell.rigs.find((r) => r.rig === shell.rig) || null,
+    notify, setLive, setEstop, signOut,
+  });
+  shell.page.mount(el.page);
+}
+
+// ------------------------------------------------------------ wiring
+
+function boot() {
+  renderNav();
+  onUnauthorized(() => signOut('The server refused the admin token (wrong token). Sign in again.'));
+  el.signinForm.addEventListener('submit', (e) => {
+    e.preventDefault();
+    const token = el.tokenInput.value.trim();
+    if (!token) { showSignIn('Enter the admin token.'); return; }
+    signIn(token);
+  });
+  el.signOut.addEventListener('click', () => signOut());
+  el.rig.addEventListener('change', () => {
+    shell.rig = el.rig.value;
+    try { localStorage.setItem(RIG_KEY, shell.rig); } catch { /* ignore */ }
+    renderRigPicker();
+    route();
+  });
+  window.addEventListener('hashchange', route);
+  const token = getToken();
+  if (token) signIn(token, { stored: true });
+  else showSignIn();
+}
+
+boot();

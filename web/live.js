@@ -1,0 +1,379 @@
+// WristPilot console, "Live" page: one rig's state as it happens — the world view, mode
+// and mode switch, v/omega gauges, watch and driver status, pairing code, pose, last
+// gesture, and the E-STOP. Page interface (see console.js): new LivePage(ctx), mount(el),
+// unmount().
+
+import { api, rigPath } from './api.js';
+import { LiveSocket } from './socket.js';
+import { WorldView } from './world.js';
+
+const PAIRING_REFRESH_MS = 5000;
+const RAD2DEG = 180 / Math.PI;
+
+const TEMPLATE = `
+  <div class="live not-live">
+    <section class="world-pane" aria-label="World view">
+      <canvas id="world" aria-label="Top-down view of the robot"></canvas>
+      <div class="world-tools">
+        <button type="button" class="tool" data-act="centre" title="Centre on the robot and follow it">Centre</button>
+        <button type="button" class="tool" data-act="fit" title="Show the whole trail">Fit</button>
+        <button type="button" class="tool icon" data-act="zoom-in" title="Zoom in" aria-label="Zoom in">+</button>
+        <button type="button" class="tool icon" data-act="zoom-out" title="Zoom out" aria-label="Zoom out">&minus;</button>
+        <button type="button" class="tool" data-act="clear" title="Forget the trail drawn so far">Clear trail</button>
+      </div>
+    </section>
+
+    <aside class="side">
+      <button id="estop" type="button" class="estop" title="Stop the robot now (Esc)"
+              data-sub="stop the robot · Esc">E-STOP</button>
+
+      <div class="side-scroll">
+        <section class="card mode-card">
+          <div class="card-head">
+            <h2>Mode</h2>
+            <span class="chip" data-role="armed" hidden>armed</span>
+          </div>
+          <div id="mode" data-mode="autonomous">Autonomous</div>
+          <div class="segmented" role="group" aria-label="Switch mode">
+            <button type="button" id="mode-autonomous" data-mode="autonomous" aria-pressed="true">Autonomous</button>
+            <button type="button" id="mode-teleoperated" data-mode="teleoperated" aria-pressed="false">Teleoperated</button>
+          </div>
+        </section>
+
+        <section class="card gauges">
+          <div class="gauge" data-role="v-gauge">
+            <div class="gauge-head">
+              <h2>Linear velocity</h2>
+              <span class="reading"><b id="v">0.00</b> m/s</span>
+            </div>
+            <div class="bar"><span class="fill"></span><span class="zero"></span></div>
+            <div class="bar-ends"><span>back</span><span data-role="v-max"></span><span>forward</span></div>
+          </div>
+          <div class="gauge" data-role="omega-gauge">
+            <div class="gauge-head">
+              <h2>Angular velocity</h2>
+              <span class="reading"><b id="omega">0.00</b> rad/s <span class="sub">(<span id="omega-deg">0.0</span>&nbsp;°/s)</span></span>
+            </div>
+            <div class="bar"><span class="fill"></span><span class="zero"></span></div>
+            <div class="bar-ends"><span>◀ left</span><span data-role="omega-max"></span><span>right ▶</span></div>
+          </div>
+        </section>
+
+        <section class="card status">
+          <dl>
+            <dt>Watch</dt>
+            <dd><span id="watch" data-state="disconnected"><span class="dot"></span><span data-role="watch-text">not connected</span></span>
+                <div class="fine" data-role="watch-device"></div></dd>
+            <dt>Pairing code</dt>
+            <dd class="keep"><span id="pairing-code" class="code">------</span>
+                <span class="fine" data-role="pairing-expiry"></span></dd>
+            <dt>Driver</dt>
+            <dd><span id="driver" data-state="unknown"><span class="dot"></span><span data-role="driver-text">—</span></span></dd>
+            <dt>Pose</dt>
+            <dd id="pose"><span>x <b data-role="x">0.00</b> m</span> <span>y <b data-role="y">0.00</b> m</span> <span>θ <b data-role="theta">0.0</b>°</span></dd>
+            <dt>Last gesture</dt>
+            <dd><span id="last-gesture"></span> <span class="fine" data-role="gesture-age"></span></dd>
+          </dl>
+        </section>
+      </div>
+    </aside>
+  </div>`;
+
+export class LivePage {
+  /**
+   * @param {{rig: string, token: string, initialState?: object, notify: (text: string, kind?: string) => void,
+   *          setLive: (status: string, detail?: string) => void, setEstop: (engaged: boolean) => void,
+   *          signOut: (reason: string) => void}} ctx
+   */
+  constructor(ctx) {
+    this.ctx = ctx;
+    this.rig = ctx.rig;
+    this.state = null;
+    this.clockOffset = 0;      // local unix seconds minus server unix seconds
+    this.lastGesture = null;   // {gesture, at}
+    this.pairing = null;       // {code, expiresAt (local ms)}
+    this.pairingTimer = null;
+    this.tickTimer = null;
+    this.busy = new Set();
+    this.root = null;
+    this.world = null;
+    this.socket = null;
+  }
+
+  mount(el) {
+    el.innerHTML = TEMPLATE;
+    this.root = el;
+    const q = (sel) => el.querySelector(sel);
+    this.el = {
+      world: q('#world'), estop: q('#estop'),
+      mode: q('#mode'), armed: q('[data-role="armed"]'),
+      modeButtons: [...el.querySelectorAll('.segmented button')],
+      v: q('#v'), omega: q('#omega'), omegaDeg: q('#omega-deg'),
+      vGauge: q('[data-role="v-gauge"]'), omegaGauge: q('[data-role="omega-gauge"]'),
+      vMax: q('[data-role="v-max"]'), omegaMax: q('[data-role="omega-max"]'),
+      watch: q('#watch'), watchText: q('[data-role="watch-text"]'), watchDevice: q('[data-role="watch-device"]'),
+      pairingCode: q('#pairing-code'), pairingExpiry: q('[data-role="pairing-expiry"]'),
+      driver: q('#driver'), driverText: q('[data-role="driver-text"]'),
+      pose: q('#pose'), poseX: q('[data-role="x"]'), poseY: q('[data-role="y"]'), poseTheta: q('[data-role="theta"]'),
+      lastGesture: q('#last-gesture'), gestureAge: q('[data-role="gesture-age"]'),
+      centre: q('[data-act="centre"]'),
+    };
+
+    this.world = new WorldView(this.el.world, {
+      onFollowChange: (follow) => this.el.centre.classList.toggle('attention', !follow),
+    });
+    el.querySelector('.world-tools').addEventListener('click', (e) => {
+      const act = e.target.closest('button')?.dataset.act;
+      if (act === 'centre') this.world.centre();
+      else if (act === 'fit') this.world.fit();
+      else if (act === 'zoom-in') this.world.zoom(1.5);
+      else if (act === 'zoom-out') this.world.zoom(1 / 1.5);
+      else if (act === 'clear') this.world.clearTrail();
+    });
+    this.el.estop.addEventListener('click', () => this.#toggleEstop());
+    for (const b of this.el.modeButtons) b.addEventListener('click', () => this.#setMode(b.dataset.mode));
+    this.onKey = (e) => {
+      if (e.key === 'Escape' && !e.repeat && this.state && !this.state.estop) this.#postEstop(true);
+    };
+    document.addEventListener('keydown', this.onKey);
+
+    if (this.ctx.initialState) this.#apply(this.ctx.initialState);
+    this.socket = new LiveSocket(this.rig, this.ctx.token, {
+      onState: (s) => this.#apply(s),
+      onGesture: (g) => this.#gesture(g),
+      onStatus: (status, detail) => {
+        this.ctx.setLive(status, detail);
+        this.root.firstElementChild.classList.toggle('not-live', status !== 'live');
+      },
+      onUnauthorized: () => this.ctx.signOut('The server refused the admin token (wrong token).'),
+      onError: (msg) => this.ctx.notify(msg.detail || msg.code || 'server error', 'error'),
+    });
+    this.socket.start();
+    this.#refreshPairing();
+    this.pairingTimer = setInterval(() => this.#refreshPairing(), PAIRING_REFRESH_MS);
+    this.tickTimer = setInterval(() => this.#tick(), 1000);
+    if (!this.ctx.initialState) {
+      api(rigPath(this.rig)).then((s) => this.#apply(s)).catch((err) => this.#reportError(err));
+    }
+  }
+
+  unmount() {
+    this.socket?.stop();
+    this.world?.destroy();
+    clearInterval(this.pairingTimer);
+    clearInterval(this.tickTimer);
+    document.removeEventListener('keydown', this.onKey);
+    this.ctx.setEstop(false);
+    if (this.root) this.root.innerHTML = '';
+  }
+
+  // ------------------------------------------------------------ state
+
+  #apply(s) {
+    if (!s || typeof s !== 'object') return;
+    const prev = this.state;
+    this.state = { ...(prev || {}), ...s };
+    const st = this.state;
+    if (Number.isFinite(st.t)) this.clockOffset = Date.now() / 1000 - st.t;
+
+    // mode
+    const mode = st.mode === 'teleoperated' ? 'teleoperated' : 'autonomous';
+    this.el.mode.textContent = mode === 'teleoperated' ? 'Teleoperated' : 'Autonomous';
+    this.el.mode.dataset.mode = mode;
+    for (const b of this.el.modeButtons) b.setAttribute('aria-pressed', String(b.dataset.mode === mode));
+    this.el.armed.hidden = !st.armed;
+
+    // gauges
+    const limits = st.limits || {};
+    const vMax = positive(limits.v_max, 0.7);
+    const wMax = positive(limits.omega_max, 3.5);
+    const v = finite(st.v);
+    const w = finite(st.omega);
+    this.el.v.textContent = fmt(v, 2);
+    this.el.omega.textContent = fmt(w, 2);
+    this.el.omegaDeg.textContent = fmt(w * RAD2DEG, 1);
+    this.el.vMax.textContent = `±${fmt(vMax, 2)} m/s`;
+    this.el.omegaMax.textContent = `±${fmt(wMax, 2)} rad/s`;
+    setBar(this.el.vGauge, v / vMax);
+    setBar(this.el.omegaGauge, -w / wMax); // positive omega turns left: draw it to the left
+
+    // watch
+    const watch = st.watch || {};
+    const wstate = !watch.connected ? 'disconnected' : (st.stale ? 'stale' : 'connected');
+    this.el.watch.dataset.state = wstate;
+    const hand = watch.hand === 'left' ? 'left wrist' : (watch.hand === 'right' ? 'right wrist' : '');
+    this.el.watchText.textContent = {
+      connected: `connected${hand ? ` · ${hand}` : ''}`,
+      stale: 'stale',
+      disconnected: 'not connected',
+    }[wstate];
+    this.el.watchDevice.textContent = wstate === 'stale' ? 'no fresh motion data'
+      : (watch.connected && watch.device ? String(watch.device) : '');
+    this.el.watchDevice.title = this.el.watchDevice.textContent;
+    if (prev && !prev.watch?.connected && watch.connected) this.#refreshPairing(); // code was just used
+
+    // driver
+    const driver = st.driver || {};
+    const dstatus = String(driver.status ?? 'unknown');
+    this.el.driver.dataset.state = dstatus === 'connected' ? 'ok' : 'warn';
+    this.el.driverText.textContent = `${driver.kind ?? '?'} · ${dstatus}`;
+
+    // pose
+    const pose = st.pose || {};
+    this.el.poseX.textContent = fmt(finite(pose.x), 2);
+    this.el.poseY.textContent = fmt(finite(pose.y), 2);
+    this.el.poseTheta.textContent = fmt(finite(pose.theta) * RAD2DEG, 1);
+
+    // last gesture
+    const lg = st.last_gesture;
+    if (lg && lg.gesture && (!this.lastGesture || lg.at !== this.lastGesture.at)) {
+      this.#showGesture(lg.gesture, lg.at, Boolean(prev));
+    }
+
+    // e-stop
+    const engaged = st.estop === true;
+    this.el.estop.classList.toggle('engaged', engaged);
+    this.el.estop.textContent = engaged ? 'Release E-STOP' : 'E-STOP';
+    this.el.estop.dataset.sub = engaged ? 'robot held at zero · tap to release' : 'stop the robot · Esc';
+    this.el.estop.title = engaged ? 'Let the robot move again' : 'Stop the robot now (Esc)';
+    this.el.estop.setAttribute('aria-pressed', String(engaged));
+    this.ctx.setEstop(engaged);
+
+    this.world.update({ pose: st.pose, v, mode, estop: engaged });
+  }
+
+  #gesture(msg) {
+    if (!msg.gesture) return;
+    if (typeof msg.mode === 'string' && this.state) this.#apply({ mode: msg.mode });
+    this.#showGesture(msg.gesture, msg.at, true);
+  }
+
+  #showGesture(name, at, flash) {
+    this.lastGesture = { gesture: String(name), at: Number.isFinite(at) ? at : Date.now() / 1000 - this.clockOffset };
+    this.el.lastGesture.textContent = this.lastGesture.gesture;
+    if (flash) {
+      this.el.lastGesture.classList.remove('flash');
+      void this.el.lastGesture.offsetWidth;
+      this.el.lastGesture.classList.add('flash');
+    }
+    this.#tick();
+  }
+
+  #tick() {
+    if (this.lastGesture) {
+      const age = Date.now() / 1000 - this.clockOffset - this.lastGesture.at;
+      this.el.gestureAge.textContent = age >= 0 ? `${formatAge(age)} ago` : '';
+    }
+    if (this.pairing && this.pairing.code) {
+      const left = (this.pairing.expiresAt - Date.now()) / 1000;
+      this.el.pairingExpiry.textContent = left > 0 ? `expires in ${formatClock(left)}` : 'expired';
+      this.el.pairingCode.classList.toggle('expired', left <= 0);
+      if (left <= 0 && !this.busy.has('pairing')) this.#refreshPairing();
+    }
+  }
+
+  // ------------------------------------------------------------ requests
+
+  async #refreshPairing() {
+    if (this.busy.has('pairing')) return;
+    this.busy.add('pairing');
+    try {
+      const p = await api(rigPath(this.rig, '/pairing'));
+      const code = p && p.code != null ? String(p.code) : '';
+      const expiresIn = Number(p && p.expires_in);
+      this.pairing = { code, expiresAt: Date.now() + (Number.isFinite(expiresIn) ? expiresIn * 1000 : 0) };
+      this.el.pairingCode.textContent = code || '------';
+      this.el.pairingCode.classList.toggle('none', !code);
+      if (!code) this.el.pairingExpiry.textContent = 'no code available';
+      this.el.pairingCode.title = '';
+    } catch (err) {
+      if (err.status === 401) return;
+      this.el.pairingExpiry.textContent = `could not fetch: ${err.message}`;
+    } finally {
+      this.busy.delete('pairing');
+      this.#tick();
+    }
+  }
+
+  async #setMode(mode) {
+    if (this.busy.has('mode')) return;
+    this.busy.add('mode');
+    for (const b of this.el.modeButtons) b.disabled = true;
+    try {
+      const res = await api(rigPath(this.rig, '/mode'), { method: 'POST', body: { mode } });
+      if (res && typeof res === 'object' && 'mode' in res) this.#apply(res);
+    } catch (err) {
+      this.#reportError(err, 'Mode not changed');
+    } finally {
+      this.busy.delete('mode');
+      for (const b of this.el.modeButtons) b.disabled = false;
+    }
+  }
+
+  #toggleEstop() {
+    this.#postEstop(!(this.state && this.state.estop));
+  }
+
+  async #postEstop(engaged) {
+    // Engaging is never blocked by a request in flight; releasing waits its turn.
+    if (!engaged && this.busy.has('estop')) return;
+    this.busy.add('estop');
+    this.el.estop.classList.add('pending');
+    try {
+      const res = await api(rigPath(this.rig, '/estop'), { method: 'POST', body: { engaged } });
+      if (res && typeof res === 'object') {
+        if ('estop' in res) this.#apply(res);
+        else if (typeof res.engaged === 'boolean') this.#apply({ estop: res.engaged });
+      } else {
+        this.#apply({ estop: engaged });
+      }
+    } catch (err) {
+      this.#reportError(err, engaged ? 'E-STOP FAILED' : 'E-STOP not released');
+    } finally {
+      this.busy.delete('estop');
+      this.el.estop.classList.remove('pending');
+    }
+  }
+
+  #reportError(err, what = '') {
+    if (err && err.status === 401) return; // the shell signs out
+    const text = err && err.message ? err.message : String(err);
+    this.ctx.notify(what ? `${what}: ${text}` : text, 'error');
+  }
+}
+
+// ------------------------------------------------------------ helpers
+
+function finite(x) {
+  return typeof x === 'number' && Number.isFinite(x) ? x : 0;
+}
+
+function positive(x, fallback) {
+  return typeof x === 'number' && x > 0 ? x : fallback;
+}
+
+/** Fixed decimals with an ASCII minus and no "-0.00". */
+function fmt(x, digits) {
+  const s = x.toFixed(digits);
+  return Number(s) === 0 ? (0).toFixed(digits) : s;
+}
+
+function setBar(gauge, fraction) {
+  const f = Math.max(-1, Math.min(1, fraction));
+  const fill = gauge.querySelector('.fill');
+  fill.style.left = `${50 + Math.min(0, f) * 50}%`;
+  fill.style.width = `${Math.abs(f) * 50}%`;
+  gauge.classList.toggle('saturated', Math.abs(fraction) >= 0.999);
+}
+
+function formatAge(s) {
+  if (s < 60) return `${Math.floor(s)} s`;
+  if (s < 3600) return `${Math.floor(s / 60)} min`;
+  return `${Math.floor(s / 3600)} h`;
+}
+
+function formatClock(s) {
+  const m = Math.floor(s / 60);
+  const r = Math.floor(s % 60);
+  return `${m}:${String(r).padStart(2, '0')}`;
+}
