@@ -57,15 +57,18 @@ class PairingCodes:
 
     def rate_limited(self, client: str) -> bool:
         now = time.monotonic()
-        recent = self._failures.setdefault(client, deque())
-        while recent and now - recent[0] > self.failure_window:
-            recent.popleft()
-        return len(recent) >= self.max_failures
+        for address in list(self._failures):  # forget addresses whose failures are old
+            recent = self._failures[address]
+            while recent and now - recent[0] > self.failure_window:
+                recent.popleft()
+            if not recent:
+                del self._failures[address]
+        return len(self._failures.get(client, ())) >= self.max_failures
 
     def redeem(self, code: str, client: str) -> bool:
         """True if code is the current one (which is then used up)."""
         current = self.peek()
-        if secrets.compare_digest(code, current.code):
+        if secrets.compare_digest(code.encode(), current.code.encode()):
             self._rotate()
             return True
         self._failures.setdefault(client, deque()).append(time.monotonic())

@@ -64,12 +64,14 @@ def _reject_constant(name: str) -> float:
 def parse_frame(text: str | bytes) -> dict:
     if isinstance(text, bytes):
         raise ProtocolError("invalid_message", "frames must be JSON text, not binary")
-    if len(text) > MAX_FRAME_BYTES:
-        raise ProtocolError("too_large", f"frame of {len(text)} bytes; the limit is "
+    size = len(text) if text.isascii() else len(text.encode())
+    if size > MAX_FRAME_BYTES:
+        raise ProtocolError("too_large", f"frame of {size} bytes; the limit is "
                                          f"{MAX_FRAME_BYTES}")
     try:
         message = json.loads(text, parse_constant=_reject_constant)
-    except (json.JSONDecodeError, RecursionError) as exc:
+    except (ValueError, RecursionError) as exc:
+        # ValueError covers JSONDecodeError and integers too long for int().
         raise ProtocolError("invalid_message", f"not valid JSON: {exc}") from None
     if not isinstance(message, dict):
         raise ProtocolError("invalid_message", "a frame must be a JSON object")
@@ -81,6 +83,13 @@ def parse_frame(text: str | bytes) -> dict:
 
 def _is_number(value: object) -> bool:
     return type(value) in (int, float)
+
+
+def _is_finite(value: int | float) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer beyond any float
+        return False
 
 
 def parse_hello(message: dict) -> Hello:
@@ -124,7 +133,7 @@ def parse_imu(message: dict, last_seq: int, last_t_ms: float) -> Imu:
         for j, value in enumerate(row):
             if not _is_number(value):
                 raise ProtocolError("invalid_message", f"samples[{i}][{j}]: not a number")
-            if not math.isfinite(value):
+            if not _is_finite(value):
                 raise ProtocolError("invalid_message", f"samples[{i}][{j}]: not a finite number")
             if 1 <= j <= 3 and abs(value) > MAX_ACCEL:
                 raise ProtocolError("invalid_message", f"samples[{i}][{j}]: acceleration "
@@ -148,6 +157,6 @@ def parse_imu(message: dict, last_seq: int, last_t_ms: float) -> Imu:
 
 def parse_ping(message: dict) -> Ping:
     t = message.get("t")
-    if not _is_number(t) or not math.isfinite(t):
+    if not _is_number(t) or not _is_finite(t):
         raise ProtocolError("invalid_message", "t: missing or not a finite number")
     return Ping(float(t))

@@ -36,7 +36,7 @@ def get_rig(rig: str, state: Annotated[AppState, Depends(app_state)]) -> Rig:
 
 
 class PairRequest(BaseModel):
-    code: str = Field(pattern=r"^\d{6}$", description="the 6-digit pairing code")
+    code: str = Field(pattern=r"^[0-9]{6}$", description="the 6-digit pairing code")
     rig: str | None = None
     device: str = Field(default="", max_length=200)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from server.control.mapping import AccelerationLimiter, MappingSettings, VelocityMapping
 from server.control.modes import Mode, ModeMachine, Transition
@@ -20,8 +21,7 @@ from server.sensing.wrist import WristAngles, WristSettings
 Vector3 = tuple[float, float, float]
 
 
-@dataclass(frozen=True)
-class Command:
+class Command(NamedTuple):
     v: float
     omega: float
     send: bool  # stream this command to the driver

@@ -8,8 +8,7 @@ of I/O: the rig calls it for each sample of each imu batch, the benchmark direct
 from __future__ import annotations
 
 import math
-
-import numpy as np
+from collections.abc import Sequence
 
 from server.recognition.spotter import GestureEvent, Spotter, SpotterSettings
 from server.recognition.template import Template
@@ -37,13 +36,13 @@ class SamplePipeline:
     def up(self) -> tuple[float, float, float]:
         return self.tilt.up
 
-    def push(self, t: float, sample: np.ndarray) -> list[GestureEvent]:
+    def push(self, t: float, sample: Sequence[float]) -> list[GestureEvent]:
         """One raw sample: t in s (device clock), sample = (ax, ay, az, gx, gy, gz) in SI."""
-        ax, ay, az, gx, gy, gz = sample.tolist()
+        ax, ay, az, gx, gy, gz = sample
         self.tilt.update(t, ax, ay, az, gx, gy, gz)
         self.angular_rate = math.sqrt(gx * gx + gy * gy + gz * gz)
         events = []
-        for grid_t, resampled in self.resampler.push(t, sample):
+        for grid_t, resampled in self.resampler.push(t, (ax, ay, az, gx, gy, gz)):
             event = self.spotter.push(resampled, grid_t)
             if event is not None:
                 events.append(event)

@@ -139,19 +139,19 @@ class Rig:
         if session.last_seq and seq > session.last_seq + 1:
             session.lost_batches += seq - session.last_seq - 1
         session.last_seq = seq
-        times = samples[:, 0] / 1000.0
+        newest = float(samples[-1, 0]) / 1000.0
         # The newest sample of a batch is the least delayed: it bounds the clock offset.
-        session.clock.observe(float(times[-1]), now)
+        session.clock.observe(newest, now)
         transitions: list[tuple[Transition, float]] = []
         pipeline = session.pipeline
-        for t, row in zip(times.tolist(), samples[:, 1:], strict=True):
-            for event in pipeline.push(t, row):
+        for t, *row in samples.tolist():
+            for event in pipeline.push(t / 1000.0, row):
                 transition = self.controller.on_gesture(
                     event.gesture, session.clock.to_server(event.t), now)
                 if transition is not None:
                     transitions.append((transition, event.score))
-        session.last_device_t = float(times[-1])
-        self.controller.on_attitude(session.clock.to_server(float(times[-1])), pipeline.up,
+        session.last_device_t = newest
+        self.controller.on_attitude(session.clock.to_server(newest), pipeline.up,
                                     pipeline.angular_rate, now)
         for transition, score in transitions:
             await self._acknowledge(session, transition, score)

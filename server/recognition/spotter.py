@@ -8,14 +8,19 @@ runner-up, at the score's peak; then the spotter holds off for a refractory peri
 An energy gate keeps rest and slow tilting from matching: the window's motion energy
 must be within a factor of the template's.
 
-The cost per sample is one matrix-vector product (templates x window) plus O(channels)
-running sums: templates are stored demeaned and normalised, zero-padded at the front to
-the longest length, and the window lives in a doubled ring buffer so that it is always
-one contiguous slice. Running sums are recomputed exactly now and then against drift.
+The cost per sample is two small matrix products and a short loop over templates:
+templates are stored demeaned and normalised, zero-padded at the front to the longest
+length; the window (each sample with its |x|^2 beside it) lives in a doubled ring buffer
+so that it is always one contiguous slice. One product gives every template's
+numerator; the other, of each template's span mask with the window, gives the window's
+per-channel sums and sum of squares over that span, hence its demeaned energy. Nothing
+is accumulated, so nothing drifts. (numpy's per-call overhead dominates at these sizes,
+so the last steps are on plain floats.)
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,8 +46,6 @@ class SpotterSettings:
 
 
 class Spotter:
-    RESYNC_EVERY = 4096
-
     def __init__(self, templates: list[Template], rate_hz: float,
                  settings: SpotterSettings | None = None) -> None:
         if not templates:
@@ -63,94 +66,88 @@ class Spotter:
         self.lengths = np.array([t.length for t in templates])
         self.thresholds = np.array([t.threshold for t in templates])
 
-        w, c = self.window, self.channels
-        matrix = np.zeros((len(templates), w, c))
-        energy_per_sample = np.empty(len(templates))
+        w, c, k_count = self.window, self.channels, len(templates)
+        # Templates over the augmented window (c channels and a zero column for |x|^2).
+        matrix = np.zeros((k_count, w, c + 1))
+        span_mask = np.zeros((k_count, w))
+        energy_per_sample = np.empty(k_count)
         for k, t in enumerate(templates):
             s = (t.signal - t.signal.mean(axis=0)) * self.scale
             norm = np.sqrt((s * s).sum())
             if norm == 0:
                 raise ValueError(f"template {t.name!r} is flat: it has no motion to match")
-            matrix[k, w - t.length:] = s / norm
+            matrix[k, w - t.length:, :c] = s / norm
+            span_mask[k, w - t.length:] = 1.0
             energy_per_sample[k] = norm * norm / t.length
-        self._matrix = matrix.reshape(len(templates), w * c)
-        self._low = energy_per_sample / self.settings.energy_ratio
-        self._high = energy_per_sample * self.settings.energy_ratio
-
-        # Running sums per distinct template length.
-        self._group_lengths = np.unique(self.lengths)
-        self._group_of = np.searchsorted(self._group_lengths, self.lengths)
-        self._sum = np.zeros((len(self._group_lengths), c))
-        self._sum_sq = np.zeros((len(self._group_lengths), c))
+        self._matrix = matrix.reshape(k_count, w * (c + 1))
+        self._span_mask = span_mask
+        # Plain floats for the per-sample arithmetic, where numpy scalars cost more.
+        self._scale = self.scale.tolist()
+        self._inverse_lengths = (1.0 / self.lengths).tolist()
+        self._low = (energy_per_sample / self.settings.energy_ratio).tolist()
+        self._high = (energy_per_sample * self.settings.energy_ratio).tolist()
+        self._thresholds = self.thresholds.tolist()
+        self._lengths = self.lengths.tolist()
         self.reset()
 
     def reset(self) -> None:
-        self._buffer = np.zeros((2 * self.window, self.channels))
+        w, c = self.window, self.channels
+        self._buffer = np.zeros((2 * w, c + 1))  # (scaled x, |x|^2) rows, each written twice
         self._head = 0  # next write position in [0, window)
         self._count = 0
-        self._sum[:] = 0.0
-        self._sum_sq[:] = 0.0
-        self._since_resync = 0
         self._hold_until = -1
         self._candidate: tuple[int, float, float, float] | None = None  # k, score, runner, t
         self._candidate_age = 0
-        self.scores = np.zeros(len(self.templates))
+        self.scores = [0.0] * len(self.templates)
 
-    def _window_view(self) -> np.ndarray:
-        return self._buffer[self._head: self._head + self.window]
-
-    def _resync(self) -> None:
-        view = self._window_view()
-        for g, length in enumerate(self._group_lengths):
-            part = view[self.window - length:]
-            self._sum[g] = part.sum(axis=0)
-            self._sum_sq[g] = (part * part).sum(axis=0)
-        self._since_resync = 0
-
-    def push(self, sample: np.ndarray, t: float) -> GestureEvent | None:
-        """Add one fixed-rate sample (SI units, channels as the templates); maybe a gesture."""
-        x = sample * self.scale
-        w = self.window
-        head = self._head
-        # Samples leaving each length group's window (still in the buffer before the write).
-        for g, length in enumerate(self._group_lengths):
-            if self._count >= length:
-                old = self._buffer[head + w - length]
-                self._sum[g] -= old
-                self._sum_sq[g] -= old * old
-        self._sum += x
-        self._sum_sq += x * x
-        self._buffer[head] = x
-        self._buffer[head + w] = x
+    def push(self, sample, t: float) -> GestureEvent | None:  # noqa: ANN001
+        """Add one fixed-rate sample (a sequence of floats in SI units, channels as the
+        templates, at the spotter's rate); returns a gesture when one is declared."""
+        w, c, head, buffer = self.window, self.channels, self._head, self._buffer
+        row = [value * scale for value, scale in zip(sample, self._scale, strict=True)]
+        square = 0.0
+        for value in row:
+            square += value * value
+        row.append(square)
+        buffer[head] = row
+        buffer[head + w] = buffer[head]
         self._head = head = (head + 1) % w
         self._count += 1
-        self._since_resync += 1
-        if self._since_resync >= self.RESYNC_EVERY:
-            self._resync()
-
-        view = self._buffer[head: head + w].reshape(-1)
-        numerators = self._matrix @ view
-        energy = (self._sum_sq - self._sum * self._sum / self._group_lengths[:, None]).sum(axis=1)
-        energy_k = energy[self._group_of]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            scores = np.where(energy_k > 1e-12, numerators / np.sqrt(energy_k), 0.0)
-        scores[self.lengths > self._count] = 0.0
+        window = self._buffer[head: head + w]
+        numerators = (self._matrix @ window.reshape(-1)).tolist()
+        stats = (self._span_mask @ window).tolist()  # per template: channel sums, sum |x|^2
+        scores, energies = [], []
+        for k, inverse_length in enumerate(self._inverse_lengths):
+            sums = stats[k]
+            square_of_sums = 0.0
+            for ch in range(c):
+                square_of_sums += sums[ch] * sums[ch]
+            energy = sums[c] - square_of_sums * inverse_length
+            energies.append(energy)
+            scores.append(numerators[k] / math.sqrt(energy) if energy > 1e-12 else 0.0)
+        if self._count < w:
+            scores = [s if n <= self._count else 0.0 for s, n in zip(scores, self._lengths,
+                                                                    strict=True)]
         self.scores = scores
-        energy_per_sample = energy_k / self.lengths
-        return self._decide(scores, energy_per_sample, t)
+        return self._decide(scores, energies, t)
 
-    def _decide(self, scores: np.ndarray, energy_per_sample: np.ndarray,
+    def _decide(self, scores: list[float], energy: list[float],
                 t: float) -> GestureEvent | None:
         if self._count <= self._hold_until:
             return None
-        order = np.argsort(scores)
-        best, runner = int(order[-1]), int(order[-2]) if len(order) > 1 else -1
-        best_score = float(scores[best])
-        runner_score = float(scores[runner]) if runner >= 0 else 0.0
+        best, best_score, runner_score = 0, -2.0, -2.0
+        for k, score in enumerate(scores):
+            if score > best_score:
+                best, best_score, runner_score = k, score, best_score
+            elif score > runner_score:
+                runner_score = score
+        if len(scores) == 1:
+            runner_score = 0.0
+        energy_per_sample = energy[best] / self._lengths[best]
         qualifies = (
-            best_score >= self.thresholds[best]
+            best_score >= self._thresholds[best]
             and best_score - runner_score >= self.settings.margin
-            and self._low[best] <= energy_per_sample[best] <= self._high[best]
+            and self._low[best] <= energy_per_sample <= self._high[best]
         )
         candidate = self._candidate
         if qualifies and (candidate is None or best_score > candidate[1]):
@@ -164,6 +161,6 @@ class Spotter:
             return None
         k, score, runner_up, t_peak = candidate
         self._candidate = None
-        hold = max(int(round(self.settings.refractory * self.rate_hz)), int(self.lengths[k]))
+        hold = max(int(round(self.settings.refractory * self.rate_hz)), self._lengths[k])
         self._hold_until = self._count + hold
         return GestureEvent(self.names[k], score, runner_up, t_peak)

@@ -30,7 +30,7 @@ class SimDriver(RobotDriver):
         self._omega = 0.0
         self._last_command = 0.0
         self._task: asyncio.Task | None = None
-        self._sim_time = 0.0
+        self._sim_time = time.monotonic()
         self.stopped_at: float | None = None  # monotonic time motion last ended
         self.moving_since: float | None = None
 

@@ -4,11 +4,16 @@ Browsers deliver devicemotion at uneven intervals (and batch them); the recogniz
 templates are defined at a fixed rate. Each incoming sample emits every grid point that
 lies between it and the previous one, linearly interpolated. Across a gap longer than
 max_gap nothing is invented: the grid restarts at the new sample.
+
+Values are plain sequences of floats (a sample's channels): at a handful of channels
+per sample, Python arithmetic is cheaper than numpy's per-call overhead.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from collections.abc import Sequence
+
+Sample = tuple[float, ...]
 
 
 class FixedRateResampler:
@@ -17,29 +22,29 @@ class FixedRateResampler:
         self.channels = channels
         self.max_gap = max_gap
         self._prev_t: float | None = None
-        self._prev: np.ndarray | None = None
+        self._prev: Sample = ()
         self._next_grid_t = 0.0
 
     def reset(self) -> None:
         self._prev_t = None
-        self._prev = None
+        self._prev = ()
 
-    def push(self, t: float, values: np.ndarray) -> list[tuple[float, np.ndarray]]:
+    def push(self, t: float, values: Sequence[float]) -> list[tuple[float, Sample]]:
         """Add a sample at time t (s); return the (time, values) grid points it completes,
         oldest first."""
-        if self._prev_t is None or t - self._prev_t > self.max_gap or t < self._prev_t:
-            self._prev_t = t
-            self._prev = values.copy()
+        current = tuple(values)
+        prev_t = self._prev_t
+        self._prev_t = t
+        prev, self._prev = self._prev, current
+        if prev_t is None or t - prev_t > self.max_gap or t < prev_t:
             self._next_grid_t = t + self.period
-            return [(t, values.copy())]
-        out: list[tuple[float, np.ndarray]] = []
-        prev_t, prev = self._prev_t, self._prev
+            return [(t, current)]
+        out: list[tuple[float, Sample]] = []
         span = t - prev_t
         if span > 0.0:
             while self._next_grid_t <= t + 1e-12:
                 w = (self._next_grid_t - prev_t) / span
-                out.append((self._next_grid_t, prev + w * (values - prev)))
+                out.append((self._next_grid_t,
+                            tuple(a + w * (b - a) for a, b in zip(prev, current, strict=True))))
                 self._next_grid_t += self.period
-        self._prev_t = t
-        self._prev = values.copy()
         return out

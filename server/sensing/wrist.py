@@ -1,9 +1,9 @@
 """Wrist angles relative to a neutral attitude, with hand and per-axis inversion settings.
 
 Roll and pitch are measured from the neutral attitude captured when Teleoperated is
-entered: the current 'up' vector is expressed in a frame in which the neutral 'up' is
-straight up (the smallest rotation that takes one to the other), so a neutral that is
-not flat does not couple roll into pitch. With the right-wrist setting positive roll
+entered, as the watch's own rotations (pitch about its y axis, then roll about its x
+axis) that take the neutral 'up' vector to the current one, so a neutral that is not
+flat does not couple roll into pitch. With the right-wrist setting positive roll
 drives forward and positive pitch turns left; each axis can be inverted on top.
 
 The left-wrist setting mirrors the body, so that the same anatomical motion gives the
@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-
-from server.sensing.attitude import roll_pitch_from_up
 
 Vector3 = tuple[float, float, float]
 
@@ -44,21 +42,32 @@ class WristSettings:
         return -sign if self.invert_pitch else sign
 
 
-def _rotation_taking_to_z(n: Vector3) -> tuple[Vector3, Vector3, Vector3]:
-    """Rows of the smallest rotation matrix taking unit vector n to (0, 0, 1) (Rodrigues)."""
-    nx, ny, nz = n
-    # axis = n x z = (ny, -nx, 0), sin = |axis|, cos = nz
-    c = nz
-    if c < -1.0 + 1e-9:
-        # Upside down neutral: rotate by pi about x.
-        return (1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0)
-    kx, ky = ny, -nx
-    f = 1.0 / (1.0 + c)
-    return (
-        (c + kx * kx * f, kx * ky * f, ky),
-        (kx * ky * f, c + ky * ky * f, -kx),
-        (-ky, kx, c),
-    )
+def _wrap(angle: float) -> float:
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def relative_pitch_roll(neutral: Vector3, up: Vector3) -> tuple[float, float]:
+    """(pitch, roll) of the rotation from neutral to now: pitch p about the watch's y axis,
+    then roll r about its (new) x axis, from the unit 'up' vectors at neutral and now.
+
+    With the watch turned by R = R_y(p) R_x(r) from neutral, up reads u = R^T n. Its x
+    component is n_x cos p - n_z sin p = rho sin(beta - p), which gives p; the remaining
+    rotation about x turns (n_y, m_z) into (u_y, u_z), which gives r. A motion about one
+    watch axis so reads on that axis only, whatever the neutral's tilt.
+    """
+    nx, ny, nz = neutral
+    ux, uy, uz = up
+    rho = math.hypot(nx, nz)
+    if rho < 1e-9:
+        # Neutral on its side (up along y): pitch is unobservable from gravity.
+        return 0.0, _wrap(math.atan2(uy, uz) - math.atan2(ny, nz))
+    beta = math.atan2(nx, nz)
+    a = math.asin(max(-1.0, min(1.0, ux / rho)))
+    first, second = _wrap(beta - a), _wrap(beta - math.pi + a)
+    pitch = first if abs(first) <= abs(second) else second
+    mz = math.sin(pitch) * nx + math.cos(pitch) * nz
+    roll = _wrap(math.atan2(uy, uz) - math.atan2(ny, mz))
+    return pitch, roll
 
 
 class WristAngles:
@@ -66,19 +75,13 @@ class WristAngles:
 
     def __init__(self, settings: WristSettings | None = None) -> None:
         self.settings = settings or WristSettings()
-        self._to_neutral = _rotation_taking_to_z((0.0, 0.0, 1.0))
         self.neutral_up: Vector3 = (0.0, 0.0, 1.0)
 
     def set_neutral(self, up: Vector3) -> None:
         norm = math.sqrt(up[0] ** 2 + up[1] ** 2 + up[2] ** 2)
         self.neutral_up = (up[0] / norm, up[1] / norm, up[2] / norm)
-        self._to_neutral = _rotation_taking_to_z(self.neutral_up)
 
     def relative(self, up: Vector3) -> tuple[float, float]:
         """Control (roll, pitch) in radians: signed per the settings, from neutral."""
-        r0, r1, r2 = self._to_neutral
-        ux = r0[0] * up[0] + r0[1] * up[1] + r0[2] * up[2]
-        uy = r1[0] * up[0] + r1[1] * up[1] + r1[2] * up[2]
-        uz = r2[0] * up[0] + r2[1] * up[1] + r2[2] * up[2]
-        roll, pitch = roll_pitch_from_up(ux, uy, uz)
+        pitch, roll = relative_pitch_roll(self.neutral_up, up)
         return roll * self.settings.roll_sign, pitch * self.settings.pitch_sign

@@ -1,0 +1,38 @@
+"""Real Chromium (Debian's package) driven by Playwright, against a real server.
+
+Never skipped: without Chromium the suite fails and says how to install it
+(`make test` installs it when it runs as root).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import sync_playwright
+
+from tests.support.server import ServerProcess
+
+CHROMIUM = Path(os.environ.get("WRISTPILOT_CHROMIUM", "/usr/bin/chromium"))
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--no-first-run", "--disable-sync",
+        "--disable-dev-shm-usage"]
+
+
+@pytest.fixture(scope="session")
+def browser():
+    if not CHROMIUM.exists():
+        pytest.fail(f"Chromium is missing at {CHROMIUM}: sudo apt-get update && "
+                    "sudo apt-get install -y chromium (or run `make test` as root)")
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        yield browser
+        browser.close()
+
+
+@pytest.fixture
+def server(tmp_path):
+    process = ServerProcess(tmp_path / "data").start()
+    yield process
+    process.stop()

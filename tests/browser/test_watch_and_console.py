@@ -1,0 +1,113 @@
+"""The watch page and the console in real Chromium: pair, Start, synthetic devicemotion
+for a Circle and a tilt; the robot moves on the console and the watch vibrated."""
+
+from __future__ import annotations
+
+import math
+
+from tests.support.server import ADMIN_TOKEN
+from tests.support.streams import drive_stream
+
+RECORD_VIBRATE = """
+window.__vibrations = [];
+navigator.vibrate = function (pattern) { window.__vibrations.push(pattern); return true; };
+"""
+
+# Dispatches W3C devicemotion events from (ax, ay, az, gx, gy, gz) rows at the given
+# period: rotationRate in deg/s with alpha about z, beta about x, gamma about y.
+PLAY_MOTION = """
+([rows, periodMs]) => new Promise((resolve) => {
+  const deg = 180 / Math.PI;
+  let i = 0;
+  const timer = setInterval(() => {
+    if (i >= rows.length) { clearInterval(timer); resolve(i); return; }
+    const [ax, ay, az, gx, gy, gz] = rows[i++];
+    window.dispatchEvent(new DeviceMotionEvent('devicemotion', {
+      accelerationIncludingGravity: {x: ax, y: ay, z: az},
+      acceleration: {x: 0, y: 0, z: 0},
+      rotationRate: {alpha: gz * deg, beta: gx * deg, gamma: gy * deg},
+      interval: periodMs}));
+  }, periodMs);
+})
+"""
+
+
+def _console(browser, server):
+    page = browser.new_page(viewport={"width": 1024, "height": 768})
+    page.goto(f"{server.base_url}/console/")
+    page.fill("#admin-token", ADMIN_TOKEN)
+    page.click("#sign-in")
+    page.wait_for_selector("#live[data-state='live']", timeout=10000)
+    return page
+
+
+def _pose(page) -> tuple[float, float]:
+    x = float(page.text_content("#pose [data-role='x']").replace("\u2212", "-"))
+    y = float(page.text_content("#pose [data-role='y']").replace("\u2212", "-"))
+    return x, y
+
+
+def test_drive_from_the_watch_page_seen_on_the_console(browser, server):
+    console = _console(browser, server)
+    assert console.text_content("#mode").strip() == "Autonomous"
+    code = console.text_content("#pairing-code").strip()
+    assert code == server.pairing_code()
+
+    context = browser.new_context(viewport={"width": 360, "height": 360})
+    context.add_init_script(RECORD_VIBRATE)
+    watch = context.new_page()
+    watch.goto(f"{server.base_url}/watch/")
+    watch.fill("#code", code)
+    watch.click("#pair")
+    watch.wait_for_selector("#start", state="visible", timeout=10000)
+    watch.click("#start")
+    watch.wait_for_selector("#conn[data-state='connected']", timeout=10000)
+    # Connected; stale until samples flow.
+    console.wait_for_selector("#watch:not([data-state='disconnected'])", timeout=10000)
+
+    samples, _ = drive_stream(roll_angle=math.radians(30.0), hold=2.0)
+    before = _pose(console)
+    watch.evaluate(PLAY_MOTION, [samples.round(5).tolist(), 20])
+
+    assert watch.text_content("#mode").strip() == "Teleoperated"
+    assert watch.text_content("#gesture").strip().lower() == "circle"
+    vibrations = watch.evaluate("window.__vibrations")
+    assert [80] in vibrations, vibrations
+    # The console shows the robot having driven forward.
+    console.wait_for_function(
+        "() => parseFloat(document.querySelector(\"#pose [data-role='x']\").textContent"
+        ".replace('\u2212', '-')) > 0.3", timeout=5000)
+    after = _pose(console)
+    assert after[0] - before[0] > 0.3
+    assert console.text_content("#mode").strip() == "Teleoperated"
+    assert server.rig()["pose"]["x"] > 0.3
+    # The stream stops: the watch and the console say stale, the robot stops.
+    console.wait_for_selector("#watch[data-state='stale']", timeout=5000)
+    watch.wait_for_selector("#stale:not([hidden])", timeout=5000)
+    assert server.wait_for(lambda s: s["v"] == 0.0, 3.0)["v"] == 0.0
+    context.close()
+    console.close()
+
+
+def test_console_estop_stops_and_blocks_teleoperation(browser, server):
+    console = _console(browser, server)
+    console.click("#estop")
+    console.wait_for_selector("#estop-banner:not([hidden])", timeout=5000)
+    assert server.rig()["estop"] is True
+    assert console.text_content("#estop").strip() == "Release E-STOP"
+    console.click("#estop")
+    console.wait_for_function("() => document.querySelector('#estop').textContent.trim()"
+                              " === 'E-STOP'", timeout=5000)
+    assert server.rig()["estop"] is False
+    console.close()
+
+
+def test_watch_page_rejects_a_wrong_code_plainly(browser, server):
+    page = browser.new_page(viewport={"width": 360, "height": 360})
+    page.goto(f"{server.base_url}/watch/")
+    wrong = f"{(int(server.pairing_code()) + 1) % 1000000:06d}"
+    page.fill("#code", wrong)
+    page.click("#pair")
+    page.wait_for_function("() => document.querySelector('#message').textContent"
+                           ".includes('wrong or expired')", timeout=5000)
+    page.close()
