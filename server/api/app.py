@@ -48,7 +48,9 @@ def create_app(config: ServerConfig) -> FastAPI:
                 await rig.close()
             engine.dispose()
 
-    app = FastAPI(title="WristPilot", version=__version__, lifespan=lifespan)
+    # No /docs or /redoc: their pages load scripts from a CDN, and labs are offline.
+    app = FastAPI(title="WristPilot", version=__version__, lifespan=lifespan,
+                  docs_url=None, redoc_url=None)
     app.state.wristpilot = state
     # Tokens travel in headers, never cookies, so any origin may call the API: a packaged
     # Tizen app runs from its own origin.

@@ -54,7 +54,7 @@ async def console_socket(websocket: WebSocket, rig_name: str) -> None:
                 await websocket.send_json(getter.result())
             else:
                 getter.cancel()
-    except (WebSocketDisconnect, RuntimeError):
+    except (WebSocketDisconnect, RuntimeError, OSError):  # the console went away
         pass
     finally:
         rig.unsubscribe(queue)

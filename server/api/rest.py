@@ -15,7 +15,7 @@ from server.api.auth import require_admin
 from server.api.state import AppState
 from server.control.controller import ControllerSettings
 from server.control.mapping import MappingSettings
-from server.control.modes import Mode
+from server.control.modes import DEFAULT_GESTURE_ACTIONS, Action, Mode
 from server.control.rig import Rig
 from server.sensing.wrist import WristSettings
 
@@ -71,6 +71,10 @@ class RigSettings(BaseModel):
     max_linear_accel: float = Field(gt=0.0, le=10.0)
     max_angular_accel: float = Field(gt=0.0, le=30.0)
     dead_man_timeout: float = Field(ge=0.1, le=2.0)
+    gesture_actions: dict[str, Action] = Field(
+        default_factory=lambda: dict(DEFAULT_GESTURE_ACTIONS),
+        description="what each recognised gesture does: toggle_mode, teleoperate, "
+                    "autonomous or none")
 
 
 def settings_of(rig: Rig) -> RigSettings:
@@ -81,7 +85,8 @@ def settings_of(rig: Rig) -> RigSettings:
                        max_linear=s.max_linear, max_angular=s.max_angular,
                        max_linear_accel=s.mapping.max_linear_accel,
                        max_angular_accel=s.mapping.max_angular_accel,
-                       dead_man_timeout=s.safety.timeout)
+                       dead_man_timeout=s.safety.timeout,
+                       gesture_actions=dict(rig.controller.modes.actions))
 
 
 @router.get("/health")
@@ -158,7 +163,13 @@ async def put_settings(body: RigSettings, rig: Annotated[Rig, Depends(get_rig)])
         wrist=WristSettings(hand=body.hand, invert_roll=body.invert_roll,
                             invert_pitch=body.invert_pitch),
         max_linear=body.max_linear, max_angular=body.max_angular)
+    known = {t.name for t in rig.templates_for(body.hand)}
+    unknown = sorted(set(body.gesture_actions) - known)
+    if unknown:
+        raise HTTPException(422, detail=f"gesture_actions.{unknown[0]}: no such gesture; "
+                                        f"known: {', '.join(sorted(known))}")
     rig.controller.apply_settings(settings)
+    rig.controller.modes.actions = {**rig.controller.modes.actions, **body.gesture_actions}
     return settings_of(rig)
 
 

@@ -101,7 +101,7 @@ async def watch_socket(websocket: WebSocket) -> None:
         await send({"type": "welcome", "protocol": PROTOCOL_VERSION, "rig": rig.name,
                     "mode": str(rig.controller.mode)})
         await _serve(websocket, send, rig, session)
-    except WebSocketDisconnect:
+    except (WebSocketDisconnect, RuntimeError, OSError):  # the watch went away
         pass
     finally:
         rig.detach_watch(session)

@@ -261,7 +261,7 @@ class Rig:
             frame = {"type": "state", "mode": state["mode"], "v": state["v"],
                      "omega": state["omega"], "stale": state["stale"],
                      "estop": state["estop"], "armed": state["armed"]}
-            self._spawn(self.watch.send(frame))
+            self._spawn(self._send_quietly(self.watch.send, frame))
 
     def subscribe(self) -> asyncio.Queue:
         queue: asyncio.Queue = asyncio.Queue(maxsize=64)
@@ -278,6 +278,12 @@ class Rig:
                 with contextlib.suppress(asyncio.QueueEmpty):
                     queue.get_nowait()
             queue.put_nowait(message)
+
+    @staticmethod
+    async def _send_quietly(send: Sender, frame: dict) -> None:
+        """State frames are best effort: a watch that just went away is not an error."""
+        with contextlib.suppress(Exception):
+            await send(frame)
 
     def _spawn(self, coroutine: Awaitable[None]) -> None:
         task = asyncio.ensure_future(coroutine)

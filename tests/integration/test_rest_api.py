@@ -114,6 +114,20 @@ def test_settings_round_trip_and_validation(server):
         assert band.status_code == 422 and "dead_band" in band.json()["detail"]
         bad_hand = c.put("/api/rigs/sim/settings", json={**settings, "hand": "both"})
         assert bad_hand.status_code == 422 and "hand" in bad_hand.json()["detail"]
+        assert settings["gesture_actions"]["circle"] == "toggle_mode"
+        remapped = c.put("/api/rigs/sim/settings", json={
+            **settings, "gesture_actions": {"up": "teleoperate", "down": "autonomous"}})
+        assert remapped.status_code == 200
+        assert remapped.json()["gesture_actions"] == {
+            "circle": "toggle_mode", "up": "teleoperate", "down": "autonomous",
+            "left": "none", "right": "none"}
+        unknown = c.put("/api/rigs/sim/settings", json={
+            **settings, "gesture_actions": {"wave": "teleoperate"}})
+        assert unknown.status_code == 422
+        assert unknown.json()["detail"].startswith("gesture_actions.wave")
+        bad_action = c.put("/api/rigs/sim/settings", json={
+            **settings, "gesture_actions": {"up": "fly"}})
+        assert bad_action.status_code == 422 and "gesture_actions" in bad_action.json()["detail"]
 
 
 def test_openapi_schema_is_served(server):
