@@ -14,6 +14,7 @@ import asyncio
 import json
 import math
 import os
+import socket
 import subprocess
 import sys
 import tempfile
@@ -61,7 +62,6 @@ async def watch_client(base: str, ws_url: str) -> dict[int, float]:
                 await asyncio.sleep(0.04)
             await http.post("/api/rigs/sim/mode", json={"mode": "teleoperated"},
                             headers={"Authorization": f"Bearer {ADMIN}"})
-            warmup = seq
             for _ in range(15):
                 await batch(0.0)
                 await asyncio.sleep(0.04)
@@ -89,8 +89,6 @@ def main() -> None:
     config.database_url = default_url(data)
     upgrade(config.database_url)
     app = create_app(config)
-    import socket
-
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]

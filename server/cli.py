@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 import zipfile
@@ -72,7 +73,7 @@ def db_upgrade(args: argparse.Namespace) -> int:
 def serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    from server.api.app import create_app
+    from server.api.app import RobotFirstServer, create_app
     from server.api.pairing import new_code
     from server.api.tls import ensure_self_signed, lan_address
     from server.robots.factory import make_driver
@@ -83,6 +84,10 @@ def serve(args: argparse.Namespace) -> int:
         make_driver(args.robot)
     except ValueError as exc:
         print(f"wristpilot: {exc}", file=sys.stderr)
+        return 2
+    if args.course:
+        print(f"wristpilot: --course {args.course}: courses are not available yet",
+              file=sys.stderr)
         return 2
     if bool(args.cert) != bool(args.key):
         print("wristpilot: --cert and --key go together", file=sys.stderr)
@@ -131,8 +136,15 @@ def serve(args: argparse.Namespace) -> int:
         print("\nScan to open the watch page:")
         segno.make(watch_url, error="m").terminal(compact=True)
     print(flush=True)
-    uvicorn.run(create_app(config), host=args.host, port=args.port, ws_max_size=1 << 20,
-                log_level="info", **ssl)
+    app = create_app(config)
+    # A connection that will not close must not hold shut-down: the robots are already
+    # stopped by then (RobotFirstServer), and the rest is cleanup.
+    server = RobotFirstServer(uvicorn.Config(app, host=args.host, port=args.port,
+                                             ws_max_size=1 << 20, log_level="info",
+                                             timeout_graceful_shutdown=3, **ssl), app)
+    # uvicorn re-raises the captured Ctrl-C once it has shut down cleanly.
+    with contextlib.suppress(KeyboardInterrupt):
+        server.run()
     return 0
 
 

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from contextlib import asynccontextmanager
 from pathlib import Path
 
+import uvicorn
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
@@ -25,6 +27,31 @@ log = logging.getLogger(__name__)
 ROOT = Path(__file__).resolve().parents[2]
 WATCH_APP = ROOT / "watch_app"
 WEB = ROOT / "web"
+
+
+class RobotFirstServer(uvicorn.Server):
+    """uvicorn, except that Ctrl-C (or SIGTERM) stops every robot before anything else:
+    uvicorn would otherwise keep serving open sockets, a driving watch's among them,
+    while it waits for connections to close."""
+
+    def __init__(self, config: uvicorn.Config, app: FastAPI) -> None:
+        super().__init__(config)
+        self.wristpilot: AppState = app.state.wristpilot
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    async def serve(self, sockets=None) -> None:  # noqa: ANN001
+        self._loop = asyncio.get_running_loop()
+        await super().serve(sockets)
+
+    async def _stop_robots(self) -> None:
+        for rig in self.wristpilot.rigs.values():
+            await rig.set_estop(True)
+            log.info("rig %s: robot stopped for shutdown", rig.name)
+
+    def handle_exit(self, sig: int, frame) -> None:  # noqa: ANN001
+        if self._loop is not None and not self.should_exit:
+            self._loop.call_soon_threadsafe(lambda: asyncio.ensure_future(self._stop_robots()))
+        super().handle_exit(sig, frame)
 
 
 def create_app(config: ServerConfig) -> FastAPI:

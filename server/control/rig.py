@@ -50,7 +50,6 @@ class WatchSession:
     pipeline: SamplePipeline
     last_seq: int = 0
     lost_batches: int = 0
-    last_device_t: float = float("-inf")
 
 
 @dataclass
@@ -150,7 +149,6 @@ class Rig:
                     event.gesture, session.clock.to_server(event.t), now)
                 if transition is not None:
                     transitions.append((transition, event.score))
-        session.last_device_t = newest
         self.controller.on_attitude(session.clock.to_server(newest), pipeline.up,
                                     pipeline.angular_rate, now)
         for transition, score in transitions:

@@ -87,8 +87,13 @@ def test_ctrl_c_stops_a_moving_robot_and_exits_cleanly(tmp_path):
         code = asyncio.run(drive_then_interrupt())
     except Exception:
         code = server.stop()
-    assert code == 0, server.log()
-    assert "Application shutdown complete" in server.log()
+    log = server.log()
+    assert code == 0, log
+    assert "Application shutdown complete" in log
+    # The robot is stopped first, before the server waits for sockets or shuts down.
+    stopped = log.index("rig sim: robot stopped for shutdown")
+    assert stopped < log.index("Waiting for application shutdown")
+    assert stopped < log.index("watch 1 disconnected")
 
 
 def test_unknown_robot_is_a_clear_error(tmp_path):

@@ -62,8 +62,9 @@ class ServerProcess:
             if self.process.poll() is not None:
                 raise RuntimeError(f"server exited early:\n{self.log()}")
             try:
-                if self.client().get("/api/health").status_code == 200:
-                    return self
+                with self.client() as client:
+                    if client.get("/api/health").status_code == 200:
+                        return self
             except httpx.HTTPError:
                 pass
             time.sleep(0.1)
