@@ -48,6 +48,19 @@ def build_parser() -> argparse.ArgumentParser:
     up = db_sub.add_parser("upgrade", help="apply pending migrations")
     up.add_argument("--data-dir", type=Path, default=default_data_dir())
     up.add_argument("--database-url", default=env("DATABASE_URL"))
+    gestures = sub.add_parser("gestures", help="gesture recognition tools")
+    gestures_sub = gestures.add_subparsers(dest="gestures_command", required=True)
+    ev = gestures_sub.add_parser(
+        "eval", help="evaluate a recognition method on labelled examples",
+        description="Inputs: UCR/UEA TSV axis files (comma-separated for a multi-axis "
+                    "dataset, rows aligned), or one WristPilot recordings CSV.")
+    ev.add_argument("--train", required=True, help="X.tsv[,Y.tsv,Z.tsv] or recordings.csv")
+    split = ev.add_mutually_exclusive_group(required=True)
+    split.add_argument("--test", help="held-out examples, same format as --train")
+    split.add_argument("--folds", type=int, help="stratified K-fold cross-validation")
+    ev.add_argument("--seed", type=int, default=0, help="seed of the folds")
+    ev.add_argument("--method", default="paper", help="paper (the original) or best")
+    ev.add_argument("--json", type=Path, help="also write the results as JSON here")
     pkg = sub.add_parser("watch-package", help="write an unsigned Tizen .wgt of the watch app")
     pkg.add_argument("--server-url", required=True,
                      help="the server the watch app connects to, e.g. https://192.168.1.20:8443")
@@ -171,12 +184,55 @@ def watch_package(args: argparse.Namespace) -> int:
     return 0
 
 
+def gestures_eval(args: argparse.Namespace) -> int:
+    import json
+
+    from server.recognition.datasets import DatasetError, read_examples
+    from server.recognition.evaluation import cross_validate, evaluate
+
+    try:
+        train = read_examples(args.train)
+        test = read_examples(args.test) if args.test else None
+        if test is not None and test.channels != train.channels:
+            raise DatasetError(f"--test has {test.channels} channels, --train "
+                               f"{train.channels}")
+        if test is not None:
+            result = evaluate(args.method, train.examples, train.labels, test.examples,
+                              test.labels)
+        else:
+            result = cross_validate(args.method, train.examples, train.labels, args.folds,
+                                    args.seed)
+    except (DatasetError, ValueError) as exc:
+        print(f"wristpilot: {exc}", file=sys.stderr)
+        return 2
+    split = f"test {result['n_test']} examples" if test else \
+        f"{result['folds']}-fold cross-validation (seed {result['seed']})"
+    print(f"method {result['method']}: train {len(train)} examples, {split}, "
+          f"{train.channels} channel(s)")
+    print(f"accuracy {result['accuracy'] * 100:.1f} %   decision "
+          f"{result['decision_us']:.0f} us per example")
+    print(f"\n{'class':>10} {'precision':>10} {'recall':>8} {'support':>8}")
+    for label in result["labels"]:
+        c = result["per_class"][label]
+        print(f"{label:>10} {c['precision']:>10.3f} {c['recall']:>8.3f} {c['support']:>8d}")
+    width = max(5, *(len(label) for label in result["labels"])) + 1
+    print("\nconfusion (rows: true, columns: predicted)")
+    print(" " * width + "".join(f"{label:>{width}}" for label in result["labels"]))
+    for label, row in zip(result["labels"], result["confusion"], strict=True):
+        print(f"{label:>{width}}" + "".join(f"{v:>{width}d}" for v in row))
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=1) + "\n")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "serve":
         return serve(args)
     if args.command == "db":
         return db_upgrade(args)
+    if args.command == "gestures":
+        return gestures_eval(args)
     if args.command == "watch-package":
         return watch_package(args)
     return 2

@@ -1,0 +1,176 @@
+"""Evaluation of gesture classification methods on labelled examples.
+
+A method is a classifier with fit(examples, labels) and predict(examples); examples are
+(length, channels) arrays of any length. `paper` is the original method: one template
+per class, built by aligning and averaging the class's examples (template.py), and a
+test example goes to the class whose template correlates best with it over a range of
+lags. evaluate() gives accuracy, per-class precision and recall, the confusion matrix and
+the mean decision time per example; stratified_folds() splits for cross-validation.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+import numpy as np
+
+from server.recognition.template import best_lag, build_template
+
+
+class Classifier(Protocol):
+    name: str
+
+    def fit(self, examples: Sequence[np.ndarray], labels: Sequence[str]) -> None: ...
+
+    def predict(self, examples: Sequence[np.ndarray]) -> list[str]: ...
+
+
+def resample_length(example: np.ndarray, length: int) -> np.ndarray:
+    """Linear resampling of a (samples, channels) example to `length` samples."""
+    example = np.asarray(example, dtype=float).reshape(len(example), -1)
+    if len(example) == length:
+        return example
+    source = np.linspace(0.0, 1.0, len(example))
+    target = np.linspace(0.0, 1.0, length)
+    return np.column_stack([np.interp(target, source, example[:, c])
+                            for c in range(example.shape[1])])
+
+
+class TemplateClassifier:
+    """The original method as a classifier: one aligned-average template per class."""
+
+    name = "paper"
+
+    def __init__(self, max_lag_fraction: float = 0.15) -> None:
+        self.max_lag_fraction = max_lag_fraction
+        self.length = 0
+        self.templates: dict[str, np.ndarray] = {}
+
+    def fit(self, examples: Sequence[np.ndarray], labels: Sequence[str]) -> None:
+        self.length = int(np.median([len(e) for e in examples]))
+        resampled = [resample_length(e, self.length) for e in examples]
+        self.templates = {}
+        for label in sorted(set(labels)):
+            epochs = [e for e, lab in zip(resampled, labels, strict=True) if lab == label]
+            # With every lag within +-15 % the aligned epochs overlap by 70 %: the build
+            # cannot fail for lack of a common span.
+            template = build_template(label, epochs, rate_hz=1.0, threshold=0.0,
+                                      max_lag_fraction=self.max_lag_fraction)
+            self.templates[label] = template.signal
+
+    def score(self, example: np.ndarray) -> dict[str, float]:
+        example = resample_length(example, self.length)
+        scores = {}
+        for label, template in self.templates.items():
+            max_lag = max(1, int(self.max_lag_fraction * len(template)))
+            min_overlap = max(2, int(0.7 * min(len(template), len(example))))
+            scores[label] = best_lag(example, template, max_lag, min_overlap)[1]
+        return scores
+
+    def predict(self, examples: Sequence[np.ndarray]) -> list[str]:
+        out = []
+        for example in examples:
+            scores = self.score(example)
+            out.append(max(scores, key=scores.__getitem__))
+        return out
+
+
+METHODS: dict[str, Callable[[], Classifier]] = {"paper": TemplateClassifier}
+
+
+def make_classifier(method: str) -> Classifier:
+    if method not in METHODS:
+        raise ValueError(f"--method {method!r}: known methods are {', '.join(METHODS)}")
+    return METHODS[method]()
+
+
+def stratified_folds(labels: Sequence[str], folds: int, seed: int = 0) -> list[np.ndarray]:
+    """Test indices of each fold; every class is dealt out evenly across the folds."""
+    if folds < 2:
+        raise ValueError("--folds must be at least 2")
+    counts = {label: labels.count(label) for label in set(labels)}
+    if min(counts.values()) < folds:
+        scarce = min(counts, key=counts.__getitem__)
+        raise ValueError(f"--folds {folds}: class {scarce} has only {counts[scarce]} examples")
+    rng = np.random.default_rng(seed)
+    assignment = np.empty(len(labels), dtype=int)
+    labels_arr = np.array(labels)
+    for label in sorted(counts):
+        members = np.nonzero(labels_arr == label)[0]
+        rng.shuffle(members)
+        start = rng.integers(folds)
+        assignment[members] = (np.arange(len(members)) + start) % folds
+    return [np.nonzero(assignment == k)[0] for k in range(folds)]
+
+
+def report(true: Sequence[str], predicted: Sequence[str], method: str, n_train: int,
+           decision_seconds: float) -> dict:
+    labels = sorted(set(true) | set(predicted), key=_natural)
+    index = {label: i for i, label in enumerate(labels)}
+    confusion = np.zeros((len(labels), len(labels)), dtype=int)
+    for t, p in zip(true, predicted, strict=True):
+        confusion[index[t], index[p]] += 1
+    per_class = {}
+    for label, i in index.items():
+        tp = int(confusion[i, i])
+        predicted_as = int(confusion[:, i].sum())
+        actual = int(confusion[i, :].sum())
+        per_class[label] = {
+            "precision": tp / predicted_as if predicted_as else 0.0,
+            "recall": tp / actual if actual else 0.0,
+            "support": actual,
+        }
+    return {
+        "method": method,
+        "accuracy": float(np.trace(confusion) / max(1, confusion.sum())),
+        "labels": labels,
+        "confusion": confusion.tolist(),
+        "per_class": per_class,
+        "n_train": n_train,
+        "n_test": len(true),
+        "decision_us": decision_seconds / max(1, len(true)) * 1e6,
+    }
+
+
+def _natural(label: str) -> tuple:
+    return (0, float(label), label) if _is_number(label) else (1, 0.0, label)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def evaluate(method: str, train_x: Sequence[np.ndarray], train_y: Sequence[str],
+             test_x: Sequence[np.ndarray], test_y: Sequence[str]) -> dict:
+    classifier = make_classifier(method)
+    classifier.fit(train_x, train_y)
+    start = time.perf_counter()
+    predicted = classifier.predict(test_x)
+    elapsed = time.perf_counter() - start
+    return report(list(test_y), predicted, method, len(train_y), elapsed)
+
+
+def cross_validate(method: str, examples: Sequence[np.ndarray], labels: Sequence[str],
+                   folds: int, seed: int = 0) -> dict:
+    true, predicted, elapsed, n_train = [], [], 0.0, 0
+    for test_index in stratified_folds(list(labels), folds, seed):
+        test = set(test_index.tolist())
+        train_x = [e for i, e in enumerate(examples) if i not in test]
+        train_y = [lab for i, lab in enumerate(labels) if i not in test]
+        classifier = make_classifier(method)
+        classifier.fit(train_x, train_y)
+        start = time.perf_counter()
+        predicted += classifier.predict([examples[i] for i in test_index])
+        elapsed += time.perf_counter() - start
+        true += [labels[i] for i in test_index]
+        n_train += len(train_y)
+    result = report(true, predicted, method, round(n_train / folds), elapsed)
+    result["folds"] = folds
+    result["seed"] = seed
+    return result

@@ -1,0 +1,98 @@
+"""Reading labelled examples: UCR TSV axis files and WristPilot recording CSVs, and the
+clear errors bad files get."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from server.recognition.datasets import DatasetError, read_examples, read_recordings_csv
+
+
+def write(path, text: str):
+    path.write_text(text)
+    return path
+
+
+def test_ucr_axis_files_become_multichannel_examples_without_padding(tmp_path):
+    x = write(tmp_path / "X.tsv", "1\t0.1\t0.2\t0.3\tNaN\n2\t1.0\t2.0\t3.0\t4.0\n")
+    y = write(tmp_path / "Y.tsv", "1\t-0.1\t-0.2\t-0.3\tNaN\n2\t5.0\t6.0\t7.0\t8.0\n")
+    data = read_examples(f"{x},{y}")
+    assert data.labels == ["1", "2"]
+    assert data.channels == 2
+    np.testing.assert_allclose(data.examples[0], [[0.1, -0.1], [0.2, -0.2], [0.3, -0.3]])
+    assert data.examples[1].shape == (4, 2)
+
+
+def test_the_shared_archive_files_read(tmp_path):
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ucr"
+    data = read_examples(str(root / "GesturePebbleZ1" / "GesturePebbleZ1_TRAIN.tsv"))
+    assert len(data) == 132
+    assert sorted(set(data.labels)) == ["1", "2", "3", "4", "5", "6"]
+    assert all(np.isfinite(e).all() and len(e) > 10 for e in data.examples)
+
+
+@pytest.mark.parametrize(("x_text", "y_text", "message"), [
+    ("1\t0.1\t0.2\n2\t0.3\t0.4\n", "1\t0.1\t0.2\n", "1 examples, but .* has 2"),
+    ("1\t0.1\t0.2\n2\t0.3\t0.4\n", "1\t0.1\t0.2\n3\t0.3\t0.4\n", "label 3 where"),
+])
+def test_axis_files_that_do_not_align_are_refused(tmp_path, x_text, y_text, message):
+    x = write(tmp_path / "X.tsv", x_text)
+    y = write(tmp_path / "Y.tsv", y_text)
+    with pytest.raises(DatasetError, match=message):
+        read_examples(f"{x},{y}")
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("1\t0.1\tNaN\t0.3\n", "NaN or infinity inside the series"),
+    ("1\t0.1\tabc\n", ":1: not a number"),
+    ("1\t0.5\n", "a label and at least two values"),
+    ("", "no examples"),
+])
+def test_bad_ucr_files_name_the_problem(tmp_path, text, message):
+    path = write(tmp_path / "bad.tsv", text)
+    with pytest.raises(DatasetError, match=message):
+        read_examples(str(path))
+
+
+def test_missing_file_is_a_clear_error(tmp_path):
+    with pytest.raises(DatasetError, match="cannot read"):
+        read_examples(str(tmp_path / "nope.tsv"))
+
+
+HEADER = "example,label,t_ms,ax,ay,az,gx,gy,gz\n"
+
+
+def csv_rows(example: str, label: str, n: int, t0: float = 0.0, step: float = 17.0) -> str:
+    return "".join(f"{example},{label},{t0 + step * i},{i},0,9.8,0,0,{0.1 * i}\n"
+                   for i in range(n))
+
+
+def test_recordings_csv_groups_examples_and_resamples_to_50_hz(tmp_path):
+    path = write(tmp_path / "rec.csv", HEADER + csv_rows("a", "circle", 30)
+                 + csv_rows("b", "up", 20, t0=5000.0))
+    data = read_recordings_csv(path)
+    assert data.labels == ["circle", "up"]
+    assert data.channels == 6
+    # 29 intervals of 17 ms = 493 ms -> 25 grid samples at 20 ms (plus the first).
+    assert len(data.examples[0]) == 25
+    # Linear ramps stay linear on the grid: ax went up by 1 per 17 ms.
+    np.testing.assert_allclose(np.diff(data.examples[0][:, 0]), 20.0 / 17.0, atol=1e-9)
+
+
+@pytest.mark.parametrize(("body", "message"), [
+    ("example,label,t_ms,ax,ay,az\n1,up,0,0,0,9.8\n", "missing column(s) gx, gy, gz"),
+    (HEADER + "1,up,0,0,0,NaN,0,0,0\n", ":2: NaN or infinity"),
+    (HEADER + "1,up,0,0,0,x,0,0,0\n", ":2: t_ms and the six channels must be numbers"),
+    (HEADER + "1,up,0,0,0,9.8,0,0,0\n1,down,20,0,0,9.8,0,0,0\n", "has two labels"),
+    (HEADER + "1,up,40,0,0,9.8,0,0,0\n1,up,20,0,0,9.8,0,0,0\n", "t_ms goes backwards"),
+    (HEADER + "1,up,0,0,0,9.8,0,0,0\n", "only 1 samples"),
+    (HEADER, "no samples"),
+    ("", "empty file"),
+])
+def test_bad_recording_csv_names_the_problem(tmp_path, body, message):
+    path = write(tmp_path / "bad.csv", body)
+    with pytest.raises(DatasetError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        read_recordings_csv(path)
