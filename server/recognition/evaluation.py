@@ -38,6 +38,13 @@ def resample_length(example: np.ndarray, length: int) -> np.ndarray:
                             for c in range(example.shape[1])])
 
 
+def z_normalise(example: np.ndarray) -> np.ndarray:
+    """Each channel to zero mean and unit standard deviation (flat channels to zero)."""
+    centred = example - example.mean(axis=0)
+    spread = centred.std(axis=0)
+    return centred / np.where(spread > 1e-12, spread, 1.0)
+
+
 class TemplateClassifier:
     """The original method as a classifier: one aligned-average template per class."""
 
@@ -50,7 +57,9 @@ class TemplateClassifier:
 
     def fit(self, examples: Sequence[np.ndarray], labels: Sequence[str]) -> None:
         self.length = int(np.median([len(e) for e in examples]))
-        resampled = [resample_length(e, self.length) for e in examples]
+        # Each example normalised first: the correlation ignores scale, and a template
+        # should not lean towards the most vigorous performers.
+        resampled = [z_normalise(resample_length(e, self.length)) for e in examples]
         self.templates = {}
         for label in sorted(set(labels)):
             epochs = [e for e, lab in zip(resampled, labels, strict=True) if lab == label]
@@ -64,7 +73,10 @@ class TemplateClassifier:
         example = resample_length(example, self.length)
         scores = {}
         for label, template in self.templates.items():
-            max_lag = max(1, int(self.max_lag_fraction * len(template)))
+            # The template is the epochs' common span, shorter than an example: lags
+            # reach across the difference, then the same +-15 % either side.
+            max_lag = max(1, int(self.max_lag_fraction * len(template))) + \
+                abs(len(example) - len(template))
             min_overlap = max(2, int(0.7 * min(len(template), len(example))))
             scores[label] = best_lag(example, template, max_lag, min_overlap)[1]
         return scores
