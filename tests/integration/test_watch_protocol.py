@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import json
 import math
+import time
 
 import pytest
 from websockets.asyncio.client import connect
@@ -201,3 +202,32 @@ def test_a_flood_of_frames_is_rate_limited_and_the_socket_survives(server):
     limited, pong = asyncio.run(scenario())
     assert limited is not None and "frames per second" in limited["detail"]
     assert pong is not None
+
+
+def test_samples_queued_behind_a_network_stall_never_move_the_robot(server):
+    """A stalled network delivers a second of rolled samples at once: the old ones are
+    not acted on, the dead man tripped meanwhile, and motion waits for neutral."""
+    token = server.pair()
+
+    async def scenario() -> tuple[dict, dict, dict]:
+        async with WatchClient(server.ws_url, token) as watch:
+            await _arm(watch, server)
+            before = await asyncio.to_thread(server.rig)
+            start = time.monotonic()
+            queued = []
+            while time.monotonic() - start < 1.2:  # the watch keeps sampling, nothing arrives
+                t_ms = time.monotonic() * 1000.0
+                queued.append([[t_ms, *ROLLED], [t_ms + 10.0, *ROLLED]])
+                await asyncio.sleep(0.04)
+            during = await asyncio.to_thread(server.rig)
+            for rows in queued:  # the burst, in order, with the original stamps
+                await watch.send_samples(rows)
+            await asyncio.sleep(0.3)
+            after = await asyncio.to_thread(server.rig)
+            return before, during, after
+
+    before, during, after = asyncio.run(scenario())
+    assert during["stale"] is True and during["v"] == 0.0
+    assert after["v"] == 0.0 and after["omega"] == 0.0
+    assert after["armed"] is False  # waiting for the wrist to come back to neutral
+    assert after["pose"] == before["pose"]
