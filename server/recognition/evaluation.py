@@ -1,95 +1,23 @@
 """Evaluation of gesture classification methods on labelled examples.
 
-A method is a classifier with fit(examples, labels) and predict(examples); examples are
-(length, channels) arrays of any length. `paper` is the original method: one template
-per class, built by aligning and averaging the class's examples (template.py), and a
-test example goes to the class whose template correlates best with it over a range of
-lags. evaluate() gives accuracy, per-class precision and recall, the confusion matrix and
-the mean decision time per example; stratified_folds() splits for cross-validation.
+A method is a classifier (classifiers.py) with fit(examples, labels) and
+predict(examples); examples are (length, channels) arrays of any length. `paper` is the
+original method, `best` the stronger one. evaluate() gives accuracy, per-class precision
+and recall, the confusion matrix and the mean decision time per example;
+stratified_folds() splits for cross-validation.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from typing import Protocol
 
 import numpy as np
 
-from server.recognition.template import best_lag, build_template
+from server.recognition.classifiers import Classifier, TemplateClassifier, TwoViewMiniRocket
 
-
-class Classifier(Protocol):
-    name: str
-
-    def fit(self, examples: Sequence[np.ndarray], labels: Sequence[str]) -> None: ...
-
-    def predict(self, examples: Sequence[np.ndarray]) -> list[str]: ...
-
-
-def resample_length(example: np.ndarray, length: int) -> np.ndarray:
-    """Linear resampling of a (samples, channels) example to `length` samples."""
-    example = np.asarray(example, dtype=float).reshape(len(example), -1)
-    if len(example) == length:
-        return example
-    source = np.linspace(0.0, 1.0, len(example))
-    target = np.linspace(0.0, 1.0, length)
-    return np.column_stack([np.interp(target, source, example[:, c])
-                            for c in range(example.shape[1])])
-
-
-def z_normalise(example: np.ndarray) -> np.ndarray:
-    """Each channel to zero mean and unit standard deviation (flat channels to zero)."""
-    centred = example - example.mean(axis=0)
-    spread = centred.std(axis=0)
-    return centred / np.where(spread > 1e-12, spread, 1.0)
-
-
-class TemplateClassifier:
-    """The original method as a classifier: one aligned-average template per class."""
-
-    name = "paper"
-
-    def __init__(self, max_lag_fraction: float = 0.15) -> None:
-        self.max_lag_fraction = max_lag_fraction
-        self.length = 0
-        self.templates: dict[str, np.ndarray] = {}
-
-    def fit(self, examples: Sequence[np.ndarray], labels: Sequence[str]) -> None:
-        self.length = int(np.median([len(e) for e in examples]))
-        # Each example normalised first: the correlation ignores scale, and a template
-        # should not lean towards the most vigorous performers.
-        resampled = [z_normalise(resample_length(e, self.length)) for e in examples]
-        self.templates = {}
-        for label in sorted(set(labels)):
-            epochs = [e for e, lab in zip(resampled, labels, strict=True) if lab == label]
-            # With every lag within +-15 % the aligned epochs overlap by 70 %: the build
-            # cannot fail for lack of a common span.
-            template = build_template(label, epochs, rate_hz=1.0, threshold=0.0,
-                                      max_lag_fraction=self.max_lag_fraction)
-            self.templates[label] = template.signal
-
-    def score(self, example: np.ndarray) -> dict[str, float]:
-        example = resample_length(example, self.length)
-        scores = {}
-        for label, template in self.templates.items():
-            # The template is the epochs' common span, shorter than an example: lags
-            # reach across the difference, then the same +-15 % either side.
-            max_lag = max(1, int(self.max_lag_fraction * len(template))) + \
-                abs(len(example) - len(template))
-            min_overlap = max(2, int(0.7 * min(len(template), len(example))))
-            scores[label] = best_lag(example, template, max_lag, min_overlap)[1]
-        return scores
-
-    def predict(self, examples: Sequence[np.ndarray]) -> list[str]:
-        out = []
-        for example in examples:
-            scores = self.score(example)
-            out.append(max(scores, key=scores.__getitem__))
-        return out
-
-
-METHODS: dict[str, Callable[[], Classifier]] = {"paper": TemplateClassifier}
+METHODS: dict[str, Callable[[], Classifier]] = {"paper": TemplateClassifier,
+                                                "best": TwoViewMiniRocket}
 
 
 def make_classifier(method: str) -> Classifier:

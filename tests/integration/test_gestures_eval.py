@@ -59,3 +59,14 @@ def test_eval_errors_name_the_problem(tmp_path):
     bad_csv.write_text("example,label,t_ms,ax\n1,up,0,0\n")
     columns = run("--train", str(bad_csv), "--folds", "3")
     assert columns.returncode == 2 and "missing column(s) ay, az, gx, gy, gz" in columns.stderr
+
+
+def test_best_method_beats_the_targets_loosely_on_pebble(tmp_path):
+    out = tmp_path / "best.json"
+    result = run("--train", str(UCR / "GesturePebbleZ1" / "GesturePebbleZ1_TRAIN.tsv"),
+                 "--test", str(UCR / "GesturePebbleZ1" / "GesturePebbleZ1_TEST.tsv"),
+                 "--method", "best", "--json", str(out))
+    assert result.returncode == 0, result.stderr
+    data = json.loads(out.read_text())
+    assert data["method"] == "best"
+    assert data["accuracy"] > 0.85  # the bench prints the exact figure (target 0.88)

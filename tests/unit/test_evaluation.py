@@ -5,13 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from server.recognition.evaluation import (
-    cross_validate,
-    evaluate,
-    report,
-    resample_length,
-    stratified_folds,
-)
+from server.recognition.classifiers import resample_length
+from server.recognition.evaluation import cross_validate, evaluate, report, stratified_folds
 from server.recognition.synthetic import GESTURES, synth_gesture
 
 
@@ -90,3 +85,23 @@ def test_resample_length_keeps_end_points_and_shape():
     assert out.shape == (21, 2)
     np.testing.assert_allclose(out[[0, -1]], example[[0, -1]])
     np.testing.assert_allclose(np.diff(out[:, 0]), 0.05)
+
+
+def test_best_method_classifies_synthetic_six_channel_gestures():
+    train_x, train_y = synthetic_set(50, seed=6)
+    test_x, test_y = synthetic_set(50, seed=7)
+    result = evaluate("best", train_x, train_y, test_x, test_y)
+    assert result["method"] == "best"
+    assert result["accuracy"] >= 0.95
+
+
+def test_best_method_refuses_one_class_and_channel_mismatch():
+    from server.recognition.classifiers import TwoViewMiniRocket
+
+    x, y = synthetic_set(10, seed=8)
+    with pytest.raises(ValueError, match="at least two classes"):
+        TwoViewMiniRocket().fit(x, ["up"] * 10)
+    classifier = TwoViewMiniRocket(num_features=840)
+    classifier.fit(x, y)
+    with pytest.raises(ValueError, match="channels"):
+        classifier.predict([e[:, :3] for e in x])

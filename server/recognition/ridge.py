@@ -1,0 +1,80 @@
+"""Ridge classifier with the regularisation chosen by efficient leave-one-out CV, in numpy.
+
+Equivalent in spirit to scikit-learn's ``RidgeClassifierCV(alphas=...)`` (generalised
+cross-validation mode): one-vs-rest targets in {-1, +1}, features standardised, an
+unpenalised intercept (by centring), and for each alpha the exact leave-one-out residuals
+``(y - H y) / (1 - diag H)`` from one eigendecomposition of the smaller Gram matrix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class RidgeClassifierLOO:
+    """Multi-class ridge classifier with alpha picked by leave-one-out squared error.
+
+    Args:
+        alphas: candidate regularisation strengths.
+        standardise: scale features to zero mean / unit variance on the training data.
+    """
+
+    alphas: np.ndarray = field(default_factory=lambda: np.logspace(-3, 3, 10))
+    standardise: bool = True
+    classes_: np.ndarray = field(init=False, repr=False, default=None)
+    alpha_: float = field(init=False, default=np.nan)
+    coef_: np.ndarray = field(init=False, repr=False, default=None)  # (p, n_classes)
+    intercept_: np.ndarray = field(init=False, repr=False, default=None)
+    mean_: np.ndarray = field(init=False, repr=False, default=None)
+    scale_: np.ndarray = field(init=False, repr=False, default=None)
+
+    def fit(self, F: np.ndarray, y: np.ndarray) -> RidgeClassifierLOO:
+        F = np.asarray(F, dtype=np.float64)
+        y = np.asarray(y)
+        self.classes_, yi = np.unique(y, return_inverse=True)
+        n, p = F.shape
+        Y = -np.ones((n, len(self.classes_)))
+        Y[np.arange(n), yi] = 1.0
+        self.mean_ = F.mean(axis=0)
+        sd = F.std(axis=0) if self.standardise else np.ones(p)
+        self.scale_ = np.where(sd > 1e-12, sd, 1.0)
+        Z = (F - self.mean_) / self.scale_
+        y_mean = Y.mean(axis=0)
+        Yc = Y - y_mean
+        if n <= p:  # dual: eigendecomposition of the n x n Gram matrix
+            lam, Q = np.linalg.eigh(Z @ Z.T)
+        else:  # primal: through the p x p covariance, mapped to left singular vectors
+            lam, V = np.linalg.eigh(Z.T @ Z)
+            keep = lam > 1e-10 * lam.max()
+            lam, V = lam[keep], V[:, keep]
+            Q = Z @ V / np.sqrt(lam)
+        lam = np.clip(lam, 0.0, None)
+        QtY = Q.T @ Yc
+        best = (np.inf, None)
+        for a in self.alphas:
+            shrink = lam / (lam + a)  # eigenvalues of the hat matrix
+            Yhat = Q @ (shrink[:, None] * QtY)
+            h = (Q * Q) @ shrink + 1.0 / n  # + 1/n: leverage of the intercept
+            err = ((Yc - Yhat) / (1.0 - h)[:, None]) ** 2
+            score = float(err.sum())
+            if score < best[0]:
+                best = (score, a)
+        a = float(best[1])
+        self.alpha_ = a
+        if n <= p:
+            dual = Q @ (QtY / (lam + a)[:, None])  # (n, k)
+            self.coef_ = Z.T @ dual
+        else:
+            self.coef_ = np.linalg.solve(Z.T @ Z + a * np.eye(p), Z.T @ Yc)
+        self.intercept_ = y_mean
+        return self
+
+    def decision_function(self, F: np.ndarray) -> np.ndarray:
+        Z = (np.asarray(F, dtype=np.float64) - self.mean_) / self.scale_
+        return Z @ self.coef_ + self.intercept_
+
+    def predict(self, F: np.ndarray) -> np.ndarray:
+        return self.classes_[np.argmax(self.decision_function(F), axis=1)]

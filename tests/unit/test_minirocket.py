@@ -1,0 +1,77 @@
+"""The MiniRocket transform and the ridge classifier behind the `best` method."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from server.recognition.minirocket import KERNEL_INDICES, MiniRocket, ppv
+from server.recognition.ridge import RidgeClassifierLOO
+
+
+def test_84_kernels_of_three_twos_that_sum_to_zero():
+    assert KERNEL_INDICES.shape == (84, 3)
+    weights = -np.ones((84, 9))
+    weights[np.arange(84)[:, None], KERNEL_INDICES] = 2.0
+    np.testing.assert_array_equal(weights.sum(axis=1), 0.0)
+    assert len({tuple(row) for row in KERNEL_INDICES}) == 84
+
+
+def test_ppv_counts_values_above_each_bias_both_ways():
+    rng = np.random.default_rng(0)
+    conv = rng.normal(size=(7, 50))
+    biases = np.sort(rng.normal(size=9))
+    expected = (conv[:, None, :] > biases[None, :, None]).mean(axis=2)
+    np.testing.assert_allclose(ppv(conv, biases), expected, atol=1e-6)  # sorted path
+    np.testing.assert_allclose(ppv(conv, biases[:3]), expected[:, :3], atol=1e-6)  # direct
+
+
+def test_convolution_matches_a_direct_dilated_convolution():
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(2, 1, 40)).astype(np.float32)
+    d = 2
+    taps, total = MiniRocket._shift_sums(x, d)
+    out = MiniRocket._conv(taps, total, 5, np.array([0]), True, d)
+    weights = -np.ones(9)
+    weights[KERNEL_INDICES[5]] = 2.0
+    padded = np.pad(x[:, 0], ((0, 0), (8, 8)))
+    direct = np.array([[sum(weights[j] * padded[n, 8 + t + (j - 4) * d] for j in range(9))
+                        for t in range(40)] for n in range(2)])
+    np.testing.assert_allclose(out, direct, atol=1e-4)
+
+
+def test_transform_is_deterministic_bounded_and_shaped():
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(20, 3, 64))
+    a = MiniRocket(num_features=840, random_state=4).fit(x)
+    b = MiniRocket(num_features=840, random_state=4).fit(x)
+    fa, fb = a.transform(x), b.transform(x)
+    assert fa.shape == (20, a.n_features_out) and a.n_features_out <= 840
+    np.testing.assert_array_equal(fa, fb)
+    assert fa.min() >= 0.0 and fa.max() <= 1.0
+    with pytest.raises(ValueError, match="expected"):
+        a.transform(rng.normal(size=(2, 3, 50)))
+
+
+def test_ridge_separates_classes_and_picks_an_alpha_from_the_grid():
+    rng = np.random.default_rng(3)
+    centres = rng.normal(size=(3, 30)) * 3
+    y = np.repeat(["a", "b", "c"], 20)
+    features = centres[np.repeat(np.arange(3), 20)] + rng.normal(size=(60, 30))
+    ridge = RidgeClassifierLOO().fit(features, y)
+    assert ridge.alpha_ in ridge.alphas
+    assert (ridge.predict(features) == y).mean() == 1.0
+    test = centres[[0, 1, 2]] + rng.normal(size=(3, 30)) * 0.5
+    assert list(ridge.predict(test)) == ["a", "b", "c"]
+
+
+def test_ridge_solution_solves_the_regularised_normal_equations():
+    rng = np.random.default_rng(5)
+    features = rng.normal(size=(40, 8))
+    y = np.where(features[:, 0] > 0, "p", "n")
+    ridge = RidgeClassifierLOO(alphas=np.array([2.0])).fit(features, y)
+    z = (features - ridge.mean_) / ridge.scale_
+    targets = np.where(y[:, None] == ridge.classes_[None, :], 1.0, -1.0)
+    centred = targets - targets.mean(axis=0)
+    np.testing.assert_allclose((z.T @ z + 2.0 * np.eye(8)) @ ridge.coef_, z.T @ centred,
+                               atol=1e-8)
