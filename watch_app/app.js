@@ -572,6 +572,17 @@
         flashGesture(msg.gesture);
         render();
         break;
+      case 'prompt':
+        // Recording: perform this gesture now. Shown like an ack, with its own buzz.
+        vibrate(msg.vibrate);
+        flashGesture(String(msg.gesture || '') + ' ' + String(msg.repetition || '') + '/' +
+                     String(msg.of || ''));
+        render();
+        break;
+      case 'recording':
+        flashMessage(msg.state === 'running' ? 'recording: follow the prompts'
+                     : 'recording ' + String(msg.state || ''), 3000);
+        break;
       case 'error':
         flashMessage(describeDetail(msg.detail) || String(msg.code || 'error'), 4000);
         break;

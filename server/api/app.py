@@ -15,7 +15,7 @@ from fastapi.responses import JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 
 from server import __version__
-from server.api import console_socket, rest, watch_socket
+from server.api import console_socket, recordings, rest, watch_socket
 from server.api.pairing import PairingCodes
 from server.api.state import AppState
 from server.config import ServerConfig
@@ -63,7 +63,7 @@ def create_app(config: ServerConfig) -> FastAPI:
     async def lifespan(app: FastAPI):  # noqa: ANN202
         rig = Rig("sim" if config.robot == "sim" else "robot", make_driver(config.robot),
                   control_rate=config.control_rate, settings=config.controller_settings(),
-                  on_gesture=state.log_gesture)
+                  on_gesture=state.log_gesture, recordings=state.recordings)
         state.rigs[rig.name] = rig
         state.pairing[rig.name] = PairingCodes(config.pairing_ttl, config.pairing_code)
         await rig.start()
@@ -94,6 +94,7 @@ def create_app(config: ServerConfig) -> FastAPI:
         return JSONResponse(status_code=422, content={"detail": detail, "errors": fields})
 
     app.include_router(rest.router)
+    app.include_router(recordings.router)
     app.include_router(watch_socket.router)
     app.include_router(console_socket.router)
 

@@ -17,6 +17,7 @@ from server.api.pairing import PairingCodes, new_token, token_hash
 from server.config import ServerConfig
 from server.control.rig import GestureRecord, Rig
 from server.study.models import Device, GestureLog
+from server.study.recordings import RecordingStore
 
 
 @dataclass
@@ -25,6 +26,9 @@ class AppState:
     sessions: sessionmaker[Session]
     rigs: dict[str, Rig] = field(default_factory=dict)
     pairing: dict[str, PairingCodes] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.recordings = RecordingStore(self.sessions)
 
     # Devices ------------------------------------------------------------------------
 

@@ -22,11 +22,13 @@ import numpy as np
 from server.control.controller import Controller, ControllerSettings
 from server.control.modes import Mode, Transition
 from server.control.pipeline import SamplePipeline
+from server.control.recording import RecordingPlan, RecordingSession
 from server.recognition.spotter import SpotterSettings
 from server.recognition.starters import load_starters
 from server.recognition.template import Template
 from server.robots.base import RobotDriver
 from server.sensing.clock import DeviceClock
+from server.study.recordings import RecordingStore
 
 log = logging.getLogger(__name__)
 
@@ -34,10 +36,16 @@ Sender = Callable[[dict], Awaitable[None]]
 
 ACK_PATTERN = [80]
 REFUSED_PATTERN = [40, 40, 40, 40, 40]
+PROMPT_PATTERN = [200]
+SAVE_EVERY_S = 1.0  # a recording's stream is committed this often while it runs
 
 
 class RigBusy(Exception):
     """Another watch controls this rig."""
+
+
+class RecordingRefused(Exception):
+    """A recording cannot start (or is not running); the message says why."""
 
 
 @dataclass
@@ -68,7 +76,8 @@ class Rig:
                  settings: ControllerSettings | None = None,
                  templates: dict[str, list[Template]] | None = None,
                  spotter_settings: SpotterSettings | None = None,
-                 on_gesture: Callable[[GestureRecord], Awaitable[None]] | None = None) -> None:
+                 on_gesture: Callable[[GestureRecord], Awaitable[None]] | None = None,
+                 recordings: RecordingStore | None = None) -> None:
         self.name = name
         self.driver = driver
         self.period = 1.0 / control_rate
@@ -83,6 +92,9 @@ class Rig:
         self._task: asyncio.Task | None = None
         self._last_state_push = 0.0
         self._background: set[asyncio.Task] = set()
+        self.recordings = recordings
+        self.recording: RecordingSession | None = None
+        self._recording_task: asyncio.Task | None = None
 
     def templates_for(self, hand: str) -> list[Template]:
         if self._templates and hand in self._templates:
@@ -100,6 +112,9 @@ class Rig:
         self.controller.set_estop(True)
         with contextlib.suppress(Exception):
             await self.driver.stop()
+        if self._recording_task is not None:
+            with contextlib.suppress(Exception):
+                await self.stop_recording()
         if self._task is not None:
             self._task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
@@ -127,6 +142,8 @@ class Rig:
         if self.watch is not session:
             return
         self.watch = None
+        if self.recording is not None and self._recording_task is not None:
+            self._recording_task.cancel()  # saved as aborted, nothing lost
         # Watch gone: Autonomous and stop.
         self.controller.set_watch_connected(False)
         self._wake.set()
@@ -143,8 +160,14 @@ class Rig:
         session.clock.observe(newest, now)
         transitions: list[tuple[Transition, float]] = []
         pipeline = session.pipeline
-        for t, *row in samples.tolist():
+        rows = samples.tolist()
+        recording = self.recording
+        if recording is not None and recording.state == "running":
+            recording.add(rows)
+        for t, *row in rows:
             for event in pipeline.push(t / 1000.0, row):
+                if recording is not None:
+                    continue  # while recording, gestures are performed, not commands
                 transition = self.controller.on_gesture(
                     event.gesture, session.clock.to_server(event.t), now)
                 if transition is not None:
@@ -179,6 +202,8 @@ class Rig:
     # Experimenter -------------------------------------------------------------------
 
     async def request_mode(self, mode: Mode) -> bool:
+        if mode is Mode.TELEOPERATED and self.recording is not None:
+            return False
         before = self.controller.mode
         ok = self.controller.request_mode(mode)
         if before is Mode.TELEOPERATED and self.controller.mode is Mode.AUTONOMOUS:
@@ -193,6 +218,82 @@ class Rig:
             await self.driver.stop()  # now, not at the next tick
         self._wake.set()
         self._broadcast_state(force=True)
+
+    # Recording ----------------------------------------------------------------------
+
+    async def start_recording(self, plan: RecordingPlan) -> RecordingSession:
+        if self.recordings is None:
+            raise RecordingRefused("this server keeps no recordings")
+        if self.recording is not None:
+            raise RecordingRefused("a recording is already running on this rig")
+        if self.watch is None:
+            raise RecordingRefused("no watch is connected")
+        if self.watch.clock.offset is None:
+            raise RecordingRefused("the watch is not streaming yet: press Start on it")
+        if self.controller.mode is not Mode.AUTONOMOUS:
+            raise RecordingRefused("switch to Autonomous first: gestures are not commands "
+                                   "while recording")
+        recording_id = await asyncio.to_thread(
+            self.recordings.create, self.name, plan.participant, self.watch.hand,
+            list(plan.gestures), plan.repetitions, plan.period_s)
+        self.recording = RecordingSession(recording_id, plan)
+        self._recording_task = asyncio.create_task(self._run_recording(self.recording),
+                                                   name=f"recording-{recording_id}")
+        return self.recording
+
+    async def stop_recording(self) -> RecordingSession:
+        if self.recording is None or self._recording_task is None:
+            raise RecordingRefused("no recording is running on this rig")
+        recording = self.recording
+        self._recording_task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await self._recording_task
+        return recording
+
+    async def _save_recording(self, recording: RecordingSession, final: bool) -> None:
+        proposals = recording.proposals() if final else None
+        status = recording.state if final else "recording"
+        await asyncio.to_thread(self.recordings.save_progress, recording.recording_id,
+                                recording.samples(), recording.prompts, status, proposals)
+
+    async def _run_recording(self, recording: RecordingSession) -> None:
+        plan = recording.plan
+        try:
+            await self._tell_watch({"type": "recording", "state": "running",
+                                    "recording": recording.recording_id})
+            self._publish({"type": "recording", **recording.progress()})
+            await asyncio.sleep(plan.lead_in_s)
+            last_save = time.monotonic()
+            for k, gesture in enumerate(recording.order):
+                watch = self.watch
+                if watch is None or watch.clock.offset is None:
+                    recording.state = "aborted"
+                    break
+                device_ms = (time.monotonic() - watch.clock.offset) * 1000.0
+                recording.prompts.append([gesture, round(device_ms, 3)])
+                await self._tell_watch({"type": "prompt", "gesture": gesture,
+                                        "repetition": k // len(plan.gestures) + 1,
+                                        "of": plan.repetitions, "vibrate": PROMPT_PATTERN})
+                self._publish({"type": "recording", **recording.progress()})
+                await asyncio.sleep(plan.period_s)
+                if time.monotonic() - last_save >= SAVE_EVERY_S:
+                    await self._save_recording(recording, final=False)
+                    last_save = time.monotonic()
+            else:
+                recording.state = "complete"
+        except asyncio.CancelledError:
+            recording.state = "aborted"
+        finally:
+            self.recording = None
+            self._recording_task = None
+            await asyncio.shield(self._save_recording(recording, final=True))
+            self._publish({"type": "recording", **recording.progress()})
+            await self._tell_watch({"type": "recording", "state": recording.state,
+                                    "recording": recording.recording_id})
+
+    async def _tell_watch(self, frame: dict) -> None:
+        if self.watch is not None:
+            await self._send_quietly(self.watch.send, frame)
 
     # The loop -----------------------------------------------------------------------
 

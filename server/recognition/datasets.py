@@ -100,20 +100,17 @@ def read_ucr(paths: list[Path]) -> LabelledExamples:
     return LabelledExamples(examples, list(labels), ",".join(str(p) for p in paths))
 
 
-def read_recordings_csv(path: Path, rate_hz: float = 50.0) -> LabelledExamples:
-    """WristPilot's CSV export: samples of labelled examples, resampled to rate_hz."""
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise DatasetError(f"{path}: cannot read: {exc.strerror}") from None
+def parse_recordings_csv(text: str, source: str = "CSV"
+                         ) -> list[tuple[str, str, list[list[float]]]]:
+    """(example, label, rows of t_ms and six channels) per example, in file order."""
     reader = csv.reader(text.splitlines())
     header = next(reader, None)
     if header is None:
-        raise DatasetError(f"{path}: empty file")
+        raise DatasetError(f"{source}: empty file")
     header = [h.strip() for h in header]
     missing = [c for c in CSV_COLUMNS if c not in header]
     if missing:
-        raise DatasetError(f"{path}: missing column(s) {', '.join(missing)}; expected "
+        raise DatasetError(f"{source}: missing column(s) {', '.join(missing)}; expected "
                            f"{','.join(CSV_COLUMNS)}")
     index = [header.index(c) for c in CSV_COLUMNS]
     rows: dict[str, tuple[str, list[list[float]]]] = {}
@@ -121,37 +118,51 @@ def read_recordings_csv(path: Path, rate_hz: float = 50.0) -> LabelledExamples:
         if not row:
             continue
         if len(row) < len(header):
-            raise DatasetError(f"{path}:{number}: {len(row)} fields, header has "
+            raise DatasetError(f"{source}:{number}: {len(row)} fields, header has "
                                f"{len(header)}")
         example, label = row[index[0]].strip(), row[index[1]].strip()
         if not example or not label:
-            raise DatasetError(f"{path}:{number}: example and label must not be empty")
+            raise DatasetError(f"{source}:{number}: example and label must not be empty")
         try:
             values = [float(row[i]) for i in index[2:]]
         except ValueError:
-            raise DatasetError(f"{path}:{number}: t_ms and the six channels must be "
+            raise DatasetError(f"{source}:{number}: t_ms and the six channels must be "
                                "numbers") from None
         if not all(math.isfinite(v) for v in values):
-            raise DatasetError(f"{path}:{number}: NaN or infinity")
+            raise DatasetError(f"{source}:{number}: NaN or infinity")
         known = rows.setdefault(example, (label, []))
         if known[0] != label:
-            raise DatasetError(f"{path}:{number}: example {example} has two labels, "
+            raise DatasetError(f"{source}:{number}: example {example} has two labels, "
                                f"{known[0]} and {label}")
         if known[1] and values[0] < known[1][-1][0]:
-            raise DatasetError(f"{path}:{number}: t_ms goes backwards in example "
+            raise DatasetError(f"{source}:{number}: t_ms goes backwards in example "
                                f"{example}")
         known[1].append(values)
     if not rows:
-        raise DatasetError(f"{path}: no samples")
-    examples, labels = [], []
-    for example, (label, samples) in rows.items():
+        raise DatasetError(f"{source}: no samples")
+    for example, (_, samples) in rows.items():
         if len(samples) < 3:
-            raise DatasetError(f"{path}: example {example} has only {len(samples)} samples")
-        resampler = FixedRateResampler(rate_hz, 6, max_gap=math.inf)
-        grid = [values for s in samples for _, values in resampler.push(s[0] / 1000.0, s[1:])]
-        examples.append(np.array(grid))
-        labels.append(label)
-    return LabelledExamples(examples, labels, str(path))
+            raise DatasetError(f"{source}: example {example} has only {len(samples)} "
+                               "samples")
+    return [(example, label, samples) for example, (label, samples) in rows.items()]
+
+
+def resample_rows(rows: list[list[float]], rate_hz: float = 50.0) -> np.ndarray:
+    """(n, 6) fixed-rate samples from rows of (t_ms, six channels)."""
+    resampler = FixedRateResampler(rate_hz, 6, max_gap=math.inf)
+    return np.array([values for r in rows for _, values in resampler.push(r[0] / 1000.0,
+                                                                           r[1:])])
+
+
+def read_recordings_csv(path: Path, rate_hz: float = 50.0) -> LabelledExamples:
+    """WristPilot's CSV export: samples of labelled examples, resampled to rate_hz."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise DatasetError(f"{path}: cannot read: {exc.strerror}") from None
+    parsed = parse_recordings_csv(text, str(path))
+    return LabelledExamples([resample_rows(rows, rate_hz) for _, _, rows in parsed],
+                            [label for _, label, _ in parsed], str(path))
 
 
 def read_examples(spec: str, rate_hz: float = 50.0) -> LabelledExamples:

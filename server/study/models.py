@@ -1,11 +1,12 @@
-"""SQLAlchemy models: paired watch devices and the log of recognised gestures."""
+"""SQLAlchemy models: paired watch devices, the log of recognised gestures, and gesture
+recordings with their epochs."""
 
 from __future__ import annotations
 
 from datetime import UTC, datetime
 
-from sqlalchemy import DateTime, Float, ForeignKey, Integer, String
-from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+from sqlalchemy import JSON, DateTime, Float, ForeignKey, Integer, LargeBinary, String
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 
 def utcnow() -> datetime:
@@ -44,3 +45,47 @@ class GestureLog(Base):
     action: Mapped[str] = mapped_column(String(32))
     mode_after: Mapped[str] = mapped_column(String(16))
     refused: Mapped[str | None] = mapped_column(String(32))
+
+
+class Recording(Base):
+    """A prompted recording of gestures: the raw stream, the prompts and its epochs.
+
+    samples: little-endian float64 rows (t_ms, ax, ay, az, gx, gy, gz) as received from
+    the watch; prompts: [[gesture, t_ms], ...] on the watch's clock. participant is a
+    participant code, or None for the shared set.
+    """
+
+    __tablename__ = "recordings"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    rig: Mapped[str] = mapped_column(String(64))
+    participant: Mapped[str | None] = mapped_column(String(64), index=True)
+    hand: Mapped[str] = mapped_column(String(8), default="right")
+    gestures: Mapped[list] = mapped_column(JSON)
+    repetitions: Mapped[int] = mapped_column(Integer)
+    period_s: Mapped[float] = mapped_column(Float)
+    status: Mapped[str] = mapped_column(String(16))  # recording, complete, aborted, imported
+    samples: Mapped[bytes] = mapped_column(LargeBinary, default=b"")
+    prompts: Mapped[list] = mapped_column(JSON, default=list)
+    epochs: Mapped[list[Epoch]] = relationship(back_populates="recording",
+                                               cascade="all, delete-orphan",
+                                               order_by="Epoch.index")
+
+
+class Epoch(Base):
+    """One repetition in a recording: proposed automatically, then accepted, rejected
+    or adjusted by the experimenter."""
+
+    __tablename__ = "epochs"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    recording_id: Mapped[int] = mapped_column(ForeignKey("recordings.id", ondelete="CASCADE"),
+                                              index=True)
+    index: Mapped[int] = mapped_column(Integer)
+    gesture: Mapped[str] = mapped_column(String(32))
+    start_ms: Mapped[float] = mapped_column(Float)
+    end_ms: Mapped[float] = mapped_column(Float)
+    status: Mapped[str] = mapped_column(String(16))  # proposed, accepted, rejected
+    found: Mapped[bool] = mapped_column(default=True)
+    recording: Mapped[Recording] = relationship(back_populates="epochs")

@@ -1,0 +1,135 @@
+"""Gesture recordings: start and stop a prompted recording on a rig, list and read
+recordings (the raw stream, prompts and epochs, for the Training page), accept, reject
+and adjust epochs, and CSV export and import."""
+
+from __future__ import annotations
+
+import asyncio
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi.responses import PlainTextResponse
+from pydantic import BaseModel, Field
+
+from server.api.auth import require_admin
+from server.api.rest import app_state, get_rig
+from server.api.state import AppState
+from server.control.recording import RecordingPlan
+from server.control.rig import RecordingRefused, Rig
+from server.recognition.datasets import DatasetError
+from server.study.recordings import RecordingError
+
+router = APIRouter(prefix="/api", dependencies=[Depends(require_admin)])
+MAX_IMPORT_BYTES = 20 * 1024 * 1024
+
+
+class RecordingRequest(BaseModel):
+    participant: str | None = Field(default=None, max_length=64,
+                                    description="participant code; none for the shared set")
+    gestures: list[str] = Field(min_length=1, max_length=10)
+    repetitions: int = Field(default=20, ge=1, le=60)
+    period_s: float = Field(default=2.5, ge=1.5, le=6.0)
+
+
+class EpochChange(BaseModel):
+    id: int
+    start_ms: float | None = None
+    end_ms: float | None = None
+    status: str | None = None
+
+
+class EpochChanges(BaseModel):
+    epochs: list[EpochChange]
+
+
+def _not_found_or_bad(exc: RecordingError) -> HTTPException:
+    return HTTPException(404 if "not found" in str(exc) else 422, detail=str(exc))
+
+
+@router.post("/rigs/{rig}/recording", status_code=201)
+async def start_recording(body: RecordingRequest,
+                          rig: Annotated[Rig, Depends(get_rig)]) -> dict:
+    known = {t.name for t in rig.templates_for(rig.watch.hand if rig.watch else "right")}
+    unknown = [g for g in body.gestures if g not in known]
+    if unknown:
+        raise HTTPException(422, detail=f"gestures: unknown gesture {unknown[0]!r}; known: "
+                                        f"{', '.join(sorted(known))}")
+    if len(set(body.gestures)) != len(body.gestures):
+        raise HTTPException(422, detail="gestures: each gesture once")
+    plan = RecordingPlan(tuple(body.gestures), body.repetitions, body.period_s,
+                         participant=body.participant)
+    try:
+        session = await rig.start_recording(plan)
+    except RecordingRefused as exc:
+        raise HTTPException(409, detail=f"recording: {exc}") from None
+    return session.progress()
+
+
+@router.get("/rigs/{rig}/recording")
+async def recording_progress(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
+    if rig.recording is None:
+        raise HTTPException(404, detail="recording: none is running on this rig")
+    return rig.recording.progress()
+
+
+@router.delete("/rigs/{rig}/recording")
+async def stop_recording(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
+    try:
+        session = await rig.stop_recording()
+    except RecordingRefused as exc:
+        raise HTTPException(404, detail=f"recording: {exc}") from None
+    return session.progress()
+
+
+@router.get("/recordings")
+async def list_recordings(state: Annotated[AppState, Depends(app_state)]) -> dict:
+    return {"recordings": await asyncio.to_thread(state.recordings.list)}
+
+
+@router.get("/recordings/{recording_id}")
+async def get_recording(recording_id: int, state: Annotated[AppState, Depends(app_state)],
+                        samples: bool = True) -> dict:
+    try:
+        return await asyncio.to_thread(state.recordings.get, recording_id, samples)
+    except RecordingError as exc:
+        raise _not_found_or_bad(exc) from None
+
+
+@router.put("/recordings/{recording_id}/epochs")
+async def update_epochs(recording_id: int, body: EpochChanges,
+                        state: Annotated[AppState, Depends(app_state)]) -> dict:
+    changes = [c.model_dump(exclude_none=True) for c in body.epochs]
+    try:
+        return await asyncio.to_thread(state.recordings.update_epochs, recording_id, changes)
+    except RecordingError as exc:
+        raise _not_found_or_bad(exc) from None
+
+
+@router.get("/recordings/{recording_id}/export", response_class=PlainTextResponse)
+async def export_recording(recording_id: int,
+                           state: Annotated[AppState, Depends(app_state)]) -> PlainTextResponse:
+    try:
+        text = await asyncio.to_thread(state.recordings.export_csv, recording_id)
+    except RecordingError as exc:
+        raise _not_found_or_bad(exc) from None
+    return PlainTextResponse(text, media_type="text/csv", headers={
+        "Content-Disposition": f'attachment; filename="recording-{recording_id}.csv"'})
+
+
+@router.post("/recordings/import", status_code=201)
+async def import_recording(request: Request, state: Annotated[AppState, Depends(app_state)],
+                           participant: Annotated[str | None, Query(max_length=64)] = None,
+                           rig: str = "sim") -> dict:
+    body = await request.body()
+    if len(body) > MAX_IMPORT_BYTES:
+        raise HTTPException(413, detail=f"body: over {MAX_IMPORT_BYTES // 2**20} MiB")
+    try:
+        text = body.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise HTTPException(422, detail="body: not UTF-8 text") from None
+    try:
+        recording_id = await asyncio.to_thread(state.recordings.import_csv, text, rig,
+                                               participant)
+    except DatasetError as exc:
+        raise HTTPException(422, detail=str(exc)) from None
+    return await asyncio.to_thread(state.recordings.get, recording_id, False)

@@ -1,0 +1,161 @@
+"""Prompted gesture recordings over a real server: the watch is prompted, the stream is
+saved, epochs are proposed, edited, exported and imported as CSV."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+
+import numpy as np
+
+from server.recognition.datasets import parse_recordings_csv
+from server.recognition.synthetic import gesture_duration, synth_gesture
+from tests.support.streams import rest_stream
+from tests.support.watch import WatchClient
+
+REACTION_S = 0.4
+
+
+async def perform_prompts(watch: WatchClient, until, performed: list) -> None:
+    """Stream rest; REACTION_S after each prompt, perform its gesture, noting the device
+    time (ms) at which it starts in `performed`. Stops when until() holds."""
+    rest = rest_stream(10.0)
+    rng = np.random.default_rng(5)
+    pending: list = []
+    seen, sent = 0, 0
+    start = time.monotonic()
+    while not until():
+        for message in watch.received[seen:]:
+            if message.get("type") == "prompt":
+                pending.extend(rest[n % len(rest)] for n in range(int(REACTION_S * 50)))
+                gesture_start_ms = (start + (sent + len(pending)) * 0.02) * 1000.0
+                performed.append((message["gesture"], gesture_start_ms))
+                pending.extend(synth_gesture(message["gesture"], 50.0, "right", rng,
+                                             margin=0.0))
+        seen = len(watch.received)
+        rows = []
+        for _ in range(2):
+            sample = pending.pop(0) if pending else rest[sent % len(rest)]
+            rows.append([round((start + sent * 0.02) * 1000.0, 3), *map(float, sample)])
+            sent += 1
+        await watch.send_samples(rows)
+        delay = start + sent * 0.02 - time.monotonic()
+        if delay > 0:
+            await asyncio.sleep(delay)
+
+
+def test_prompted_recording_is_saved_with_proposed_epochs_and_round_trips_as_csv(server):
+    token = server.pair()
+
+    async def record() -> tuple[dict, list, list, int]:
+        async with WatchClient(server.ws_url, token) as watch:
+            await watch.stream(rest_stream(0.3))  # samples flowing before the recording
+            response = await asyncio.to_thread(server.post, "/api/rigs/sim/recording", {
+                "participant": "P01", "gestures": ["up", "circle"], "repetitions": 2,
+                "period_s": 2.0})
+            assert response.status_code == 201, response.text
+            started = response.json()
+            busy = await asyncio.to_thread(server.post, "/api/rigs/sim/recording", {
+                "gestures": ["up"]})
+            assert busy.status_code == 409 and "already running" in busy.json()["detail"]
+            teleop = await asyncio.to_thread(server.post, "/api/rigs/sim/mode",
+                                             {"mode": "teleoperated"})
+            assert teleop.status_code == 409
+            performed: list = []
+
+            def finished() -> bool:
+                return any(m.get("type") == "recording" and m.get("state") == "complete"
+                           for m in watch.received)
+
+            await asyncio.wait_for(perform_prompts(watch, finished, performed), 30)
+            prompts = watch.of_type("prompt")
+            mode = (await asyncio.to_thread(server.rig))["mode"]
+            return started, performed, prompts, mode
+
+    started, performed, prompts, mode = asyncio.run(record())
+    assert started["total"] == 4 and started["participant"] == "P01"
+    assert [p["vibrate"] for p in prompts] == [[200]] * 4
+    assert sorted(p["gesture"] for p in prompts) == ["circle", "circle", "up", "up"]
+    assert mode == "autonomous"  # the Circles performed were not commands
+    recording_id = started["recording"]
+    with server.client(admin=True) as c:
+        recording = c.get(f"/api/recordings/{recording_id}").json()
+        assert recording["status"] == "complete" and recording["participant"] == "P01"
+        assert len(recording["data"]) > 200 and len(recording["data"][0]) == 7
+        epochs = recording["epochs"]
+        assert [e["gesture"] for e in epochs] == [p["gesture"] for p in prompts]
+        for epoch, (name, start_ms) in zip(epochs, performed, strict=True):
+            assert epoch["found"] and epoch["status"] == "proposed"
+            assert epoch["start_ms"] <= start_ms + 100.0
+            assert epoch["end_ms"] >= start_ms + gesture_duration(name) * 1000.0 - 200.0
+        # Accept all, one of them adjusted; bad changes are refused whole.
+        changes = [{"id": e["id"], "status": "accepted"} for e in epochs]
+        changes[0]["end_ms"] = epochs[0]["end_ms"] + 40.0
+        bad = c.put(f"/api/recordings/{recording_id}/epochs", json={"epochs": changes + [
+            {"id": epochs[1]["id"], "start_ms": 5.0, "end_ms": 1.0}]})
+        assert bad.status_code == 422 and "epochs[4]" in bad.json()["detail"]
+        assert all(e["status"] == "proposed" for e in
+                   c.get(f"/api/recordings/{recording_id}?samples=false").json()["epochs"])
+        unknown = c.put(f"/api/recordings/{recording_id}/epochs",
+                        json={"epochs": [{"id": 99999, "status": "accepted"}]})
+        assert unknown.status_code == 422 and "no epoch 99999" in unknown.json()["detail"]
+        edited = c.put(f"/api/recordings/{recording_id}/epochs", json={"epochs": changes})
+        assert edited.status_code == 200
+        assert edited.json()["epochs"][0]["end_ms"] == epochs[0]["end_ms"] + 40.0
+        exported = c.get(f"/api/recordings/{recording_id}/export")
+        assert exported.headers["content-type"].startswith("text/csv")
+        examples = parse_recordings_csv(exported.text)
+        assert [label for _, label, _ in examples] == [e["gesture"] for e in epochs]
+        before = len(c.get("/api/recordings").json()["recordings"])
+        broken = exported.text.replace("ax", "accel_x", 1)
+        refused = c.post("/api/recordings/import", content=broken.encode())
+        assert refused.status_code == 422 and "missing column(s) ax" in refused.json()["detail"]
+        nan = exported.text.splitlines()
+        nan[3] = ",".join(nan[3].split(",")[:5] + ["nan"] + nan[3].split(",")[6:])
+        refused = c.post("/api/recordings/import", content="\n".join(nan).encode())
+        assert refused.status_code == 422 and ":4: NaN" in refused.json()["detail"]
+        assert len(c.get("/api/recordings").json()["recordings"]) == before  # nothing saved
+        imported = c.post("/api/recordings/import?participant=P02",
+                          content=exported.text.encode())
+        assert imported.status_code == 201, imported.text
+        copy = imported.json()
+        assert copy["status"] == "imported" and copy["participant"] == "P02"
+        assert [(e["gesture"], e["status"]) for e in copy["epochs"]] == [
+            (e["gesture"], "accepted") for e in epochs]
+        again = c.get(f"/api/recordings/{copy['id']}/export").text
+        assert [(label, len(rows)) for _, label, rows in parse_recordings_csv(again)] == [
+            (label, len(rows)) for _, label, rows in examples]
+
+
+def test_recording_needs_a_watch_and_known_gestures_and_survives_a_disconnect(server):
+    no_watch = server.post("/api/rigs/sim/recording", {"gestures": ["up"]})
+    assert no_watch.status_code == 409 and "no watch" in no_watch.json()["detail"]
+    unknown = server.post("/api/rigs/sim/recording", {"gestures": ["wave"]})
+    assert unknown.status_code == 422 and "unknown gesture 'wave'" in unknown.json()["detail"]
+    too_many = server.post("/api/rigs/sim/recording", {"gestures": ["up"], "repetitions": 61})
+    assert too_many.status_code == 422 and "repetitions" in too_many.json()["detail"]
+    token = server.pair()
+
+    async def record_then_vanish() -> int:
+        async with WatchClient(server.ws_url, token) as watch:
+            silent = await asyncio.to_thread(server.post, "/api/rigs/sim/recording", {
+                "gestures": ["up"]})
+            assert silent.status_code == 409 and "press Start" in silent.json()["detail"]
+            await watch.stream(rest_stream(0.3))
+            response = await asyncio.to_thread(server.post, "/api/rigs/sim/recording", {
+                "gestures": ["up", "down"], "repetitions": 10, "period_s": 1.5})
+            assert response.status_code == 201
+            await watch.stream(rest_stream(4.0))
+            return response.json()["recording"]
+
+    recording_id = asyncio.run(record_then_vanish())
+    with server.client(admin=True) as c:
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline:
+            recording = c.get(f"/api/recordings/{recording_id}").json()
+            if recording["status"] != "recording":
+                break
+            time.sleep(0.1)
+    assert recording["status"] == "aborted"
+    assert len(recording["data"]) > 100  # what was streamed is kept
+    assert 1 <= len(recording["prompts"]) < 20
