@@ -19,6 +19,7 @@ from server.study.models import Epoch, Recording
 
 EPOCH_STATES = ("proposed", "accepted", "rejected")
 IMPORT_GAP_MS = 1000.0  # imported examples are laid end to end with this gap between
+ROW_BYTES = 7 * 8  # t_ms and six channels, float64
 
 
 class RecordingError(ValueError):
@@ -77,7 +78,7 @@ class RecordingStore:
                 "rig": recording.rig, "participant": recording.participant,
                 "hand": recording.hand, "gestures": recording.gestures,
                 "repetitions": recording.repetitions, "status": recording.status,
-                "samples": len(recording.samples) // 56, "epochs": epochs}
+                "samples": len(recording.samples) // ROW_BYTES, "epochs": epochs}
 
     def get(self, recording_id: int, with_samples: bool = True) -> dict:
         with self.sessions.begin() as session:
