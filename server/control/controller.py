@@ -9,7 +9,6 @@ never block another command source.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -57,7 +56,6 @@ class Controller:
         self.watch_connected = False
         self._stop_pending = False
         self._stale = False
-        self.last_command = Command(0.0, 0.0, False, False)
 
     def _make_mapping(self) -> VelocityMapping:
         s = self.settings
@@ -156,7 +154,6 @@ class Controller:
             command = Command(0.0, 0.0, True, True)
         else:
             command = self._teleoperate(now, dt)
-        self.last_command = command
         return command
 
     def _stop_or_idle(self) -> Command:
@@ -192,6 +189,3 @@ class Controller:
             "pitch": self.pitch,
         }
 
-
-def angular_rate_norm(gx: float, gy: float, gz: float) -> float:
-    return math.sqrt(gx * gx + gy * gy + gz * gz)
