@@ -15,7 +15,7 @@ from fastapi.responses import JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 
 from server import __version__
-from server.api import console_socket, recordings, rest, watch_socket
+from server.api import console_socket, recordings, rest, templates, watch_socket
 from server.api.pairing import PairingCodes
 from server.api.state import AppState
 from server.config import ServerConfig
@@ -95,6 +95,7 @@ def create_app(config: ServerConfig) -> FastAPI:
 
     app.include_router(rest.router)
     app.include_router(recordings.router)
+    app.include_router(templates.router)
     app.include_router(watch_socket.router)
     app.include_router(console_socket.router)
 

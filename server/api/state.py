@@ -18,6 +18,7 @@ from server.config import ServerConfig
 from server.control.rig import GestureRecord, Rig
 from server.study.models import Device, GestureLog
 from server.study.recordings import RecordingStore
+from server.study.template_sets import TemplateSetStore
 
 
 @dataclass
@@ -29,6 +30,17 @@ class AppState:
 
     def __post_init__(self) -> None:
         self.recordings = RecordingStore(self.sessions)
+        self.template_sets = TemplateSetStore(self.sessions)
+
+    async def load_templates(self, rig: Rig, hand: str) -> None:
+        """Give the rig the templates it should use for this hand: the rig participant's
+        active set, else the shared active set, else the synthetic starters."""
+        found = await asyncio.to_thread(self.template_sets.active_templates,
+                                        rig.participant, hand)
+        if found is None:
+            rig.use_templates(hand, None, "starters")
+        else:
+            rig.use_templates(hand, found[0], found[1])
 
     # Devices ------------------------------------------------------------------------
 

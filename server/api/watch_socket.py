@@ -90,6 +90,8 @@ async def watch_socket(websocket: WebSocket) -> None:
                                                f"{rig_name!r}, which this server does not "
                                                "run; pair again"), CLOSE_UNAUTHORIZED)
         return
+    if rig.watch is None:
+        await state.load_templates(rig, hello.hand)
     try:
         session = rig.attach_watch(send, hello.hand, hello.device, device_id)
     except RigBusy:

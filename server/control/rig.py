@@ -23,7 +23,7 @@ from server.control.controller import Controller, ControllerSettings
 from server.control.modes import Mode, Transition
 from server.control.pipeline import SamplePipeline
 from server.control.recording import RecordingPlan, RecordingSession
-from server.recognition.spotter import SpotterSettings
+from server.recognition.spotter import Spotter, SpotterSettings
 from server.recognition.starters import load_starters
 from server.recognition.template import Template
 from server.robots.base import RobotDriver
@@ -93,6 +93,8 @@ class Rig:
         self._last_state_push = 0.0
         self._background: set[asyncio.Task] = set()
         self.recordings = recordings
+        self.participant: str | None = None  # whose template set the rig uses
+        self.template_source = "starters"
         self.recording: RecordingSession | None = None
         self._recording_task: asyncio.Task | None = None
 
@@ -100,6 +102,20 @@ class Rig:
         if self._templates and hand in self._templates:
             return self._templates[hand]
         return list(load_starters(hand))
+
+    def use_templates(self, hand: str, templates: list[Template] | None, source: str) -> None:
+        """Recognise with these templates for this hand from now on (None: the starters);
+        a connected watch of that hand switches at once."""
+        self._templates = dict(self._templates or {})
+        if templates is None:
+            self._templates.pop(hand, None)
+        else:
+            self._templates[hand] = templates
+        self.template_source = source
+        watch = self.watch
+        if watch is not None and watch.hand == hand:
+            watch.pipeline.spotter = Spotter(self.templates_for(hand), watch.pipeline.rate_hz,
+                                             self.spotter_settings)
 
     # Life cycle ---------------------------------------------------------------------
 
@@ -346,6 +362,8 @@ class Rig:
             "limits": {"v_max": round(self.controller.mapping.max_linear, 4),
                        "omega_max": round(self.controller.mapping.max_angular, 4)},
             "last_gesture": self.last_gesture,
+            "templates": {"source": self.template_source, "participant": self.participant},
+            "recording": self.recording.progress() if self.recording else None,
             "t": time.time(),
         }
 

@@ -89,3 +89,21 @@ class Epoch(Base):
     status: Mapped[str] = mapped_column(String(16))  # proposed, accepted, rejected
     found: Mapped[bool] = mapped_column(default=True)
     recording: Mapped[Recording] = relationship(back_populates="epochs")
+
+
+class TemplateSet(Base):
+    """Gesture templates built from accepted epochs, bound to a participant (None: the
+    shared set). At most one set per participant and hand is active; a rig uses the
+    active participant's set, else the shared one, else the synthetic starters."""
+
+    __tablename__ = "template_sets"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    participant: Mapped[str | None] = mapped_column(String(64), index=True)
+    hand: Mapped[str] = mapped_column(String(8))
+    method: Mapped[str] = mapped_column(String(16))
+    active: Mapped[bool] = mapped_column(default=False)
+    recordings: Mapped[list] = mapped_column(JSON)  # the recording ids it was built from
+    templates: Mapped[list] = mapped_column(JSON)  # Template.to_json() of each gesture
+    report: Mapped[dict] = mapped_column(JSON)

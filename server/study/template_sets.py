@@ -1,0 +1,124 @@
+"""Template sets in the database: built from recordings' accepted epochs, listed,
+activated, and looked up for a rig (participant's active set, else the shared one).
+Synchronous; callers run it in a worker thread. A build that fails saves nothing."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from sqlalchemy import select
+from sqlalchemy.orm import Session, sessionmaker
+
+from server.recognition.datasets import resample_rows
+from server.recognition.quality import build_template_set
+from server.recognition.template import Template
+from server.study.models import Recording, TemplateSet
+from server.study.recordings import RecordingError, unpack
+
+RATE_HZ = 50.0
+NULL_MARGIN_MS = 300.0  # kept clear of every epoch when taking non-gesture stretches
+MIN_NULL_MS = 1000.0
+
+
+def _null_stretches(samples: np.ndarray, spans: list[tuple[float, float]]) -> list:
+    """Resampled stretches of the stream that lie clear of every epoch."""
+    if len(samples) < 3:
+        return []
+    times = samples[:, 0]
+    clear = np.ones(len(times), dtype=bool)
+    for start, end in spans:
+        clear &= ~((times >= start - NULL_MARGIN_MS) & (times <= end + NULL_MARGIN_MS))
+    out, run = [], []
+    for flag, row in zip(clear, samples, strict=True):
+        if flag:
+            run.append(row.tolist())
+            continue
+        if run and run[-1][0] - run[0][0] >= MIN_NULL_MS:
+            out.append(resample_rows(run, RATE_HZ))
+        run = []
+    if run and run[-1][0] - run[0][0] >= MIN_NULL_MS:
+        out.append(resample_rows(run, RATE_HZ))
+    return out
+
+
+@dataclass
+class TemplateSetStore:
+    sessions: sessionmaker[Session]
+
+    def build(self, recording_ids: list[int], participant: str | None,
+              hand: str = "right") -> dict:
+        epochs: dict[str, list[np.ndarray]] = {}
+        null: list[np.ndarray] = []
+        with self.sessions.begin() as session:
+            for recording_id in recording_ids:
+                recording = session.get(Recording, recording_id)
+                if recording is None:
+                    raise RecordingError(f"recordings: recording {recording_id} not found")
+                samples = unpack(recording.samples)
+                for epoch in recording.epochs:
+                    if epoch.status != "accepted":
+                        continue
+                    inside = samples[(samples[:, 0] >= epoch.start_ms)
+                                     & (samples[:, 0] <= epoch.end_ms)]
+                    if len(inside) >= 3:
+                        epochs.setdefault(epoch.gesture, []).append(
+                            resample_rows(inside.tolist(), RATE_HZ))
+                null += _null_stretches(samples, [(e.start_ms, e.end_ms)
+                                                  for e in recording.epochs])
+        if len(epochs) < 2:
+            raise RecordingError("recordings: accepted epochs of at least two gestures are "
+                                 f"needed, found {len(epochs)}")
+        try:
+            templates, report = build_template_set(epochs, RATE_HZ, null)
+        except ValueError as exc:
+            raise RecordingError(str(exc)) from None
+        with self.sessions.begin() as session:
+            row = TemplateSet(participant=participant, hand=hand, method="paper",
+                              active=False, recordings=list(recording_ids),
+                              templates=[t.to_json() for t in templates], report=report)
+            session.add(row)
+            session.flush()
+            return self._describe(row)
+
+    @staticmethod
+    def _describe(row: TemplateSet) -> dict:
+        return {"id": row.id, "created_at": row.created_at.isoformat(),
+                "participant": row.participant, "hand": row.hand, "method": row.method,
+                "active": row.active, "recordings": row.recordings,
+                "gestures": [t["name"] for t in row.templates], "report": row.report}
+
+    def list(self) -> list[dict]:
+        with self.sessions.begin() as session:
+            rows = session.scalars(select(TemplateSet).order_by(TemplateSet.id.desc())).all()
+            return [self._describe(r) for r in rows]
+
+    def activate(self, set_id: int) -> dict:
+        """Make this set the active one of its participant and hand."""
+        with self.sessions.begin() as session:
+            row = session.get(TemplateSet, set_id)
+            if row is None:
+                raise RecordingError(f"template set {set_id}: not found")
+            same = select(TemplateSet).where(TemplateSet.hand == row.hand,
+                                             TemplateSet.participant.is_(None)
+                                             if row.participant is None
+                                             else TemplateSet.participant == row.participant)
+            for other in session.scalars(same):
+                other.active = other.id == row.id
+            return self._describe(row)
+
+    def active_templates(self, participant: str | None,
+                         hand: str) -> tuple[list[Template], str] | None:
+        """(templates, "participant" or "shared"): the participant's active set, else the
+        shared active set; None when neither exists."""
+        with self.sessions.begin() as session:
+            for who in ([participant, None] if participant is not None else [None]):
+                query = select(TemplateSet).where(
+                    TemplateSet.active.is_(True), TemplateSet.hand == hand,
+                    TemplateSet.participant.is_(None) if who is None
+                    else TemplateSet.participant == who)
+                row = session.scalars(query).first()
+                if row is not None:
+                    return ([Template.from_json(t) for t in row.templates],
+                            "shared" if who is None else "participant")
+        return None

@@ -1,0 +1,81 @@
+"""From a recording to the rig's recognizer: build a template set with its report,
+activate it for a participant, and the rig recognises with it."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+
+from server.recognition.synthetic import synth_gesture
+from tests.support.prompts import perform_prompts
+from tests.support.streams import rest_stream
+from tests.support.watch import WatchClient
+
+
+def test_record_build_activate_and_the_rig_uses_the_new_set(server):
+    token = server.pair()
+
+    async def record() -> int:
+        async with WatchClient(server.ws_url, token) as watch:
+            await watch.stream(rest_stream(0.3))
+            response = await asyncio.to_thread(server.post, "/api/rigs/sim/recording", {
+                "participant": "P07", "gestures": ["up", "down"], "repetitions": 3,
+                "period_s": 2.0})
+            assert response.status_code == 201, response.text
+
+            def finished() -> bool:
+                return any(m.get("type") == "recording" and m.get("state") == "complete"
+                           for m in watch.received)
+
+            await asyncio.wait_for(perform_prompts(watch, finished, []), 40)
+            return response.json()["recording"]
+
+    recording_id = asyncio.run(record())
+    with server.client(admin=True) as c:
+        epochs = c.get(f"/api/recordings/{recording_id}?samples=false").json()["epochs"]
+        assert len(epochs) == 6
+        ups = [e for e in epochs if e["gesture"] == "up"]
+        # Two accepted Ups are too few: refused, nothing saved.
+        c.put(f"/api/recordings/{recording_id}/epochs", json={"epochs": [
+            {"id": e["id"], "status": "rejected" if e is ups[0] else "accepted"}
+            for e in epochs]})
+        few = c.post("/api/template-sets", json={"recordings": [recording_id],
+                                                 "participant": "P07"})
+        assert few.status_code == 422 and "gesture up: 2 accepted epoch" in few.json()["detail"]
+        assert c.get("/api/template-sets").json()["template_sets"] == []
+        missing = c.post("/api/template-sets", json={"recordings": [4242]})
+        assert missing.status_code == 404
+        c.put(f"/api/recordings/{recording_id}/epochs", json={"epochs": [
+            {"id": e["id"], "status": "accepted"} for e in epochs]})
+        built = c.post("/api/template-sets", json={"recordings": [recording_id],
+                                                   "participant": "P07"})
+        assert built.status_code == 201, built.text
+        template_set = built.json()
+        report = template_set["report"]
+        assert sorted(template_set["gestures"]) == ["down", "up"]
+        assert report["loo_accuracy"] >= 5 / 6
+        assert sorted(report["labels"]) == ["down", "up"]
+        for gesture in ("up", "down"):
+            g = report["gestures"][gesture]
+            assert g["epochs"] == 3 and 0.5 <= g["threshold"] <= 0.95
+        assert template_set["active"] is False
+        activated = c.post(f"/api/template-sets/{template_set['id']}/activate").json()
+        assert activated["active"] is True
+        state = c.put("/api/rigs/sim/participant", json={"participant": "P07"}).json()
+        assert state["templates"] == {"source": "participant", "participant": "P07"}
+        other = c.put("/api/rigs/sim/participant", json={"participant": "P99"}).json()
+        assert other["templates"]["source"] == "starters"  # no set of P99, none shared
+        c.put("/api/rigs/sim/participant", json={"participant": "P07"})
+
+    async def perform_up() -> list[dict]:
+        async with WatchClient(server.ws_url, token) as watch:
+            await watch.stream(rest_stream(0.5))
+            up = synth_gesture("up", 50.0, "right", np.random.default_rng(9), margin=0.3)
+            await watch.stream(up)
+            await watch.stream(rest_stream(0.8))
+            return watch.of_type("ack")
+
+    acks = asyncio.run(perform_up())
+    assert [a["gesture"] for a in acks] == ["up"]
+    assert server.rig()["templates"]["source"] == "participant"
