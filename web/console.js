@@ -5,6 +5,7 @@
 
 import { api, getToken, setToken, clearToken, onUnauthorized } from './api.js';
 import { LivePage } from './live.js';
+import { TrainingPage } from './training.js';
 
 const RIG_KEY = 'wristpilot.console.rig';
 const NOTICE_MS = 8000;
@@ -12,6 +13,7 @@ const MAX_NOTICES = 4;
 
 const PAGES = {
   live: { title: 'Live', needsRig: true, create: (ctx) => new LivePage(ctx) },
+  training: { title: 'Training', needsRig: true, create: (ctx) => new TrainingPage(ctx) },
 };
 const DEFAULT_PAGE = 'live';
 

@@ -16,7 +16,7 @@ from server.recognition.template import Template, best_lag, build_template
 
 MIN_EPOCHS = 3
 NULL_MARGIN = 0.02
-THRESHOLD_BOUNDS = (0.5, 0.95)
+THRESHOLD_BOUNDS = (0.5, 0.9)  # few, very alike epochs would otherwise ask for ~1
 
 
 def _score(epoch: np.ndarray, template: np.ndarray) -> float:

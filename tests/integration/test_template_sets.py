@@ -58,7 +58,7 @@ def test_record_build_activate_and_the_rig_uses_the_new_set(server):
         assert sorted(report["labels"]) == ["down", "up"]
         for gesture in ("up", "down"):
             g = report["gestures"][gesture]
-            assert g["epochs"] == 3 and 0.5 <= g["threshold"] <= 0.95
+            assert g["epochs"] == 3 and 0.5 <= g["threshold"] <= 0.9
         assert template_set["active"] is False
         activated = c.post(f"/api/template-sets/{template_set['id']}/activate").json()
         assert activated["active"] is True

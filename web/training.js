@@ -1,0 +1,740 @@
+// WristPilot console, "Training" page: prompted gesture recordings on a rig, the
+// recordings list, one recording's stream with its epochs (drag the boundaries, accept,
+// reject, save), CSV export / import, and building a template set with its quality
+// report, activating it and choosing whose set the rig uses. Page interface (see
+// console.js): new TrainingPage(ctx), mount(el), unmount().
+
+import { api, rigPath, getToken, ApiError, describeDetail } from './api.js';
+
+const GESTURES = ['up', 'down', 'left', 'right', 'circle'];
+const POLL_MS = 500;
+const HANDLE_PX = 14;         // how near (css px) a pointer must be to grab a boundary
+const MIN_EPOCH_MS = 40;
+const CHANNEL_COLOURS = ['#f87171', '#4ade80', '#60a5fa', '#fbbf24', '#c084fc', '#22d3ee'];
+const STATUS_COLOURS = {
+  proposed: [250, 204, 21], accepted: [34, 197, 94], rejected: [148, 163, 184],
+};
+const PAD = { left: 52, right: 12, top: 34, bottom: 26, gap: 14 };
+
+const esc = (s) => String(s ?? '').replace(/[&<>"']/g, (c) => ({
+  '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;', "'": '&#39;' }[c]));
+const secs = (ms) => (ms / 1000).toFixed(2);
+
+const TEMPLATE = `
+  <div class="training">
+    <div class="tr-top">
+      <section class="card tr-start-card">
+        <h2>Start a recording</h2>
+        <div class="tr-form">
+          <label class="tr-field">Participant
+            <input id="tr-participant" type="text" maxlength="64" placeholder="empty = shared"
+                   autocapitalize="characters" spellcheck="false"></label>
+          <fieldset class="tr-gestures"><legend>Gestures</legend>
+            ${GESTURES.map((g) => `<label class="tr-check"><input type="checkbox" id="tr-g-${g}"
+              value="${g}"${g === 'circle' ? ' checked' : ''}> ${g}</label>`).join('')}
+          </fieldset>
+          <label class="tr-field tr-small">Repetitions
+            <input id="tr-reps" type="number" min="1" max="60" step="1" value="20" inputmode="numeric"></label>
+          <label class="tr-field tr-small">Period (s)
+            <input id="tr-period" type="number" min="1.5" max="6" step="0.1" value="2.5" inputmode="decimal"></label>
+        </div>
+        <div class="tr-row">
+          <button id="tr-start" type="button" class="primary">Start recording</button>
+          <button id="tr-stop" type="button" class="tr-danger" hidden>Stop</button>
+          <span id="tr-progress" class="tr-progress" role="status"></span>
+        </div>
+        <p class="tr-error" data-role="start-error" role="alert" hidden></p>
+      </section>
+      <section class="card tr-list-card">
+        <div class="card-head"><h2>Recordings</h2>
+          <label class="quiet tr-file">Import CSV<input id="tr-import" type="file" accept=".csv,text/csv"></label>
+        </div>
+        <ul id="tr-recordings" class="tr-recordings"><li class="fine">loading…</li></ul>
+      </section>
+    </div>
+
+    <section class="card tr-view" data-role="view" hidden>
+      <div class="card-head">
+        <h2 data-role="view-title">Recording</h2>
+        <span class="fine">drag an epoch's edges to adjust it</span>
+      </div>
+      <canvas id="tr-plot" aria-label="Recorded stream with its epochs"></canvas>
+      <div class="tr-row">
+        <button id="tr-accept-all" type="button" class="quiet">Accept all</button>
+        <button id="tr-save" type="button" class="primary">Save epochs</button>
+        <span class="fine" data-role="dirty"></span>
+        <span class="spacer"></span>
+        <button id="tr-export" type="button" class="quiet">Export CSV</button>
+        <button id="tr-build" type="button" class="primary">Build templates</button>
+      </div>
+      <p class="tr-error" data-role="view-error" role="alert" hidden></p>
+      <ol id="tr-epochs" class="tr-epochs"></ol>
+    </section>
+
+    <section class="card" data-role="report-card" hidden>
+      <h2>Template set</h2>
+      <div id="tr-report" class="tr-report"></div>
+      <div class="tr-row">
+        <button id="tr-activate" type="button" class="primary">Activate</button>
+        <button id="tr-use" type="button" class="quiet">Use for rig</button>
+        <span class="fine" data-role="set-state"></span>
+      </div>
+      <p class="tr-error" data-role="report-error" role="alert" hidden></p>
+    </section>
+
+    <section class="card">
+      <h2>Rig templates</h2>
+      <p>Rig <b data-role="rig"></b> uses: <span id="tr-source">—</span></p>
+    </section>
+  </div>`;
+
+export class TrainingPage {
+  constructor(ctx) {
+    this.ctx = ctx;
+    this.rig = ctx.rig;
+    this.root = null;
+    this.el = {};
+    this.pollTimer = null;
+    this.running = null;       // last progress while a recording runs
+    this.recording = null;     // the open recording (with data)
+    this.epochs = [];          // local, editable copies of its epochs
+    this.dirty = new Set();    // ids of changed epochs
+    this.drag = null;          // {id, edge, pointerId}
+    this.set = null;           // the last built template set
+    this.alive = false;
+    this.onResize = () => this.draw();
+  }
+
+  mount(el) {
+    el.innerHTML = TEMPLATE;
+    this.root = el;
+    this.alive = true;
+    const q = (sel) => el.querySelector(sel);
+    this.el = {
+      participant: q('#tr-participant'), reps: q('#tr-reps'), period: q('#tr-period'),
+      start: q('#tr-start'), stop: q('#tr-stop'), progress: q('#tr-progress'),
+      startError: q('[data-role="start-error"]'),
+      list: q('#tr-recordings'), importFile: q('#tr-import'),
+      view: q('[data-role="view"]'), viewTitle: q('[data-role="view-title"]'),
+      plot: q('#tr-plot'), epochs: q('#tr-epochs'), acceptAll: q('#tr-accept-all'),
+      save: q('#tr-save'), dirty: q('[data-role="dirty"]'), exportBtn: q('#tr-export'),
+      build: q('#tr-build'), viewError: q('[data-role="view-error"]'),
+      reportCard: q('[data-role="report-card"]'), report: q('#tr-report'),
+      activate: q('#tr-activate'), use: q('#tr-use'), setState: q('[data-role="set-state"]'),
+      reportError: q('[data-role="report-error"]'),
+      source: q('#tr-source'), rigName: q('[data-role="rig"]'),
+    };
+    this.el.rigName.textContent = this.rig;
+    this.el.start.addEventListener('click', () => this.startRecording());
+    this.el.stop.addEventListener('click', () => this.stopRecording());
+    this.el.list.addEventListener('click', (e) => {
+      const row = e.target.closest('[data-id]');
+      if (row) this.open(Number(row.dataset.id));
+    });
+    this.el.list.addEventListener('keydown', (e) => {
+      const row = e.target.closest('[data-id]');
+      if (row && (e.key === 'Enter' || e.key === ' ')) { e.preventDefault(); this.open(Number(row.dataset.id)); }
+    });
+    this.el.importFile.addEventListener('change', () => this.importCsv());
+    this.el.epochs.addEventListener('click', (e) => {
+      const btn = e.target.closest('button[data-epoch-id]');
+      if (!btn) return;
+      this.setStatus(Number(btn.dataset.epochId), btn.classList.contains('tr-accept') ? 'accepted' : 'rejected');
+    });
+    this.el.acceptAll.addEventListener('click', () => {
+      for (const ep of this.epochs) this.setStatus(ep.id, 'accepted', false);
+      this.renderEpochs();
+      this.draw();
+    });
+    this.el.save.addEventListener('click', () => this.saveEpochs());
+    this.el.exportBtn.addEventListener('click', () => this.exportCsv());
+    this.el.build.addEventListener('click', () => this.buildSet());
+    this.el.activate.addEventListener('click', () => this.activateSet());
+    this.el.use.addEventListener('click', () => this.useForRig());
+    const p = this.el.plot;
+    p.addEventListener('pointerdown', (e) => this.pointerDown(e));
+    p.addEventListener('pointermove', (e) => this.pointerMove(e));
+    p.addEventListener('pointerup', (e) => this.pointerUp(e));
+    p.addEventListener('pointercancel', (e) => this.pointerUp(e));
+    window.addEventListener('resize', this.onResize);
+    this.ctx.setLive('live');
+    this.loadList();
+    this.loadSource();
+    this.poll();
+  }
+
+  unmount() {
+    this.alive = false;
+    clearTimeout(this.pollTimer);
+    window.removeEventListener('resize', this.onResize);
+    if (this.root) this.root.innerHTML = '';
+    this.root = null;
+  }
+
+  // ---------------------------------------------------------- helpers
+
+  showError(node, err) {
+    if (!node) return;
+    const text = err ? (err.message || String(err)) : '';
+    node.textContent = text;
+    node.hidden = !text;
+    if (err && err.status === 0) this.ctx.setLive('offline');
+  }
+
+  async busy(button, fn) {
+    if (button) button.disabled = true;
+    try { return await fn(); } finally { if (button && this.alive) button.disabled = false; }
+  }
+
+  // ---------------------------------------------------------- recording on the rig
+
+  async startRecording() {
+    const gestures = GESTURES.filter((g) => this.root.querySelector(`#tr-g-${g}`).checked);
+    const repetitions = Number(this.el.reps.value);
+    const period = Number(this.el.period.value);
+    if (!gestures.length) { this.showError(this.el.startError, new Error('Choose at least one gesture.')); return; }
+    if (!Number.isInteger(repetitions) || repetitions < 1 || repetitions > 60) {
+      this.showError(this.el.startError, new Error('Repetitions: a whole number from 1 to 60.')); return;
+    }
+    if (!Number.isFinite(period)) { this.showError(this.el.startError, new Error('Period: a number of seconds.')); return; }
+    const participant = this.el.participant.value.trim() || null;
+    this.showError(this.el.startError, null);
+    await this.busy(this.el.start, async () => {
+      try {
+        const progress = await api(rigPath(this.rig, '/recording'), {
+          method: 'POST', body: { participant, gestures, repetitions, period_s: period } });
+        this.showProgress(progress);
+        this.schedulePoll();
+      } catch (err) {
+        this.showError(this.el.startError, err);
+      }
+    });
+  }
+
+  async stopRecording() {
+    await this.busy(this.el.stop, async () => {
+      try {
+        await api(rigPath(this.rig, '/recording'), { method: 'DELETE' });
+      } catch (err) {
+        if (err.status !== 404) this.showError(this.el.startError, err);
+      }
+      this.poll();
+    });
+  }
+
+  schedulePoll() {
+    clearTimeout(this.pollTimer);
+    if (this.alive) this.pollTimer = setTimeout(() => this.poll(), POLL_MS);
+  }
+
+  async poll() {
+    clearTimeout(this.pollTimer);
+    let progress = null;
+    try {
+      progress = await api(rigPath(this.rig, '/recording'));
+    } catch (err) {
+      if (err.status !== 404) { this.showError(this.el.startError, err); if (this.running) this.schedulePoll(); return; }
+    }
+    if (!this.alive) return;
+    if (progress && progress.state === 'running') {
+      this.showProgress(progress);
+      this.schedulePoll();
+      return;
+    }
+    const finished = this.running;
+    this.running = null;
+    this.el.stop.hidden = true;
+    this.el.start.hidden = false;
+    if (finished) {
+      const state = progress ? progress.state : 'finished';
+      this.el.progress.textContent = `recording ${finished.recording}: ${state || 'finished'}, ${finished.done} / ${finished.total} prompts`;
+      await this.loadList();
+      if (finished.recording != null) this.open(finished.recording);
+    }
+  }
+
+  showProgress(p) {
+    this.running = p;
+    this.el.start.hidden = true;
+    this.el.stop.hidden = false;
+    const who = p.participant ? `participant ${p.participant}` : 'shared';
+    this.el.progress.textContent = `${p.done} / ${p.total}` +
+      (p.gesture ? `, now: ${p.gesture}` : ', starting…') + ` · ${who}`;
+  }
+
+  // ---------------------------------------------------------- recordings list
+
+  async loadList() {
+    let data;
+    try {
+      data = await api('/api/recordings');
+    } catch (err) {
+      if (!this.alive) return;
+      this.el.list.innerHTML = '';
+      const li = document.createElement('li');
+      li.className = 'tr-error';
+      li.textContent = err.message;
+      this.el.list.append(li);
+      return;
+    }
+    if (!this.alive) return;
+    const rows = (data && data.recordings) || [];
+    this.el.list.innerHTML = rows.length ? '' : '<li class="fine">No recordings yet.</li>';
+    for (const r of rows) {
+      const li = document.createElement('li');
+      li.className = 'tr-rec';
+      li.dataset.id = r.id;
+      li.tabIndex = 0;
+      li.setAttribute('role', 'button');
+      if (this.recording && this.recording.id === r.id) li.classList.add('active');
+      li.innerHTML = `<b>#${esc(r.id)}</b> <span>${esc(r.participant || 'shared')}</span>
+        <span class="fine">${esc((r.gestures || []).join(', '))}</span>
+        <span class="tr-status" data-status="${esc(r.status)}">${esc(r.status)}</span>
+        <span class="fine">${esc(r.epochs)} epochs · ${esc(r.created_at ? r.created_at.slice(0, 16).replace('T', ' ') : '')}</span>`;
+      this.el.list.append(li);
+    }
+  }
+
+  async importCsv() {
+    const file = this.el.importFile.files && this.el.importFile.files[0];
+    if (!file) return;
+    const participant = this.el.participant.value.trim();
+    const query = participant ? `?participant=${encodeURIComponent(participant)}` : '';
+    try {
+      const text = await file.text();
+      const res = await fetch(`/api/recordings/import${query}`, {
+        method: 'POST', body: text, cache: 'no-store',
+        headers: { Authorization: `Bearer ${getToken()}`, 'Content-Type': 'text/csv', Accept: 'application/json' },
+      });
+      const data = await readJson(res);
+      this.ctx.notify(`Imported recording ${data.id} (${data.epochs} epochs).`);
+      await this.loadList();
+      this.open(data.id);
+    } catch (err) {
+      this.ctx.notify(`Import failed: ${err.message}`, 'error');
+    } finally {
+      this.el.importFile.value = '';
+    }
+  }
+
+  // ---------------------------------------------------------- one recording
+
+  async open(id) {
+    this.showError(this.el.viewError, null);
+    let rec;
+    try {
+      rec = await api(`/api/recordings/${encodeURIComponent(id)}`);
+    } catch (err) {
+      this.ctx.notify(`Recording ${id}: ${err.message}`, 'error');
+      return;
+    }
+    if (!this.alive) return;
+    this.recording = rec;
+    this.epochs = (rec.epochs || []).map((e) => ({ ...e }));
+    this.dirty.clear();
+    for (const li of this.el.list.querySelectorAll('[data-id]')) li.classList.toggle('active', Number(li.dataset.id) === rec.id);
+    this.el.view.hidden = false;
+    this.el.view.dataset.recording = rec.id;
+    this.el.viewTitle.textContent = `Recording #${rec.id} · ${rec.participant || 'shared'} · ${rec.hand} hand · ` +
+      `${(rec.gestures || []).join(', ')} · ${rec.status} · ${(rec.data || []).length} samples`;
+    this.renderEpochs();
+    this.draw();
+  }
+
+  setStatus(id, status, render = true) {
+    const ep = this.epochs.find((e) => e.id === id);
+    if (!ep || ep.status === status) return;
+    ep.status = status;
+    this.dirty.add(id);
+    if (render) { this.renderEpochs(); this.draw(); }
+  }
+
+  renderEpochs() {
+    const list = this.el.epochs;
+    list.innerHTML = '';
+    if (!this.epochs.length) list.innerHTML = '<li class="fine">No epochs.</li>';
+    for (const ep of this.epochs) {
+      const li = document.createElement('li');
+      li.className = 'tr-epoch';
+      li.dataset.status = ep.status;
+      li.dataset.epoch = ep.id;
+      li.innerHTML = `<span class="tr-swatch"></span>
+        <b>${esc(ep.index + 1)}. ${esc(ep.gesture)}</b>
+        <span class="tr-times">${secs(ep.start_ms - this.t0())}–${secs(ep.end_ms - this.t0())} s</span>
+        <span class="tr-status" data-status="${esc(ep.status)}">${esc(ep.status)}${this.dirty.has(ep.id) ? ' *' : ''}</span>
+        ${ep.found === false ? '<span class="fine">no motion found</span>' : ''}
+        <span class="spacer"></span>
+        <button type="button" class="tr-accept" data-epoch-id="${esc(ep.id)}" aria-pressed="${ep.status === 'accepted'}">Accept</button>
+        <button type="button" class="tr-reject" data-epoch-id="${esc(ep.id)}" aria-pressed="${ep.status === 'rejected'}">Reject</button>`;
+      list.append(li);
+    }
+    this.el.dirty.textContent = this.dirty.size ? `${this.dirty.size} unsaved change${this.dirty.size > 1 ? 's' : ''}` : '';
+  }
+
+  async saveEpochs() {
+    if (!this.recording) return;
+    const id = this.recording.id;
+    const changed = this.epochs.filter((e) => this.dirty.has(e.id))
+      .map((e) => ({ id: e.id, start_ms: e.start_ms, end_ms: e.end_ms, status: e.status }));
+    this.showError(this.el.viewError, null);
+    await this.busy(this.el.save, async () => {
+      try {
+        const rec = await api(`/api/recordings/${id}/epochs`, { method: 'PUT', body: { epochs: changed } });
+        if (!this.alive || !this.recording || this.recording.id !== id) return;
+        this.recording = { ...this.recording, ...rec, data: this.recording.data, columns: this.recording.columns };
+        this.epochs = (rec.epochs || []).map((e) => ({ ...e }));
+        this.dirty.clear();
+        this.renderEpochs();
+        this.draw();
+        this.el.dirty.textContent = 'saved';
+        this.loadList();
+      } catch (err) {
+        this.showError(this.el.viewError, err);
+      }
+    });
+  }
+
+  async exportCsv() {
+    if (!this.recording) return;
+    const id = this.recording.id;
+    this.showError(this.el.viewError, null);
+    try {
+      const res = await fetch(`/api/recordings/${id}/export`, {
+        cache: 'no-store', headers: { Authorization: `Bearer ${getToken()}` } });
+      if (!res.ok) await readJson(res);
+      const blob = await res.blob();
+      const url = URL.createObjectURL(blob);
+      const a = document.createElement('a');
+      a.href = url;
+      a.download = `recording-${id}.csv`;
+      document.body.append(a);
+      a.click();
+      a.remove();
+      setTimeout(() => URL.revokeObjectURL(url), 10000);
+    } catch (err) {
+      this.showError(this.el.viewError, err);
+    }
+  }
+
+  // ---------------------------------------------------------- the plot
+
+  t0() { const d = this.recording && this.recording.data; return d && d.length ? d[0][0] : 0; }
+  t1() { const d = this.recording && this.recording.data; return d && d.length ? d[d.length - 1][0] : 1; }
+
+  geometry() {
+    const c = this.el.plot;
+    const w = c.clientWidth;
+    const h = c.clientHeight;
+    const left = PAD.left;
+    const right = w - PAD.right;
+    const t0 = this.t0();
+    const span = Math.max(1, this.t1() - t0);
+    return {
+      w, h, left, right, t0, span,
+      x: (ms) => left + ((ms - t0) / span) * (right - left),
+      ms: (x) => t0 + ((x - left) / (right - left)) * span,
+    };
+  }
+
+  draw() {
+    const c = this.el.plot;
+    if (!c || !this.recording || this.el.view.hidden) return;
+    const dpr = window.devicePixelRatio || 1;
+    const w = c.clientWidth;
+    const h = c.clientHeight;
+    if (!w || !h) return;
+    if (c.width !== Math.round(w * dpr) || c.height !== Math.round(h * dpr)) {
+      c.width = Math.round(w * dpr);
+      c.height = Math.round(h * dpr);
+    }
+    const g = c.getContext('2d');
+    g.setTransform(dpr, 0, 0, dpr, 0, 0);
+    g.clearRect(0, 0, w, h);
+    const geo = this.geometry();
+    const data = this.recording.data || [];
+    c.dataset.left = geo.left;
+    c.dataset.right = geo.right;
+    c.dataset.t0 = geo.t0;
+    c.dataset.t1 = geo.t0 + geo.span;
+    const bandH = (h - PAD.top - PAD.bottom - PAD.gap) / 2;
+    const bands = [
+      { name: 'accel (m/s²)', top: PAD.top, cols: [1, 2, 3] },
+      { name: 'gyro (rad/s)', top: PAD.top + bandH + PAD.gap, cols: [4, 5, 6] },
+    ];
+    g.font = '12px system-ui, sans-serif';
+    g.textBaseline = 'middle';
+
+    // epochs (under the traces)
+    for (const ep of this.epochs) {
+      const [r, gg, b] = STATUS_COLOURS[ep.status] || STATUS_COLOURS.proposed;
+      const x0 = geo.x(ep.start_ms);
+      const x1 = geo.x(ep.end_ms);
+      g.fillStyle = `rgba(${r},${gg},${b},0.16)`;
+      g.fillRect(x0, PAD.top, x1 - x0, h - PAD.top - PAD.bottom);
+      g.strokeStyle = `rgba(${r},${gg},${b},0.95)`;
+      g.lineWidth = this.drag && this.drag.id === ep.id ? 3 : 2;
+      g.beginPath();
+      g.moveTo(x0, PAD.top); g.lineTo(x0, h - PAD.bottom);
+      g.moveTo(x1, PAD.top); g.lineTo(x1, h - PAD.bottom);
+      g.stroke();
+      g.fillStyle = `rgb(${r},${gg},${b})`;
+      g.textAlign = 'center';
+      g.fillText(ep.gesture, (x0 + x1) / 2, PAD.top - 8);
+    }
+
+    // bands and traces
+    for (const band of bands) {
+      let lo = Infinity;
+      let hi = -Infinity;
+      for (const row of data) for (const k of band.cols) { if (row[k] < lo) lo = row[k]; if (row[k] > hi) hi = row[k]; }
+      if (!Number.isFinite(lo)) { lo = -1; hi = 1; }
+      if (hi - lo < 1e-6) { lo -= 0.5; hi += 0.5; }
+      const y = (v) => band.top + bandH - ((v - lo) / (hi - lo)) * bandH;
+      g.strokeStyle = '#273244';
+      g.lineWidth = 1;
+      g.strokeRect(geo.left, band.top, geo.right - geo.left, bandH);
+      g.fillStyle = '#94a3b8';
+      g.textAlign = 'right';
+      g.fillText(hi.toFixed(1), geo.left - 6, band.top + 6);
+      g.fillText(lo.toFixed(1), geo.left - 6, band.top + bandH - 6);
+      g.save();
+      g.translate(12, band.top + bandH / 2);
+      g.rotate(-Math.PI / 2);
+      g.textAlign = 'center';
+      g.fillText(band.name, 0, 0);
+      g.restore();
+      const step = Math.max(1, Math.floor(data.length / ((geo.right - geo.left) * 2)));
+      band.cols.forEach((k) => {
+        g.strokeStyle = CHANNEL_COLOURS[k - 1];
+        g.lineWidth = 1.25;
+        g.beginPath();
+        for (let i = 0; i < data.length; i += step) {
+          const px = geo.x(data[i][0]);
+          const py = y(data[i][k]);
+          if (i === 0) g.moveTo(px, py); else g.lineTo(px, py);
+        }
+        g.stroke();
+      });
+    }
+
+    // legend
+    const names = (this.recording.columns || ['t_ms', 'ax', 'ay', 'az', 'gx', 'gy', 'gz']).slice(1);
+    g.textAlign = 'left';
+    let lx = geo.left;
+    names.forEach((n, i) => {
+      g.fillStyle = CHANNEL_COLOURS[i];
+      g.fillRect(lx, 6, 12, 3);
+      g.fillText(n, lx + 15, 8);
+      lx += 44;
+    });
+
+    // prompt marks
+    g.setLineDash([4, 4]);
+    for (const [gesture, t] of this.recording.prompts || []) {
+      const px = geo.x(t);
+      g.strokeStyle = 'rgba(56,189,248,0.7)';
+      g.lineWidth = 1;
+      g.beginPath(); g.moveTo(px, PAD.top); g.lineTo(px, h - PAD.bottom); g.stroke();
+      g.fillStyle = '#38bdf8';
+      g.beginPath(); g.moveTo(px, h - PAD.bottom); g.lineTo(px - 5, h - PAD.bottom + 7); g.lineTo(px + 5, h - PAD.bottom + 7); g.fill();
+      void gesture;
+    }
+    g.setLineDash([]);
+
+    // time axis (s from the start)
+    const seconds = geo.span / 1000;
+    const tick = [0.5, 1, 2, 5, 10, 20, 30, 60, 120].find((s) => seconds / s <= 12) || 300;
+    g.fillStyle = '#94a3b8';
+    g.textAlign = 'center';
+    for (let s = 0; s <= seconds + 1e-9; s += tick) {
+      const px = geo.x(geo.t0 + s * 1000);
+      g.fillText(`${+s.toFixed(1)}`, px, h - 8);
+    }
+    g.textAlign = 'right';
+    g.fillText('t (s)', geo.left - 8, h - 8);
+  }
+
+  hit(e) {
+    const geo = this.geometry();
+    const rect = this.el.plot.getBoundingClientRect();
+    const x = e.clientX - rect.left;
+    let best = null;
+    for (const ep of this.epochs) {
+      for (const edge of ['start_ms', 'end_ms']) {
+        const d = Math.abs(geo.x(ep[edge]) - x);
+        if (d <= HANDLE_PX && (!best || d < best.d)) best = { id: ep.id, edge, d };
+      }
+    }
+    return { best, x, geo };
+  }
+
+  pointerDown(e) {
+    if (!this.recording) return;
+    const { best } = this.hit(e);
+    if (!best) return;
+    e.preventDefault();
+    this.drag = { id: best.id, edge: best.edge, pointerId: e.pointerId };
+    try { this.el.plot.setPointerCapture(e.pointerId); } catch { /* ignore */ }
+    this.draw();
+  }
+
+  pointerMove(e) {
+    if (!this.drag) {
+      if (this.recording && e.pointerType === 'mouse') this.el.plot.style.cursor = this.hit(e).best ? 'ew-resize' : '';
+      return;
+    }
+    if (e.pointerId !== this.drag.pointerId) return;
+    e.preventDefault();
+    const { x, geo } = this.hit(e);
+    const ep = this.epochs.find((p) => p.id === this.drag.id);
+    if (!ep) return;
+    let ms = Math.round(geo.ms(x));
+    if (this.drag.edge === 'start_ms') ms = Math.min(Math.max(ms, this.t0()), ep.end_ms - MIN_EPOCH_MS);
+    else ms = Math.max(Math.min(ms, this.t1()), ep.start_ms + MIN_EPOCH_MS);
+    if (ms !== ep[this.drag.edge]) {
+      ep[this.drag.edge] = ms;
+      this.dirty.add(ep.id);
+      this.draw();
+    }
+  }
+
+  pointerUp(e) {
+    if (!this.drag || e.pointerId !== this.drag.pointerId) return;
+    this.drag = null;
+    try { this.el.plot.releasePointerCapture(e.pointerId); } catch { /* ignore */ }
+    this.renderEpochs();
+    this.draw();
+  }
+
+  // ---------------------------------------------------------- template sets
+
+  async buildSet() {
+    if (!this.recording) return;
+    const rec = this.recording;
+    this.showError(this.el.viewError, null);
+    if (this.dirty.size) {
+      this.showError(this.el.viewError, new Error('Save the epoch changes first: the set is built from the saved epochs.'));
+      return;
+    }
+    await this.busy(this.el.build, async () => {
+      try {
+        const set = await api('/api/template-sets', {
+          method: 'POST', body: { recordings: [rec.id], participant: rec.participant ?? null, hand: rec.hand || 'right' } });
+        if (!this.alive) return;
+        this.set = set;
+        this.renderReport();
+      } catch (err) {
+        this.showError(this.el.viewError, err);
+      }
+    });
+  }
+
+  renderReport() {
+    const set = this.set;
+    const r = set.report || {};
+    this.el.reportCard.hidden = false;
+    this.showError(this.el.reportError, null);
+    this.el.setState.textContent = `set #${set.id} · ${set.participant || 'shared'} · ${set.hand} · ${set.active ? 'active' : 'not active'}`;
+    const labels = r.labels || [];
+    const conf = r.confusion || [];
+    const max = Math.max(1, ...conf.flat());
+    const acc = typeof r.loo_accuracy === 'number' ? `${(r.loo_accuracy * 100).toFixed(1)} %` : '—';
+    let grid = `<div class="tr-conf" style="grid-template-columns: auto repeat(${labels.length}, 44px)">` +
+      '<span class="tr-conf-corner">true \\ got</span>' +
+      labels.map((l) => `<span class="tr-conf-head">${esc(l)}</span>`).join('');
+    labels.forEach((l, i) => {
+      grid += `<span class="tr-conf-row">${esc(l)}</span>`;
+      labels.forEach((_, j) => {
+        const n = (conf[i] && conf[i][j]) || 0;
+        const a = n ? 0.15 + 0.85 * (n / max) : 0;
+        const hue = i === j ? '34,197,94' : '248,113,113';
+        grid += `<span class="tr-conf-cell" style="background: rgba(${hue},${a.toFixed(2)})" title="${esc(l)} → ${esc(labels[j])}: ${n}">${n}</span>`;
+      });
+    });
+    grid += '</div>';
+    const gestures = Object.entries(r.gestures || {}).map(([name, info]) => {
+      const W = 300;
+      const H = 38;
+      const X = (v) => 8 + Math.max(0, Math.min(1, v)) * (W - 16);
+      const dots = (info.own_scores || []).map((s, i) =>
+        `<circle cx="${X(s).toFixed(1)}" cy="${(16 + ((i % 3) - 1) * 5).toFixed(1)}" r="3.5" fill="${s < info.threshold ? '#f87171' : '#4ade80'}"><title>${s}</title></circle>`).join('');
+      const thr = `<line x1="${X(info.threshold)}" x2="${X(info.threshold)}" y1="2" y2="28" stroke="#facc15" stroke-width="2"/>`;
+      const p99 = info.null_p99 == null ? ''
+        : `<line x1="${X(info.null_p99)}" x2="${X(info.null_p99)}" y1="4" y2="28" stroke="#94a3b8" stroke-width="1.5" stroke-dasharray="3 2"/>`;
+      const axis = `<line x1="8" x2="${W - 8}" y1="28" y2="28" stroke="#475569"/>` +
+        [0, 0.5, 1].map((v) => `<text x="${X(v)}" y="37" font-size="9" fill="#94a3b8" text-anchor="middle">${v}</text>`).join('');
+      return `<div class="tr-gesture" data-gesture="${esc(name)}">
+        <div><b>${esc(name)}</b> <span class="fine">${esc(info.epochs)} epochs · threshold
+          <b class="tr-thr">${Number(info.threshold).toFixed(3)}</b>${info.null_p99 == null ? '' : ` · null p99 ${Number(info.null_p99).toFixed(3)}`}
+          ${info.own_below_threshold ? ` · <span class="tr-warn">${esc(info.own_below_threshold)} below</span>` : ''}</span></div>
+        <svg width="${W}" height="${H}" viewBox="0 0 ${W} ${H}" role="img" aria-label="${esc(name)} correlations">${axis}${p99}${thr}${dots}</svg>
+      </div>`;
+    }).join('');
+    this.el.report.innerHTML = `
+      <p class="tr-acc">Leave-one-out accuracy: <b id="tr-accuracy">${acc}</b></p>
+      <div class="tr-report-body">
+        <div><h3>Confusion</h3>${grid}</div>
+        <div><h3>Correlation with its template <span class="fine">(yellow: threshold, grey dashed: null p99)</span></h3>${gestures}</div>
+      </div>`;
+    this.el.use.textContent = `Use for rig (${set.participant || 'shared'})`;
+  }
+
+  async activateSet() {
+    if (!this.set) return;
+    this.showError(this.el.reportError, null);
+    await this.busy(this.el.activate, async () => {
+      try {
+        const set = await api(`/api/template-sets/${this.set.id}/activate`, { method: 'POST' });
+        if (!this.alive) return;
+        this.set = { ...this.set, ...set };
+        this.renderReport();
+        this.ctx.notify(`Template set ${set.id} is active for ${set.participant || 'shared'}.`);
+        this.loadSource();
+      } catch (err) {
+        this.showError(this.el.reportError, err);
+      }
+    });
+  }
+
+  async useForRig() {
+    const participant = this.set ? (this.set.participant ?? null)
+      : (this.recording ? this.recording.participant ?? null : null);
+    this.showError(this.el.reportError, null);
+    await this.busy(this.el.use, async () => {
+      try {
+        const state = await api(rigPath(this.rig, '/participant'), { method: 'PUT', body: { participant } });
+        if (!this.alive) return;
+        this.showSource(state);
+      } catch (err) {
+        this.showError(this.el.reportError, err);
+      }
+    });
+  }
+
+  async loadSource() {
+    try {
+      const state = await api(rigPath(this.rig));
+      if (this.alive) this.showSource(state);
+    } catch (err) {
+      if (this.alive) this.el.source.textContent = err.message;
+    }
+  }
+
+  showSource(state) {
+    const t = (state && (state.templates || (state.state && state.state.templates))) || null;
+    if (!t) { this.el.source.textContent = '—'; return; }
+    this.el.source.dataset.source = t.source || '';
+    this.el.source.textContent = `${t.source || '—'}` + (t.participant ? ` · participant ${t.participant}` : ' · no participant');
+  }
+}
+
+async function readJson(res) {
+  const text = await res.text();
+  let data = null;
+  try { data = text ? JSON.parse(text) : null; } catch { data = null; }
+  if (!res.ok) {
+    const detail = data && typeof data === 'object' ? data.detail : undefined;
+    throw new ApiError(res.status, describeDetail(detail) || `${res.status} ${res.statusText || 'error'}`, detail);
+  }
+  return data;
+}
