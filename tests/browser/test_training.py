@@ -8,8 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from server.recognition.synthetic import synth_gesture
-from tests.browser.test_watch_and_console import RECORD_VIBRATE
-from tests.support.server import ADMIN_TOKEN
+from tests.support.pages import open_console, open_paired_watch
 from tests.support.streams import rest_stream
 
 REACTION_ROWS = 20  # 0.4 s at 50 Hz
@@ -51,22 +50,9 @@ def _rows(samples: np.ndarray) -> list:
 
 
 def test_record_review_build_and_use_templates(browser, server):
-    console = browser.new_page(viewport={"width": 1024, "height": 768})
-    console.goto(f"{server.base_url}/console/")
-    console.fill("#admin-token", ADMIN_TOKEN)
-    console.click("#sign-in")
-    console.wait_for_selector("#live[data-state='live']", timeout=10000)
+    console = open_console(browser, server)
     code = console.text_content("#pairing-code").strip()
-
-    context = browser.new_context(viewport={"width": 360, "height": 360})
-    context.add_init_script(RECORD_VIBRATE)
-    watch = context.new_page()
-    watch.goto(f"{server.base_url}/watch/")
-    watch.fill("#code", code)
-    watch.click("#pair")
-    watch.wait_for_selector("#start", state="visible", timeout=10000)
-    watch.click("#start")
-    watch.wait_for_selector("#conn[data-state='connected']", timeout=10000)
+    context, watch = open_paired_watch(browser, server, code)
 
     rng = np.random.default_rng(21)
     gestures = {name: _rows(synth_gesture(name, 50.0, "right", rng, margin=0.0))

@@ -5,13 +5,8 @@ from __future__ import annotations
 
 import math
 
-from tests.support.server import ADMIN_TOKEN
+from tests.support.pages import open_console, open_paired_watch
 from tests.support.streams import drive_stream
-
-RECORD_VIBRATE = """
-window.__vibrations = [];
-navigator.vibrate = function (pattern) { window.__vibrations.push(pattern); return true; };
-"""
 
 # Dispatches W3C devicemotion events from (ax, ay, az, gx, gy, gz) rows at the given
 # period: rotationRate in deg/s with alpha about z, beta about x, gamma about y.
@@ -32,36 +27,19 @@ PLAY_MOTION = """
 """
 
 
-def _console(browser, server):
-    page = browser.new_page(viewport={"width": 1024, "height": 768})
-    page.goto(f"{server.base_url}/console/")
-    page.fill("#admin-token", ADMIN_TOKEN)
-    page.click("#sign-in")
-    page.wait_for_selector("#live[data-state='live']", timeout=10000)
-    return page
-
-
 def _pose(page) -> tuple[float, float]:
     x = float(page.text_content("#pose [data-role='x']").replace("\u2212", "-"))
     y = float(page.text_content("#pose [data-role='y']").replace("\u2212", "-"))
     return x, y
 
 
-def test_drive_from_the_watch_page_seen_on_the_console(browser, server):
-    console = _console(browser, server)
+def test_drive_from_the_watch_page_seen_on_theopen_console(browser, server):
+    console = open_console(browser, server)
     assert console.text_content("#mode").strip() == "Autonomous"
     code = console.text_content("#pairing-code").strip()
     assert code == server.pairing_code()
 
-    context = browser.new_context(viewport={"width": 360, "height": 360})
-    context.add_init_script(RECORD_VIBRATE)
-    watch = context.new_page()
-    watch.goto(f"{server.base_url}/watch/")
-    watch.fill("#code", code)
-    watch.click("#pair")
-    watch.wait_for_selector("#start", state="visible", timeout=10000)
-    watch.click("#start")
-    watch.wait_for_selector("#conn[data-state='connected']", timeout=10000)
+    context, watch = open_paired_watch(browser, server, code)
     # Connected; stale until samples flow.
     console.wait_for_selector("#watch:not([data-state='disconnected'])", timeout=10000)
 
@@ -90,7 +68,7 @@ def test_drive_from_the_watch_page_seen_on_the_console(browser, server):
 
 
 def test_console_estop_stops_and_blocks_teleoperation(browser, server):
-    console = _console(browser, server)
+    console = open_console(browser, server)
     console.click("#estop")
     console.wait_for_selector("#estop-banner:not([hidden])", timeout=5000)
     assert server.rig()["estop"] is True
