@@ -20,8 +20,10 @@ from server.api.pairing import PairingCodes
 from server.api.state import AppState
 from server.config import ServerConfig
 from server.control.rig import Rig
+from server.recognition.datasets import DatasetError
 from server.robots.factory import make_driver
 from server.study.db import default_url, make_engine, session_factory
+from server.study.recordings import RecordingError, RecordingNotFound
 
 log = logging.getLogger(__name__)
 ROOT = Path(__file__).resolve().parents[2]
@@ -92,6 +94,15 @@ def create_app(config: ServerConfig) -> FastAPI:
             fields.append({"field": where, "message": error["msg"]})
         detail = "; ".join(f"{f['field']}: {f['message']}" for f in fields)
         return JSONResponse(status_code=422, content={"detail": detail, "errors": fields})
+
+    @app.exception_handler(RecordingError)
+    async def recording_error(_request: Request, exc: RecordingError) -> JSONResponse:
+        status = 404 if isinstance(exc, RecordingNotFound) else 422
+        return JSONResponse(status_code=status, content={"detail": str(exc)})
+
+    @app.exception_handler(DatasetError)
+    async def dataset_error(_request: Request, exc: DatasetError) -> JSONResponse:
+        return JSONResponse(status_code=422, content={"detail": str(exc)})
 
     app.include_router(rest.router)
     app.include_router(recordings.router)

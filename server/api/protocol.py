@@ -48,7 +48,12 @@ class Hello:
 @dataclass(frozen=True)
 class Imu:
     seq: int
-    samples: np.ndarray  # (n, 7): t_ms, ax, ay, az, gx, gy, gz
+    rows: list[list[float]]  # as validated: t_ms, ax, ay, az, gx, gy, gz
+
+    @property
+    def samples(self) -> np.ndarray:
+        """The rows as an (n, 7) array."""
+        return np.array(self.rows, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -141,18 +146,17 @@ def parse_imu(message: dict, last_seq: int, last_t_ms: float) -> Imu:
             if j >= 4 and abs(value) > MAX_RATE:
                 raise ProtocolError("invalid_message", f"samples[{i}][{j}]: angular rate "
                                                        f"{value} rad/s is beyond {MAX_RATE}")
-    array = np.array(samples, dtype=float)
-    times = array[:, 0]
-    if times[0] < 0:
+    first = samples[0][0]
+    if first < 0:
         raise ProtocolError("invalid_message", "samples[0][0]: time must not be negative")
-    if times[0] < last_t_ms:
+    if first < last_t_ms:
         raise ProtocolError("invalid_message",
-                            f"samples[0][0]: time {times[0]} ms is before the previous batch")
-    backwards = np.nonzero(np.diff(times) < 0)[0]
-    if backwards.size:
-        i = int(backwards[0]) + 1
-        raise ProtocolError("invalid_message", f"samples[{i}][0]: time goes backwards")
-    return Imu(seq, array)
+                            f"samples[0][0]: time {first} ms is before the previous batch")
+    for i in range(1, len(samples)):
+        if samples[i][0] < samples[i - 1][0]:
+            raise ProtocolError("invalid_message", f"samples[{i}][0]: time goes backwards")
+    # The rig works on plain floats; ints become floats here, once.
+    return Imu(seq, [[float(v) for v in row] for row in samples])
 
 
 def parse_ping(message: dict) -> Ping:

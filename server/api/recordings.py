@@ -1,6 +1,7 @@
 """Gesture recordings: start and stop a prompted recording on a rig, list and read
 recordings (the raw stream, prompts and epochs, for the Training page), accept, reject
-and adjust epochs, and CSV export and import."""
+and adjust epochs, and CSV export and import. A missing recording is a 404, a bad change
+or file a 422 (the app's handlers for RecordingError and DatasetError)."""
 
 from __future__ import annotations
 
@@ -16,8 +17,6 @@ from server.api.rest import app_state, get_rig
 from server.api.state import AppState
 from server.control.recording import RecordingPlan
 from server.control.rig import RecordingRefused, Rig
-from server.recognition.datasets import DatasetError
-from server.study.recordings import RecordingError
 
 router = APIRouter(prefix="/api", dependencies=[Depends(require_admin)])
 MAX_IMPORT_BYTES = 20 * 1024 * 1024
@@ -40,10 +39,6 @@ class EpochChange(BaseModel):
 
 class EpochChanges(BaseModel):
     epochs: list[EpochChange]
-
-
-def _not_found_or_bad(exc: RecordingError) -> HTTPException:
-    return HTTPException(404 if "not found" in str(exc) else 422, detail=str(exc))
 
 
 @router.post("/rigs/{rig}/recording", status_code=201)
@@ -89,29 +84,20 @@ async def list_recordings(state: Annotated[AppState, Depends(app_state)]) -> dic
 @router.get("/recordings/{recording_id}")
 async def get_recording(recording_id: int, state: Annotated[AppState, Depends(app_state)],
                         samples: bool = True) -> dict:
-    try:
-        return await asyncio.to_thread(state.recordings.get, recording_id, samples)
-    except RecordingError as exc:
-        raise _not_found_or_bad(exc) from None
+    return await asyncio.to_thread(state.recordings.get, recording_id, samples)
 
 
 @router.put("/recordings/{recording_id}/epochs")
 async def update_epochs(recording_id: int, body: EpochChanges,
                         state: Annotated[AppState, Depends(app_state)]) -> dict:
     changes = [c.model_dump(exclude_none=True) for c in body.epochs]
-    try:
-        return await asyncio.to_thread(state.recordings.update_epochs, recording_id, changes)
-    except RecordingError as exc:
-        raise _not_found_or_bad(exc) from None
+    return await asyncio.to_thread(state.recordings.update_epochs, recording_id, changes)
 
 
 @router.get("/recordings/{recording_id}/export", response_class=PlainTextResponse)
 async def export_recording(recording_id: int,
                            state: Annotated[AppState, Depends(app_state)]) -> PlainTextResponse:
-    try:
-        text = await asyncio.to_thread(state.recordings.export_csv, recording_id)
-    except RecordingError as exc:
-        raise _not_found_or_bad(exc) from None
+    text = await asyncio.to_thread(state.recordings.export_csv, recording_id)
     return PlainTextResponse(text, media_type="text/csv", headers={
         "Content-Disposition": f'attachment; filename="recording-{recording_id}.csv"'})
 
@@ -127,9 +113,6 @@ async def import_recording(request: Request, state: Annotated[AppState, Depends(
         text = body.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise HTTPException(422, detail="body: not UTF-8 text") from None
-    try:
-        recording_id = await asyncio.to_thread(state.recordings.import_csv, text, rig,
-                                               participant)
-    except DatasetError as exc:
-        raise HTTPException(422, detail=str(exc)) from None
+    recording_id = await asyncio.to_thread(state.recordings.import_csv, text, rig,
+                                           participant)
     return await asyncio.to_thread(state.recordings.get, recording_id, False)

@@ -6,14 +6,13 @@ from __future__ import annotations
 import asyncio
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends, HTTPException
+from fastapi import APIRouter, Depends
 from pydantic import BaseModel, Field
 
 from server.api.auth import require_admin
 from server.api.rest import app_state, get_rig
 from server.api.state import AppState
 from server.control.rig import Rig
-from server.study.recordings import RecordingError
 
 router = APIRouter(prefix="/api", dependencies=[Depends(require_admin)])
 
@@ -28,17 +27,10 @@ class ParticipantRequest(BaseModel):
     participant: str | None = Field(default=None, max_length=64)
 
 
-def _error(exc: RecordingError) -> HTTPException:
-    return HTTPException(404 if "not found" in str(exc) else 422, detail=str(exc))
-
-
 @router.post("/template-sets", status_code=201)
 async def build_set(body: BuildRequest, state: Annotated[AppState, Depends(app_state)]) -> dict:
-    try:
-        return await asyncio.to_thread(state.template_sets.build, body.recordings,
-                                       body.participant, body.hand)
-    except RecordingError as exc:
-        raise _error(exc) from None
+    return await asyncio.to_thread(state.template_sets.build, body.recordings,
+                                   body.participant, body.hand)
 
 
 @router.get("/template-sets")
@@ -48,10 +40,7 @@ async def list_sets(state: Annotated[AppState, Depends(app_state)]) -> dict:
 
 @router.post("/template-sets/{set_id}/activate")
 async def activate_set(set_id: int, state: Annotated[AppState, Depends(app_state)]) -> dict:
-    try:
-        described = await asyncio.to_thread(state.template_sets.activate, set_id)
-    except RecordingError as exc:
-        raise _error(exc) from None
+    described = await asyncio.to_thread(state.template_sets.activate, set_id)
     for rig in state.rigs.values():  # connected watches switch at once
         if rig.watch is not None:
             await state.load_templates(rig, rig.watch.hand)

@@ -123,8 +123,8 @@ async def _serve(websocket: WebSocket, send, rig, session) -> None:  # noqa: ANN
             kind = message["type"]
             if kind == "imu":
                 imu = parse_imu(message, session.last_seq, last_t_ms)
-                last_t_ms = float(imu.samples[-1, 0])
-                await rig.handle_imu(session, imu.seq, imu.samples)
+                last_t_ms = imu.rows[-1][0]
+                await rig.handle_imu(session, imu.seq, imu.rows)
             elif kind == "ping":
                 ping = parse_ping(message)
                 await send({"type": "pong", "t": ping.t})

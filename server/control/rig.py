@@ -17,8 +17,6 @@ import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 
-import numpy as np
-
 from server.control.controller import Controller, ControllerSettings
 from server.control.modes import Mode, Transition
 from server.control.pipeline import SamplePipeline
@@ -165,18 +163,18 @@ class Rig:
         self._wake.set()
         self._broadcast_state(force=True)
 
-    async def handle_imu(self, session: WatchSession, seq: int, samples: np.ndarray) -> None:
+    async def handle_imu(self, session: WatchSession, seq: int,
+                         rows: list[list[float]]) -> None:
         """A validated batch: rows (t_ms, ax, ay, az, gx, gy, gz), in time order."""
         now = time.monotonic()
         if session.last_seq and seq > session.last_seq + 1:
             session.lost_batches += seq - session.last_seq - 1
         session.last_seq = seq
-        newest = float(samples[-1, 0]) / 1000.0
+        newest = rows[-1][0] / 1000.0
         # The newest sample of a batch is the least delayed: it bounds the clock offset.
         session.clock.observe(newest, now)
         transitions: list[tuple[Transition, float]] = []
         pipeline = session.pipeline
-        rows = samples.tolist()
         recording = self.recording
         if recording is not None and recording.state == "running":
             recording.add(rows)
@@ -267,10 +265,19 @@ class Rig:
         return recording
 
     async def _save_recording(self, recording: RecordingSession, final: bool) -> None:
-        proposals = recording.proposals() if final else None
-        status = recording.state if final else "recording"
-        await asyncio.to_thread(self.recordings.save_progress, recording.recording_id,
-                                recording.samples(), recording.prompts, status, proposals)
+        # Snapshot on the loop (cheap: list copies); convert, propose and write in a
+        # worker thread, so a long recording never stalls the control loop.
+        snapshot = RecordingSession(recording.recording_id, recording.plan,
+                                    list(recording.rows), [list(p) for p in recording.prompts],
+                                    recording.state)
+
+        def save() -> None:
+            self.recordings.save_progress(
+                snapshot.recording_id, snapshot.samples(), snapshot.prompts,
+                snapshot.state if final else "recording",
+                snapshot.proposals() if final else None)
+
+        await asyncio.to_thread(save)
 
     async def _run_recording(self, recording: RecordingSession) -> None:
         plan = recording.plan

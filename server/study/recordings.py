@@ -23,7 +23,11 @@ ROW_BYTES = 7 * 8  # t_ms and six channels, float64
 
 
 class RecordingError(ValueError):
-    """A request that names a missing recording or epoch, or an impossible change."""
+    """A request that the data cannot satisfy: an impossible change, too few epochs."""
+
+
+class RecordingNotFound(RecordingError):
+    """A request that names a recording or template set that does not exist."""
 
 
 def pack(samples: np.ndarray) -> bytes:
@@ -56,7 +60,7 @@ class RecordingStore:
         with self.sessions.begin() as session:
             recording = session.get(Recording, recording_id)
             if recording is None:
-                raise RecordingError(f"recording {recording_id}: not found")
+                raise RecordingNotFound(f"recording {recording_id}: not found")
             recording.samples = pack(samples)
             recording.prompts = [list(p) for p in prompts]
             recording.status = status
@@ -84,7 +88,7 @@ class RecordingStore:
         with self.sessions.begin() as session:
             recording = session.get(Recording, recording_id)
             if recording is None:
-                raise RecordingError(f"recording {recording_id}: not found")
+                raise RecordingNotFound(f"recording {recording_id}: not found")
             out = self._summary(recording, len(recording.epochs))
             out["period_s"] = recording.period_s
             out["prompts"] = recording.prompts
@@ -102,7 +106,7 @@ class RecordingStore:
         with self.sessions.begin() as session:
             recording = session.get(Recording, recording_id)
             if recording is None:
-                raise RecordingError(f"recording {recording_id}: not found")
+                raise RecordingNotFound(f"recording {recording_id}: not found")
             by_id = {e.id: e for e in recording.epochs}
             times = unpack(recording.samples)[:, 0]
             first, last = (float(times[0]), float(times[-1])) if len(times) else (0.0, 0.0)
@@ -128,7 +132,7 @@ class RecordingStore:
         with self.sessions.begin() as session:
             recording = session.get(Recording, recording_id)
             if recording is None:
-                raise RecordingError(f"recording {recording_id}: not found")
+                raise RecordingNotFound(f"recording {recording_id}: not found")
             samples = unpack(recording.samples)
             out = io.StringIO()
             writer = csv.writer(out, lineterminator="\n")

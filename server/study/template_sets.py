@@ -14,7 +14,7 @@ from server.recognition.datasets import resample_rows
 from server.recognition.quality import build_template_set
 from server.recognition.template import Template
 from server.study.models import Recording, TemplateSet
-from server.study.recordings import RecordingError, unpack
+from server.study.recordings import RecordingError, RecordingNotFound, unpack
 
 RATE_HZ = 50.0
 NULL_MARGIN_MS = 300.0  # kept clear of every epoch when taking non-gesture stretches
@@ -54,7 +54,7 @@ class TemplateSetStore:
             for recording_id in recording_ids:
                 recording = session.get(Recording, recording_id)
                 if recording is None:
-                    raise RecordingError(f"recordings: recording {recording_id} not found")
+                    raise RecordingNotFound(f"recordings: recording {recording_id} not found")
                 samples = unpack(recording.samples)
                 for epoch in recording.epochs:
                     if epoch.status != "accepted":
@@ -98,7 +98,7 @@ class TemplateSetStore:
         with self.sessions.begin() as session:
             row = session.get(TemplateSet, set_id)
             if row is None:
-                raise RecordingError(f"template set {set_id}: not found")
+                raise RecordingNotFound(f"template set {set_id}: not found")
             same = select(TemplateSet).where(TemplateSet.hand == row.hand,
                                              TemplateSet.participant.is_(None)
                                              if row.participant is None
