@@ -1,4 +1,5 @@
-"""The `wristpilot` command: serve, db upgrade, watch-package."""
+"""The `wristpilot` command: serve, db upgrade, gestures eval, study import|export|report,
+watch-package."""
 
 from __future__ import annotations
 
@@ -38,6 +39,31 @@ def _serve_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-qr", action="store_true", help="do not print the QR code")
 
 
+def _study_parser(sub: argparse._SubParsersAction) -> None:
+    study = sub.add_parser("study", help="study data: import, export and report")
+    study_sub = study.add_subparsers(dest="study_command", required=True)
+    commands = {
+        "import": "import trials from a long CSV (all or nothing; a new study is created)",
+        "export": "write the study's trials as CSV (long: a row per trial; wide: the "
+                  "paper's table per course)",
+        "report": "print the study's results per course; --json writes them as JSON",
+    }
+    for name, help_text in commands.items():
+        p = study_sub.add_parser(name, help=help_text, description=help_text)
+        if name == "import":
+            p.add_argument("file", type=Path, help="long CSV file")
+        p.add_argument("--study", required=True, help="the study's name")
+        p.add_argument("--data-dir", type=Path, default=default_data_dir())
+        p.add_argument("--database-url", default=env("DATABASE_URL"))
+        if name == "export":
+            p.add_argument("--format", choices=("long", "wide"), default="long")
+            p.add_argument("--output", "-o", type=Path, help="file to write (default: stdout)")
+            p.add_argument("--include-identities", action="store_true",
+                           help="add participants' names and contacts (long format)")
+        if name == "report":
+            p.add_argument("--json", type=Path, help="also write the report as JSON here")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="wristpilot",
                                      description="Drive a mobile robot with a smartwatch.")
@@ -61,6 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0, help="seed of the folds")
     ev.add_argument("--method", default="paper", help="paper (the original) or best")
     ev.add_argument("--json", type=Path, help="also write the results as JSON here")
+    _study_parser(sub)
     pkg = sub.add_parser("watch-package", help="write an unsigned Tizen .wgt of the watch app")
     pkg.add_argument("--server-url", required=True,
                      help="the server the watch app connects to, e.g. https://192.168.1.20:8443")
@@ -225,6 +252,97 @@ def gestures_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fmt(value: float | None, spec: str = ".3f", scale: float = 1.0) -> str:
+    return "n/a" if value is None else format(value * scale, spec)
+
+
+def _print_report(report: dict) -> None:
+    """The paper's table per course, then the paired comparison under it."""
+    interfaces = report["interfaces"]
+    comparison = report.get("comparison") or {}
+    if comparison:
+        print(f"study {report['study']}: {comparison['a']} (A) against {comparison['b']} (B)")
+    columns = ("travel_time_s", "pins", "total_time_s")
+    for course in report["course_names"]:
+        result = report["courses"][course]
+        print(f"\n{course}: {result['n_pairs']} paired participants")
+        print(f"{'participant':>12}" + "".join(
+            f"{iface[:10] + ' ' + col:>18}" for iface in interfaces
+            for col in ("travel s", "pins", "total s")))
+        rows = [(row["participant"], row["interfaces"]) for row in result["table"]["rows"]]
+        rows.append(("Mean", result["table"]["mean"]))
+        for name, cells in rows:
+            line = f"{name:>12}"
+            for iface in interfaces:
+                cell = cells.get(iface) or {}
+                line += "".join(f"{_fmt(cell.get(key), '.2f'):>18}" for key in columns)
+            print(line)
+        ci = result.get("ci95") or [None, None]
+        t, w = result.get("paired_t") or {}, result.get("wilcoxon") or {}
+        print(f"  mean difference A-B {_fmt(result.get('mean_difference_s'), '.2f')} s "
+              f"(95 % CI {_fmt(ci[0], '.2f')} to {_fmt(ci[1], '.2f')}); paired t "
+              f"{_fmt(t.get('t'))}, p {_fmt(t.get('p'), '.4f')}; Wilcoxon p "
+              f"{_fmt(w.get('p'), '.4f')}")
+        print(f"  Cohen's d_z {_fmt(result.get('cohen_dz'))}, rank-biserial r "
+              f"{_fmt(result.get('rank_biserial'))}, reduction "
+              f"{_fmt(result.get('reduction'), '.1f', 100)} %; faster: " + ", ".join(
+                  f"{iface} {_fmt(share, '.0f', 100)} %"
+                  for iface, share in (result.get("share_faster") or {}).items()))
+        if result.get("note"):
+            print(f"  note: {result['note']}")
+    overall = report["overall"].get("share_faster") or {}
+    print("\noverall share of faster trials: " + ", ".join(
+        f"{iface} {_fmt(share, '.0f', 100)} %" for iface, share in overall.items()))
+
+
+def study_command(args: argparse.Namespace) -> int:
+    import json
+
+    from server.study.csv_format import CsvImportError
+    from server.study.db import make_engine, session_factory, upgrade
+    from server.study.study_store import StudyError, StudyStore
+
+    args.data_dir.mkdir(parents=True, exist_ok=True)
+    url = _database_url(args)
+    upgrade(url)
+    engine = make_engine(url)
+    store = StudyStore(session_factory(engine))
+    try:
+        if args.study_command == "import":
+            try:
+                text = args.file.read_text(encoding="utf-8-sig")
+            except (OSError, UnicodeDecodeError) as exc:
+                raise StudyError(f"{args.file}: {exc}") from None
+            result = store.import_long(text, args.study)
+            print(f"{args.file}: {result['added']} trials added, {result['skipped']} already "
+                  f"there, {result['participants_created']} participants created, into study "
+                  f"{result['study']['name']}")
+            return 0
+        found = store.find_study(args.study)
+        if found is None:
+            raise StudyError(f"--study: no study called {args.study!r}")
+        if args.study_command == "export":
+            if args.format == "long":
+                text = store.export_long(found["id"], args.include_identities)
+            else:
+                text = store.export_wide(found["id"])
+            if args.output:
+                args.output.write_text(text, encoding="utf-8")
+            else:
+                sys.stdout.write(text)
+            return 0
+        report = store.report(found["id"])
+        _print_report(report)
+        if args.json:
+            args.json.write_text(json.dumps(report, indent=1, allow_nan=False) + "\n")
+        return 0
+    except (StudyError, CsvImportError, ValueError) as exc:
+        print(f"wristpilot: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        engine.dispose()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "serve":
@@ -233,6 +351,8 @@ def main(argv: list[str] | None = None) -> int:
         return db_upgrade(args)
     if args.command == "gestures":
         return gestures_eval(args)
+    if args.command == "study":
+        return study_command(args)
     if args.command == "watch-package":
         return watch_package(args)
     return 2

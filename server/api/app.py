@@ -15,15 +15,18 @@ from fastapi.responses import JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 
 from server import __version__
-from server.api import console_socket, recordings, rest, templates, watch_socket
+from server.api import console_socket, recordings, rest, study, templates, watch_socket
 from server.api.pairing import PairingCodes
 from server.api.state import AppState
 from server.config import ServerConfig
 from server.control.rig import Rig
 from server.recognition.datasets import DatasetError
 from server.robots.factory import make_driver
+from server.study.csv_format import CsvImportError
 from server.study.db import default_url, make_engine, session_factory
+from server.study.questionnaires import QuestionnaireError
 from server.study.recordings import RecordingError, RecordingNotFound
+from server.study.study_store import StudyConflict, StudyError, StudyNotFound
 
 log = logging.getLogger(__name__)
 ROOT = Path(__file__).resolve().parents[2]
@@ -68,6 +71,10 @@ def create_app(config: ServerConfig) -> FastAPI:
                   on_gesture=state.log_gesture, recordings=state.recordings)
         state.rigs[rig.name] = rig
         state.pairing[rig.name] = PairingCodes(config.pairing_ttl, config.pairing_code)
+        interrupted = await asyncio.to_thread(state.study.recover_interrupted)
+        if interrupted:
+            log.warning("trials %s were running when the server last stopped: marked "
+                        "interrupted", interrupted)
         await rig.start()
         try:
             yield
@@ -75,6 +82,7 @@ def create_app(config: ServerConfig) -> FastAPI:
             # Robots are stopped before anything else goes away.
             for rig in state.rigs.values():
                 await rig.close()
+            await state.interrupt_trials("the server was shut down during the trial")
             engine.dispose()
 
     # No /docs or /redoc: their pages load scripts from a CDN, and labs are offline.
@@ -104,9 +112,25 @@ def create_app(config: ServerConfig) -> FastAPI:
     async def dataset_error(_request: Request, exc: DatasetError) -> JSONResponse:
         return JSONResponse(status_code=422, content={"detail": str(exc)})
 
+    @app.exception_handler(StudyError)
+    async def study_error(_request: Request, exc: StudyError) -> JSONResponse:
+        status = 404 if isinstance(exc, StudyNotFound) else 409 if isinstance(
+            exc, StudyConflict) else 422
+        return JSONResponse(status_code=status, content={"detail": str(exc)})
+
+    @app.exception_handler(QuestionnaireError)
+    async def questionnaire_error(_request: Request, exc: QuestionnaireError) -> JSONResponse:
+        return JSONResponse(status_code=422, content={"detail": str(exc)})
+
+    @app.exception_handler(CsvImportError)
+    async def csv_error(_request: Request, exc: CsvImportError) -> JSONResponse:
+        return JSONResponse(status_code=422, content={"detail": str(exc), "row": exc.row,
+                                                      "column": exc.column})
+
     app.include_router(rest.router)
     app.include_router(recordings.router)
     app.include_router(templates.router)
+    app.include_router(study.router)
     app.include_router(watch_socket.router)
     app.include_router(console_socket.router)
 

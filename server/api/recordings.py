@@ -15,11 +15,11 @@ from pydantic import BaseModel, Field
 from server.api.auth import require_admin
 from server.api.rest import app_state, get_rig
 from server.api.state import AppState
+from server.api.uploads import read_text_body
 from server.control.recording import RecordingPlan
 from server.control.rig import RecordingRefused, Rig
 
 router = APIRouter(prefix="/api", dependencies=[Depends(require_admin)])
-MAX_IMPORT_BYTES = 20 * 1024 * 1024
 
 
 class RecordingRequest(BaseModel):
@@ -106,13 +106,7 @@ async def export_recording(recording_id: int,
 async def import_recording(request: Request, state: Annotated[AppState, Depends(app_state)],
                            participant: Annotated[str | None, Query(max_length=64)] = None,
                            rig: str = "sim") -> dict:
-    body = await request.body()
-    if len(body) > MAX_IMPORT_BYTES:
-        raise HTTPException(413, detail=f"body: over {MAX_IMPORT_BYTES // 2**20} MiB")
-    try:
-        text = body.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise HTTPException(422, detail="body: not UTF-8 text") from None
+    text = await read_text_body(request)
     recording_id = await asyncio.to_thread(state.recordings.import_csv, text, rig,
                                            participant)
     return await asyncio.to_thread(state.recordings.get, recording_id, False)

@@ -1,7 +1,8 @@
-"""What the running server holds: configuration, database, rigs and their pairing codes.
+"""What the running server holds: configuration, database, rigs and their pairing codes,
+and the telemetry recorders of running trials.
 
-Device-token lookups and the gesture log go to the database in a worker thread, so the
-event loop that runs the rigs never waits on a disk.
+Device-token lookups, the gesture log and the study go to the database in a worker
+thread, so the event loop that runs the rigs never waits on a disk.
 """
 
 from __future__ import annotations
@@ -18,7 +19,9 @@ from server.config import ServerConfig
 from server.control.rig import GestureRecord, Rig
 from server.study.models import Device, GestureLog
 from server.study.recordings import RecordingStore
+from server.study.study_store import StudyStore
 from server.study.template_sets import TemplateSetStore
+from server.study.trial_recorder import TrialRecorder
 
 
 @dataclass
@@ -27,10 +30,12 @@ class AppState:
     sessions: sessionmaker[Session]
     rigs: dict[str, Rig] = field(default_factory=dict)
     pairing: dict[str, PairingCodes] = field(default_factory=dict)
+    trial_recorders: dict[str, TrialRecorder] = field(default_factory=dict)  # by rig
 
     def __post_init__(self) -> None:
         self.recordings = RecordingStore(self.sessions)
         self.template_sets = TemplateSetStore(self.sessions)
+        self.study = StudyStore(self.sessions)
 
     async def load_templates(self, rig: Rig, hand: str) -> None:
         """Give the rig the templates it should use for this hand: the rig participant's
@@ -76,7 +81,46 @@ class AppState:
                                    refused=record.refused))
 
     async def log_gesture(self, record: GestureRecord) -> None:
+        recorder = self.trial_recorders.get(record.rig)
+        if recorder is not None:
+            recorder.record_event({"gesture": record.gesture, "score": round(record.score, 3),
+                                   "action": record.action, "mode": record.mode,
+                                   "refused": record.refused})
         await asyncio.to_thread(self._log_gesture, record)
+
+    # Trials: the state change is committed first, then telemetry starts or ends ----
+
+    async def start_trial(self, trial_id: int, rig: Rig) -> dict:
+        trial = await asyncio.to_thread(self.study.start_trial, trial_id, rig.name)
+        recorder = TrialRecorder(self.study, rig, trial_id)
+        self.trial_recorders[rig.name] = recorder
+        recorder.start()
+        return trial
+
+    async def _end_recording(self, trial_id: int) -> None:
+        for rig_name, recorder in list(self.trial_recorders.items()):
+            if recorder.trial_id == trial_id:
+                del self.trial_recorders[rig_name]
+                await recorder.stop()
+
+    async def stop_trial(self, trial_id: int, pins: int | None = None,
+                         notes: str | None = None, travel_time_s: float | None = None) -> dict:
+        trial = await asyncio.to_thread(self.study.stop_trial, trial_id, pins, travel_time_s,
+                                        notes)
+        await self._end_recording(trial_id)
+        return trial
+
+    async def abort_trial(self, trial_id: int, reason: str) -> dict:
+        trial = await asyncio.to_thread(self.study.abort_trial, trial_id, reason)
+        await self._end_recording(trial_id)
+        return trial
+
+    async def interrupt_trials(self, reason: str) -> None:
+        """Server shutdown: running trials are written out and marked interrupted."""
+        for rig_name, recorder in list(self.trial_recorders.items()):
+            del self.trial_recorders[rig_name]
+            await recorder.stop()
+            await asyncio.to_thread(self.study.interrupt_running, rig_name, reason)
 
     def _recent_gestures(self, rig: str, limit: int) -> list[dict]:
         with self.sessions.begin() as session:

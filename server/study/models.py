@@ -1,11 +1,23 @@
-"""SQLAlchemy models: paired watch devices, the log of recognised gestures, and gesture
-recordings with their epochs."""
+"""SQLAlchemy models: paired watch devices, the log of recognised gestures, gesture
+recordings with their epochs and template sets, and the usability study (studies,
+participants and their identities, sessions, trials, questionnaire responses and trial
+telemetry)."""
 
 from __future__ import annotations
 
 from datetime import UTC, datetime
 
-from sqlalchemy import JSON, DateTime, Float, ForeignKey, Integer, LargeBinary, String
+from sqlalchemy import (
+    JSON,
+    DateTime,
+    Float,
+    ForeignKey,
+    Integer,
+    LargeBinary,
+    String,
+    Text,
+    UniqueConstraint,
+)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 
@@ -107,3 +119,132 @@ class TemplateSet(Base):
     recordings: Mapped[list] = mapped_column(JSON)  # the recording ids it was built from
     templates: Mapped[list] = mapped_column(JSON)  # Template.to_json() of each gesture
     report: Mapped[dict] = mapped_column(JSON)
+
+
+class Study(Base):
+    """A within-subject study: every participant drives every course with every
+    interface. interfaces and courses are ordered lists; the first interface is "A" in
+    the comparison (reduction = 1 - mean A / mean B)."""
+
+    __tablename__ = "studies"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(100), unique=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    interfaces: Mapped[list] = mapped_column(JSON)
+    courses: Mapped[list] = mapped_column(JSON)
+    penalty_per_pin_s: Mapped[float] = mapped_column(Float, default=5.0)
+    counterbalancing: Mapped[str] = mapped_column(String(32), default="blocked")
+    notes: Mapped[str] = mapped_column(Text, default="")
+
+
+class Participant(Base):
+    """A pseudonymous participant (P01, P02, ...). Nothing identifying lives here: see
+    ParticipantIdentity."""
+
+    __tablename__ = "participants"
+    __table_args__ = (UniqueConstraint("study_id", "code"),
+                      UniqueConstraint("study_id", "number"))
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"),
+                                          index=True)
+    code: Mapped[str] = mapped_column(String(32))
+    number: Mapped[int] = mapped_column(Integer)  # drives counterbalancing
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    age_band: Mapped[str | None] = mapped_column(String(16))
+    handedness: Mapped[str | None] = mapped_column(String(16))
+    prior_experience: Mapped[str | None] = mapped_column(String(200))
+    consent_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    notes: Mapped[str] = mapped_column(Text, default="")
+
+
+class ParticipantIdentity(Base):
+    """Identifying details, kept in their own table so that results and exports never
+    carry them unless asked for."""
+
+    __tablename__ = "participant_identities"
+
+    participant_id: Mapped[int] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), default="")
+    contact: Mapped[str] = mapped_column(String(200), default="")
+
+
+class StudySession(Base):
+    """A sitting of one participant; a session interrupted by a crash is resumed."""
+
+    __tablename__ = "study_sessions"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    participant_id: Mapped[int] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), index=True)
+    started_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    notes: Mapped[str] = mapped_column(Text, default="")
+
+
+class Trial(Base):
+    """One drive of one course with one interface. A trial is never overwritten: an
+    aborted, interrupted or redone trial stays, marked, and a new attempt is added.
+    counted marks the attempt the analysis uses (the latest completed one)."""
+
+    __tablename__ = "trials"
+    __table_args__ = (UniqueConstraint("participant_id", "number"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    participant_id: Mapped[int] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), index=True)
+    session_id: Mapped[int | None] = mapped_column(ForeignKey("study_sessions.id"))
+    number: Mapped[int] = mapped_column(Integer)  # 1-based, unique per participant
+    order_index: Mapped[int] = mapped_column(Integer)  # position on the run sheet
+    interface: Mapped[str] = mapped_column(String(32))
+    course: Mapped[str] = mapped_column(String(32))
+    attempt: Mapped[int] = mapped_column(Integer, default=1)
+    state: Mapped[str] = mapped_column(String(16), default="planned")
+    rig: Mapped[str | None] = mapped_column(String(64))
+    started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    travel_time_s: Mapped[float | None] = mapped_column(Float)
+    pins: Mapped[int] = mapped_column(Integer, default=0)
+    penalty_s: Mapped[float | None] = mapped_column(Float)
+    total_time_s: Mapped[float | None] = mapped_column(Float)
+    counted: Mapped[bool] = mapped_column(default=False)
+    abort_reason: Mapped[str] = mapped_column(Text, default="")
+    reorder_reason: Mapped[str] = mapped_column(Text, default="")
+    notes: Mapped[str] = mapped_column(Text, default="")
+    source: Mapped[str] = mapped_column(String(16), default="console")  # console, import
+
+
+class QuestionnaireResponse(Base):
+    """A SUS or NASA-TLX form answered after an interface block. Answers are kept as
+    given; the scores are computed on save. A form answered again is a new row; the
+    latest one counts."""
+
+    __tablename__ = "questionnaire_responses"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    participant_id: Mapped[int] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), index=True)
+    interface: Mapped[str] = mapped_column(String(32))
+    instrument: Mapped[str] = mapped_column(String(16))  # sus, tlx
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    answers: Mapped[dict] = mapped_column(JSON)
+    score: Mapped[float] = mapped_column(Float)  # SUS 0..100, raw TLX 0..100
+    weighted_score: Mapped[float | None] = mapped_column(Float)  # weighted TLX
+
+
+class TelemetryChunk(Base):
+    """About a second of a trial's telemetry at the control rate, appended as it is
+    recorded so that a crash loses at most the last second. data: see
+    server.study.telemetry for the packed layout; events: gesture events in the chunk."""
+
+    __tablename__ = "telemetry_chunks"
+    __table_args__ = (UniqueConstraint("trial_id", "index"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    trial_id: Mapped[int] = mapped_column(ForeignKey("trials.id", ondelete="CASCADE"),
+                                          index=True)
+    index: Mapped[int] = mapped_column(Integer)
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+    events: Mapped[list] = mapped_column(JSON, default=list)

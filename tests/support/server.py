@@ -84,6 +84,12 @@ class ServerProcess:
             self.process.kill()
             return self.process.wait(5)
 
+    def kill(self) -> None:
+        """SIGKILL: the server gets no chance to clean up, as in a crash or power cut."""
+        if self.process is not None and self.process.poll() is None:
+            self.process.kill()
+            self.process.wait(5)
+
     def client(self, admin: bool = False, **kwargs) -> httpx.Client:
         headers = {"Authorization": f"Bearer {ADMIN_TOKEN}"} if admin else {}
         verify = kwargs.pop("verify", True)

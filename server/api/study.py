@@ -1,0 +1,272 @@
+"""The study API under /api/study: studies, participants, run sheets, the trial runner
+(start, stop, pins, abort, redo), questionnaires, telemetry, the report and CSV export
+and import. Bad input is a 422 naming the problem, a missing thing a 404, an action the
+state does not allow a 409 (the app's handlers for StudyError and its kinds)."""
+
+from __future__ import annotations
+
+import asyncio
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Depends, Request
+from fastapi.responses import PlainTextResponse
+from pydantic import BaseModel, Field
+
+from server.api.auth import require_admin
+from server.api.rest import app_state, get_rig
+from server.api.state import AppState
+from server.api.uploads import read_text_body
+from server.control.rig import Rig
+from server.study.questionnaires import (
+    SUS_ITEMS,
+    SUS_MAX,
+    SUS_MIN,
+    TLX_INFO,
+    TLX_PAIRS,
+    TLX_RATING_MAX,
+    TLX_RATING_MIN,
+    TLX_RATING_STEP,
+    TLX_SUBSCALES,
+    pair_key,
+)
+
+router = APIRouter(prefix="/api/study", dependencies=[Depends(require_admin)])
+
+
+class StudyRequest(BaseModel):
+    name: str = Field(min_length=1, max_length=100)
+    interfaces: list[str] = Field(default=["smartwatch", "remote"], min_length=2,
+                                  max_length=6)
+    courses: list[str] = Field(default=["slalom", "targets", "building"], min_length=1,
+                               max_length=12)
+    penalty_per_pin_s: float = Field(default=5.0, ge=0, le=600)
+    counterbalancing: str = Field(default="blocked", max_length=32)
+    notes: str = Field(default="", max_length=5000)
+
+
+class StudyChange(BaseModel):
+    notes: str | None = Field(default=None, max_length=5000)
+    penalty_per_pin_s: float | None = Field(default=None, ge=0, le=600)
+
+
+class ParticipantRequest(BaseModel):
+    code: str | None = Field(default=None, max_length=32)
+    age_band: str | None = Field(default=None, max_length=16)
+    handedness: Literal["right", "left", "ambidextrous", ""] | None = None
+    prior_experience: str | None = Field(default=None, max_length=200)
+    consent: bool = False
+    name: str = Field(default="", max_length=200)
+    contact: str = Field(default="", max_length=200)
+    notes: str = Field(default="", max_length=5000)
+
+
+class ParticipantChange(BaseModel):
+    age_band: str | None = Field(default=None, max_length=16)
+    handedness: Literal["right", "left", "ambidextrous", ""] | None = None
+    prior_experience: str | None = Field(default=None, max_length=200)
+    consent: bool | None = None
+    name: str | None = Field(default=None, max_length=200)
+    contact: str | None = Field(default=None, max_length=200)
+    notes: str | None = Field(default=None, max_length=5000)
+
+
+class ReorderRequest(BaseModel):
+    trial_ids: list[int] = Field(min_length=1, max_length=500)
+    reason: str = Field(min_length=1, max_length=1000)
+
+
+class StartRequest(BaseModel):
+    rig: str = Field(default="sim", max_length=64)
+
+
+class StopRequest(BaseModel):
+    pins: int | None = Field(default=None, ge=0, le=1000)
+    notes: str | None = Field(default=None, max_length=5000)
+
+
+class AbortRequest(BaseModel):
+    reason: str = Field(min_length=1, max_length=1000)
+
+
+class TrialChange(BaseModel):
+    pins: int | None = Field(default=None, ge=0, le=1000)
+    notes: str | None = Field(default=None, max_length=5000)
+    travel_time_s: float | None = Field(default=None, ge=0, lt=86400)
+
+
+class QuestionnaireRequest(BaseModel):
+    interface: str = Field(max_length=32)
+    instrument: Literal["sus", "tlx"]
+    answers: dict
+
+
+State = Annotated[AppState, Depends(app_state)]
+
+
+# Studies ----------------------------------------------------------------------------
+
+@router.post("/studies", status_code=201)
+async def create_study(body: StudyRequest, state: State) -> dict:
+    return await asyncio.to_thread(state.study.create_study, body.name, body.interfaces,
+                                   body.courses, body.penalty_per_pin_s,
+                                   body.counterbalancing, body.notes)
+
+
+@router.get("/studies")
+async def list_studies(state: State) -> dict:
+    return {"studies": await asyncio.to_thread(state.study.list_studies)}
+
+
+@router.get("/studies/{study_id}")
+async def get_study(study_id: int, state: State) -> dict:
+    return await asyncio.to_thread(state.study.get_study, study_id)
+
+
+@router.patch("/studies/{study_id}")
+async def update_study(study_id: int, body: StudyChange, state: State) -> dict:
+    return await asyncio.to_thread(state.study.update_study, study_id, notes=body.notes,
+                                   penalty_per_pin_s=body.penalty_per_pin_s)
+
+
+@router.get("/studies/{study_id}/report")
+async def study_report(study_id: int, state: State) -> dict:
+    return await asyncio.to_thread(state.study.report, study_id)
+
+
+@router.get("/studies/{study_id}/export", response_class=PlainTextResponse)
+async def export_study(study_id: int, state: State,
+                       format: Literal["long", "wide"] = "long",
+                       identities: bool = False) -> PlainTextResponse:
+    study = await asyncio.to_thread(state.study.get_study, study_id)
+    if format == "long":
+        text = await asyncio.to_thread(state.study.export_long, study_id, identities)
+    else:
+        text = await asyncio.to_thread(state.study.export_wide, study_id)
+    filename = f"{study['name'].replace(' ', '_')}-{format}.csv"
+    return PlainTextResponse(text, media_type="text/csv", headers={
+        "Content-Disposition": f'attachment; filename="{filename}"'})
+
+
+@router.post("/import", status_code=201)
+async def import_study(request: Request, state: State, study: str) -> dict:
+    """A long CSV into the named study (created when new), all or nothing."""
+    text = await read_text_body(request)
+    return await asyncio.to_thread(state.study.import_long, text, study)
+
+
+@router.get("/questionnaire-forms")
+async def questionnaire_forms() -> dict:
+    """What the console needs to draw the SUS and NASA-TLX forms: the item texts, the
+    subscales with their questions and scale ends, and the 15 pairwise comparisons keyed
+    as the questionnaire route expects them (see server.study.questionnaires)."""
+    return {
+        "sus": {"items": list(SUS_ITEMS), "min": SUS_MIN, "max": SUS_MAX,
+                "anchors": {"min": "Strongly disagree", "max": "Strongly agree"}},
+        "tlx": {"subscales": [{"key": key, "label": TLX_INFO[key].label,
+                               "description": TLX_INFO[key].description,
+                               "low": TLX_INFO[key].low, "high": TLX_INFO[key].high}
+                              for key in TLX_SUBSCALES],
+                "min": TLX_RATING_MIN, "max": TLX_RATING_MAX, "step": TLX_RATING_STEP,
+                "pairs": [{"key": pair_key(a, b), "first": a, "second": b}
+                          for a, b in TLX_PAIRS]},
+    }
+
+
+# Participants -----------------------------------------------------------------------
+
+@router.post("/studies/{study_id}/participants", status_code=201)
+async def add_participant(study_id: int, body: ParticipantRequest, state: State) -> dict:
+    return await asyncio.to_thread(
+        lambda: state.study.add_participant(
+            study_id, body.code, age_band=body.age_band, handedness=body.handedness,
+            prior_experience=body.prior_experience, consent=body.consent, name=body.name,
+            contact=body.contact, notes=body.notes))
+
+
+@router.get("/studies/{study_id}/participants")
+async def list_participants(study_id: int, state: State) -> dict:
+    return {"participants": await asyncio.to_thread(state.study.list_participants,
+                                                    study_id)}
+
+
+@router.patch("/participants/{participant_id}")
+async def update_participant(participant_id: int, body: ParticipantChange,
+                             state: State) -> dict:
+    changes = body.model_dump(exclude_unset=True)
+    return await asyncio.to_thread(lambda: state.study.update_participant(participant_id,
+                                                                          **changes))
+
+
+@router.get("/participants/{participant_id}/identity")
+async def participant_identity(participant_id: int, state: State) -> dict:
+    return await asyncio.to_thread(state.study.identity, participant_id)
+
+
+@router.get("/participants/{participant_id}/run-sheet")
+async def run_sheet(participant_id: int, state: State) -> dict:
+    return await asyncio.to_thread(state.study.run_sheet, participant_id)
+
+
+@router.post("/participants/{participant_id}/order")
+async def reorder(participant_id: int, body: ReorderRequest, state: State) -> dict:
+    return await asyncio.to_thread(state.study.reorder, participant_id, body.trial_ids,
+                                   body.reason)
+
+
+@router.post("/participants/{participant_id}/questionnaires", status_code=201)
+async def answer_questionnaire(participant_id: int, body: QuestionnaireRequest,
+                               state: State) -> dict:
+    return await asyncio.to_thread(state.study.answer_questionnaire, participant_id,
+                                   body.interface, body.instrument, body.answers)
+
+
+@router.get("/participants/{participant_id}/questionnaires")
+async def list_questionnaires(participant_id: int, state: State) -> dict:
+    return {"responses": await asyncio.to_thread(state.study.questionnaires,
+                                                 participant_id)}
+
+
+# Trials -----------------------------------------------------------------------------
+
+@router.get("/trials/{trial_id}")
+async def get_trial(trial_id: int, state: State) -> dict:
+    return await asyncio.to_thread(state.study.get_trial, trial_id)
+
+
+@router.post("/trials/{trial_id}/start")
+async def start_trial(trial_id: int, body: StartRequest, state: State) -> dict:
+    rig = get_rig(body.rig, state)
+    return await state.start_trial(trial_id, rig)
+
+
+@router.post("/trials/{trial_id}/stop")
+async def stop_trial(trial_id: int, body: StopRequest, state: State) -> dict:
+    return await state.stop_trial(trial_id, body.pins, body.notes)
+
+
+@router.post("/trials/{trial_id}/abort")
+async def abort_trial(trial_id: int, body: AbortRequest, state: State) -> dict:
+    return await state.abort_trial(trial_id, body.reason)
+
+
+@router.post("/trials/{trial_id}/redo", status_code=201)
+async def redo_trial(trial_id: int, state: State) -> dict:
+    return await asyncio.to_thread(state.study.redo_trial, trial_id)
+
+
+@router.patch("/trials/{trial_id}")
+async def update_trial(trial_id: int, body: TrialChange, state: State) -> dict:
+    return await asyncio.to_thread(lambda: state.study.update_trial(
+        trial_id, pins=body.pins, notes=body.notes, travel_time_s=body.travel_time_s))
+
+
+@router.get("/trials/{trial_id}/telemetry")
+async def trial_telemetry(trial_id: int, state: State) -> dict:
+    return await asyncio.to_thread(state.study.telemetry, trial_id)
+
+
+@router.get("/rigs/{rig}/running")
+async def running_trial(rig: Annotated[Rig, Depends(get_rig)], state: State) -> dict:
+    """The trial running on the rig ({"trial": null} if none): a reloaded console
+    restores its timer from it."""
+    return {"trial": await asyncio.to_thread(state.study.running_trial, rig.name)}

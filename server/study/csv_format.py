@@ -1,0 +1,502 @@
+"""CSV import and export of study trials: the long format (one row per trial, every
+trial including aborted and repeated ones) and the wide per-course table of a report.
+Pure text in, text out: no files, no database.
+
+Conventions:
+
+- Rows are numbered as records after the header: the first data row is **row 1**, the
+  header is row 0. Error messages also give the spreadsheet row (``row + 1``, since a
+  spreadsheet shows the header in row 1). Blank records count but are skipped.
+- Column names are matched after stripping whitespace, case-insensitively. Unknown or
+  duplicate columns are rejected (a misspelt optional column would otherwise be
+  silently replaced by its default). Extra columns (by default the identity columns
+  ``name`` and ``contact`` of an export with identities) can be written after
+  :data:`LONG_COLUMNS` and are read back into :attr:`ImportedTrial.extra`.
+- Delimiter: ``,``, or ``;`` when the header line has more ``;`` than ``,`` (as some
+  spreadsheets write in locales with a decimal comma; with ``;`` a decimal comma in a
+  number is accepted too). A UTF-8 BOM and CRLF line ends are accepted.
+- Numbers are written as ``repr(float(x))``, the shortest text that reads back as the
+  same float, so an export -> import round trip reproduces the same values and
+  therefore the same report. Times are in seconds. Timestamps are ISO 8601 in UTC with
+  a ``Z`` suffix; naive timestamps on import are taken as UTC.
+- Output uses CRLF line ends (RFC 4180); write it to a file opened with
+  ``newline=""``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import numbers
+import re
+from collections.abc import Collection, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+from server.study.statistics import TrialResult, participant_sort_key
+
+__all__ = [
+    "LONG_COLUMNS",
+    "REQUIRED_COLUMNS",
+    "IDENTITY_COLUMNS",
+    "STATES",
+    "CsvImportError",
+    "ImportedTrial",
+    "parse_long_csv",
+    "counted_results",
+    "write_long_csv",
+    "write_wide_csv",
+    "format_number",
+    "format_timestamp",
+]
+
+LONG_COLUMNS: tuple[str, ...] = (
+    "study",
+    "participant",
+    "trial",
+    "interface",
+    "course",
+    "state",
+    "attempt",
+    "started_at",
+    "ended_at",
+    "travel_time_s",
+    "pins",
+    "penalty_s",
+    "total_time_s",
+    "counted",
+    "abort_reason",
+    "reorder_reason",
+    "notes",
+)
+REQUIRED_COLUMNS: tuple[str, ...] = ("participant", "interface", "course", "travel_time_s")
+IDENTITY_COLUMNS: tuple[str, ...] = ("name", "contact")
+STATES: tuple[str, ...] = ("planned", "running", "completed", "aborted", "interrupted")
+
+_TRUE = {"1", "true", "yes", "y"}
+_FALSE = {"0", "false", "no", "n"}
+_DECIMAL = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
+
+
+class CsvImportError(ValueError):
+    """A CSV import problem at ``row`` (1-based data row; 0 = header) and ``column``."""
+
+    def __init__(self, row: int, column: str, message: str) -> None:
+        self.row = row
+        self.column = column
+        self.message = message
+        if row == 0:
+            where = "header (spreadsheet row 1)"
+        else:
+            where = f"row {row} (spreadsheet row {row + 1})"
+        super().__init__(f"{where}, column {column or '-'}: {message}")
+
+
+@dataclass(frozen=True)
+class ImportedTrial:
+    """One trial read from a long CSV; ``row`` is its data row number (1-based);
+    ``extra`` holds the non-empty values of the extra columns (e.g. identities)."""
+
+    row: int
+    study: str | None
+    participant: str
+    trial: int
+    interface: str
+    course: str
+    state: str
+    attempt: int
+    started_at: datetime | None
+    ended_at: datetime | None
+    travel_time_s: float | None
+    pins: int
+    penalty_s: float | None
+    total_time_s: float | None
+    counted: bool
+    abort_reason: str | None
+    reorder_reason: str | None
+    notes: str | None
+    extra: dict[str, str] = field(default_factory=dict)
+
+    def to_result(self) -> TrialResult:
+        """The :class:`TrialResult` of a counted trial (ValueError if not counted)."""
+        if not self.counted or self.travel_time_s is None or self.total_time_s is None:
+            raise ValueError(f"row {self.row}: not a counted trial with times")
+        return TrialResult(
+            participant=self.participant,
+            interface=self.interface,
+            course=self.course,
+            travel_time_s=self.travel_time_s,
+            pins=self.pins,
+            total_time_s=self.total_time_s,
+        )
+
+
+def counted_results(trials: Iterable[ImportedTrial]) -> list[TrialResult]:
+    """The counted trials as :class:`TrialResult`, ready for ``study_report``."""
+    return [t.to_result() for t in trials if t.counted]
+
+
+# --- parsing -------------------------------------------------------------------------
+
+
+def _parse_decimal(text: str, row: int, column: str, decimal_comma: bool) -> float:
+    candidate = text.replace(",", ".") if decimal_comma else text
+    if not _DECIMAL.fullmatch(candidate):
+        raise CsvImportError(row, column, f"{text!r} is not a number")
+    value = float(candidate)
+    if not math.isfinite(value):
+        raise CsvImportError(row, column, f"{text!r} is not a finite number")
+    return value
+
+
+def _parse_time(text: str, row: int, column: str, decimal_comma: bool) -> float:
+    value = _parse_decimal(text, row, column, decimal_comma)
+    if value < 0:
+        raise CsvImportError(row, column, f"{text!r} is negative (seconds must be >= 0)")
+    return value
+
+
+def _parse_count(text: str, row: int, column: str, decimal_comma: bool,
+                 minimum: int) -> int:
+    # Tools such as pandas write integer columns with gaps as "3.0": accept those.
+    value = _parse_decimal(text, row, column, decimal_comma)
+    if not value.is_integer():
+        raise CsvImportError(row, column, f"{text!r} is not a whole number")
+    if value < minimum:
+        raise CsvImportError(row, column, f"{text!r} is less than {minimum}")
+    return int(value)
+
+
+def _parse_timestamp(text: str, row: int, column: str) -> datetime:
+    try:
+        value = datetime.fromisoformat(text)
+    except ValueError:
+        raise CsvImportError(
+            row, column, f"{text!r} is not an ISO 8601 timestamp (e.g. 2024-05-01T10:00:00Z)"
+        ) from None
+    if value.tzinfo is None:
+        return value.replace(tzinfo=UTC)
+    return value.astimezone(UTC)
+
+
+def _parse_flag(text: str, row: int, column: str) -> bool:
+    lowered = text.lower()
+    if lowered in _TRUE:
+        return True
+    if lowered in _FALSE:
+        return False
+    raise CsvImportError(row, column, f"{text!r} is not 1 or 0")
+
+
+def _choose_delimiter(text: str) -> str:
+    header = text.split("\n", 1)[0]
+    return ";" if header.count(";") > header.count(",") else ","
+
+
+def _read_records(text: str, delimiter: str) -> list[tuple[int, list[str]]]:
+    records: list[tuple[int, list[str]]] = []
+    reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter, strict=True)
+    index = 0
+    while True:
+        try:
+            record = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as exc:
+            # The record being read when the error struck is the next one.
+            raise CsvImportError(index, "", f"malformed CSV: {exc}") from None
+        records.append((index, record))
+        index += 1
+    return records
+
+
+def _header_columns(header: list[str], extra_columns: Collection[str]) -> dict[str, int]:
+    known = set(LONG_COLUMNS) | set(extra_columns)
+    columns: dict[str, int] = {}
+    for position, raw in enumerate(header):
+        name = raw.strip().lower()
+        if not name:
+            continue  # checked later: a nameless column must stay empty
+        if name not in known:
+            raise CsvImportError(
+                0, name, f"unknown column {raw.strip()!r} (known: "
+                f"{', '.join([*LONG_COLUMNS, *extra_columns])})"
+            )
+        if name in columns:
+            raise CsvImportError(0, name, f"column {name!r} appears twice")
+        columns[name] = position
+    for name in REQUIRED_COLUMNS:
+        if name not in columns:
+            raise CsvImportError(0, name, f"required column {name!r} is missing")
+    return columns
+
+
+def parse_long_csv(
+    text: str, penalty_per_pin_s: float, *, extra_columns: Collection[str] = IDENTITY_COLUMNS
+) -> list[ImportedTrial]:
+    """All trials of a long-format CSV, or :class:`CsvImportError` for the first bad row.
+
+    Required columns: participant, interface, course, travel_time_s. Defaults for empty
+    or absent cells: ``state`` completed; ``counted`` 1 for completed trials, else 0;
+    ``trial`` one more than the highest trial number so far for the participant in
+    this file; ``attempt`` one more than the highest attempt so far of the same
+    participant, interface and course; ``pins`` 0. For completed trials only (other
+    states keep these empty cells as None): ``penalty_s`` penalty_per_pin_s x pins;
+    ``total_time_s`` travel + penalty_s. A given total is kept as it is (it may include
+    other penalties); it must be >= 0 like every time.
+
+    Checks: times finite and >= 0; pins whole and >= 0; a completed or counted trial has
+    a travel time; a counted trial is completed; (study, participant, trial) unique;
+    at most one counted trial per (study, participant, interface, course); ended_at not
+    before started_at.
+    """
+    if isinstance(penalty_per_pin_s, bool) or not isinstance(penalty_per_pin_s,
+                                                                numbers.Real):
+        raise ValueError(f"penalty_per_pin_s must be a number, got {penalty_per_pin_s!r}")
+    if not math.isfinite(penalty_per_pin_s) or penalty_per_pin_s < 0:
+        raise ValueError(f"penalty_per_pin_s must be finite and >= 0, got {penalty_per_pin_s}")
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    delimiter = _choose_delimiter(text)
+    decimal_comma = delimiter == ";"
+    records = _read_records(text, delimiter)
+    if not records or not any(cell.strip() for cell in records[0][1]):
+        raise CsvImportError(0, "", "the file has no header row")
+    header = records[0][1]
+    extra_names = [c.strip().lower() for c in extra_columns]
+    if set(extra_names) & set(LONG_COLUMNS):
+        raise ValueError(f"extra_columns {extra_names!r} overlap LONG_COLUMNS")
+    columns = _header_columns(header, extra_names)
+    width = len(header)
+
+    trials: list[ImportedTrial] = []
+    trial_numbers: dict[tuple[str | None, str], set[int]] = {}
+    attempts: dict[tuple[str | None, str, str, str], int] = {}
+    counted_rows: dict[tuple[str | None, str, str, str], int] = {}
+
+    for row, record in records[1:]:
+        cells = [c.strip() for c in record]
+        if not any(cells):
+            continue
+        if len(cells) > width and any(cells[width:]):
+            raise CsvImportError(
+                row, "", f"the row has {len(cells)} fields, the header {width}"
+            )
+        for position, cell in enumerate(cells[:width]):
+            if cell and not header[position].strip():
+                raise CsvImportError(row, "", f"a value {cell!r} under a nameless column")
+
+        def get(name: str, _cells: list[str] = cells) -> str:
+            position = columns.get(name)
+            if position is None or position >= len(_cells):
+                return ""
+            return _cells[position]
+
+        participant = get("participant")
+        if not participant:
+            raise CsvImportError(row, "participant", "participant code is empty")
+        interface = get("interface")
+        if not interface:
+            raise CsvImportError(row, "interface", "interface is empty")
+        course = get("course")
+        if not course:
+            raise CsvImportError(row, "course", "course is empty")
+        study = get("study") or None
+
+        state = get("state").lower() or "completed"
+        if state not in STATES:
+            raise CsvImportError(
+                row, "state", f"unknown state {get('state')!r} (expected one of "
+                f"{', '.join(STATES)})"
+            )
+
+        travel = (_parse_time(get("travel_time_s"), row, "travel_time_s", decimal_comma)
+                  if get("travel_time_s") else None)
+        # Computed defaults fill in completed trials only: the empty times of a planned
+        # or aborted trial mean "no value" and must come back empty from a round trip.
+        complete = state == "completed"
+        pins = _parse_count(get("pins"), row, "pins", decimal_comma, 0) if get("pins") else 0
+        if get("penalty_s"):
+            penalty: float | None = _parse_time(get("penalty_s"), row, "penalty_s",
+                                                decimal_comma)
+        else:
+            penalty = penalty_per_pin_s * pins if complete else None
+        if get("total_time_s"):
+            total: float | None = _parse_time(get("total_time_s"), row, "total_time_s",
+                                              decimal_comma)
+        elif complete and travel is not None:
+            total = travel + (penalty or 0.0)
+        else:
+            total = None
+
+        if get("counted"):
+            counted = _parse_flag(get("counted"), row, "counted")
+        else:
+            counted = state == "completed"
+        if counted and state != "completed":
+            raise CsvImportError(row, "counted", f"a {state} trial cannot be counted")
+        if (state == "completed" or counted) and travel is None:
+            raise CsvImportError(row, "travel_time_s",
+                                 "a completed trial needs a travel time")
+
+        person = (study, participant)
+        used = trial_numbers.setdefault(person, set())
+        if get("trial"):
+            trial = _parse_count(get("trial"), row, "trial", decimal_comma, 1)
+        else:
+            trial = max(used, default=0) + 1
+        if trial in used:
+            raise CsvImportError(
+                row, "trial", f"trial {trial} of participant {participant!r} appears twice"
+            )
+        used.add(trial)
+
+        condition = (study, participant, interface, course)
+        if get("attempt"):
+            attempt = _parse_count(get("attempt"), row, "attempt", decimal_comma, 1)
+        else:
+            attempt = attempts.get(condition, 0) + 1
+        attempts[condition] = max(attempts.get(condition, 0), attempt)
+
+        if counted:
+            if condition in counted_rows:
+                raise CsvImportError(
+                    row, "counted",
+                    f"participant {participant!r} already has a counted trial with "
+                    f"{interface!r} on {course!r} (row {counted_rows[condition]})",
+                )
+            counted_rows[condition] = row
+
+        started = (_parse_timestamp(get("started_at"), row, "started_at")
+                   if get("started_at") else None)
+        ended = (_parse_timestamp(get("ended_at"), row, "ended_at")
+                 if get("ended_at") else None)
+        if started is not None and ended is not None and ended < started:
+            raise CsvImportError(row, "ended_at", "ended_at is before started_at")
+
+        trials.append(ImportedTrial(
+            row=row, study=study, participant=participant, trial=trial,
+            interface=interface, course=course, state=state, attempt=attempt,
+            started_at=started, ended_at=ended, travel_time_s=travel, pins=pins,
+            penalty_s=penalty, total_time_s=total, counted=counted,
+            abort_reason=get("abort_reason") or None,
+            reorder_reason=get("reorder_reason") or None,
+            notes=get("notes") or None,
+            extra={name: get(name) for name in extra_names if get(name)},
+        ))
+    return trials
+
+
+# --- writing -------------------------------------------------------------------------
+
+
+def format_number(value: object) -> str:
+    """Lossless text of a number: ``repr(float)`` (shortest round-trip form) for reals,
+    plain digits for integers, empty for None."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        f = float(value)
+        if not math.isfinite(f):
+            raise ValueError(f"cannot write the non-finite number {value!r}")
+        return repr(f)
+    raise ValueError(f"{value!r} is not a number")
+
+
+def format_timestamp(value: datetime | str | None) -> str:
+    """ISO 8601 in UTC with a ``Z`` suffix (naive datetimes, and strings without an
+    offset, are taken as UTC); strings are parsed and rewritten the same way."""
+    if value is None or value == "":
+        return ""
+    if isinstance(value, str):
+        try:
+            value = datetime.fromisoformat(value)
+        except ValueError:
+            raise ValueError(f"{value!r} is not an ISO 8601 timestamp") from None
+    if value.tzinfo is None:
+        value = value.replace(tzinfo=UTC)
+    return value.astimezone(UTC).isoformat().replace("+00:00", "Z")
+
+
+def _format_cell(column: str, value: object) -> str:
+    if value is None:
+        return ""
+    if column in ("started_at", "ended_at"):
+        if not isinstance(value, datetime | str):
+            raise ValueError(f"{column}: {value!r} is not a datetime")
+        return format_timestamp(value)
+    if column == "counted":
+        return "1" if value else "0"
+    if isinstance(value, str):
+        return value
+    if isinstance(value, numbers.Real):
+        return format_number(value)
+    return str(value)
+
+
+def _to_text(rows: Iterable[Sequence[str]]) -> str:
+    buffer = io.StringIO(newline="")
+    writer = csv.writer(buffer, lineterminator="\r\n")
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def write_long_csv(
+    rows: Iterable[Mapping[str, Any]], extra_columns: Sequence[str] = ()
+) -> str:
+    """The long CSV (header :data:`LONG_COLUMNS` then ``extra_columns``, one line per
+    trial) of ``rows``.
+
+    Each row maps column names to values; missing keys and None give empty cells, keys
+    that are not columns are ignored (so ``dataclasses.asdict(ImportedTrial)`` works).
+    Pass ``extra_columns=IDENTITY_COLUMNS`` to export the identities in the rows.
+    """
+    extra = list(extra_columns)
+    if set(extra) & set(LONG_COLUMNS) or len(set(extra)) != len(extra):
+        raise ValueError(f"extra_columns {extra!r} repeat a column")
+    columns = [*LONG_COLUMNS, *extra]
+    lines: list[list[str]] = [columns]
+    for row in rows:
+        lines.append([_format_cell(c, row.get(c)) for c in columns])
+    return _to_text(lines)
+
+
+def write_wide_csv(report: Mapping[str, Any], interfaces: Sequence[str],
+                   courses: Sequence[str]) -> str:
+    """The per-course tables of a ``study_report`` laid out as in the paper.
+
+    For each course, one block: a row ``course,<name>``; a header row ``participant``
+    then ``<iface> travel_s``, ``<iface> pins``, ``<iface> total_s`` per interface; one
+    row per participant (the report's order); a ``Mean`` row. Blocks are separated by
+    one blank line. Missing values are empty cells.
+    """
+    lines: list[list[str]] = []
+    fields = (("travel_s", "travel_time_s"), ("pins", "pins"), ("total_s", "total_time_s"))
+    for k, course in enumerate(courses):
+        if course not in report["courses"]:
+            raise ValueError(f"course {course!r} is not in the report")
+        table = report["courses"][course]["table"]
+        if k:
+            lines.append([])
+        lines.append(["course", course])
+        lines.append(["participant"] + [f"{i} {label}" for i in interfaces
+                                        for label, _ in fields])
+        rows = sorted(table["rows"], key=lambda r: participant_sort_key(r["participant"]))
+        for entry in rows:
+            cells = [entry["participant"]]
+            for iface in interfaces:
+                values = entry["interfaces"].get(iface) or {}
+                cells += [format_number(values.get(key)) for _, key in fields]
+            lines.append(cells)
+        mean_cells = ["Mean"]
+        for iface in interfaces:
+            values = table["mean"].get(iface) or {}
+            mean_cells += [format_number(values.get(key)) for _, key in fields]
+        lines.append(mean_cells)
+    return _to_text(lines)

@@ -1,0 +1,809 @@
+"""The usability study in the database: studies, participants, run sheets, trials and
+their life cycle, questionnaires, telemetry, the report, and CSV import and export.
+
+Every state change of a trial is its own committed transaction, the moment it happens;
+nothing is ever overwritten: an aborted, interrupted or redone trial stays as it was and
+a new attempt is added. Synchronous; the API calls it in a worker thread.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+
+import numpy as np
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session, sessionmaker
+
+from server.study import telemetry
+from server.study.counterbalance import plan_trials
+from server.study.csv_format import (
+    IDENTITY_COLUMNS,
+    parse_long_csv,
+    write_long_csv,
+    write_wide_csv,
+)
+from server.study.models import (
+    Participant,
+    ParticipantIdentity,
+    QuestionnaireResponse,
+    Study,
+    StudySession,
+    TelemetryChunk,
+    Trial,
+)
+from server.study.questionnaires import score_sus, score_tlx, tally_from_choices
+from server.study.statistics import QuestionnaireResult, TrialResult, study_report
+
+TRIAL_STATES = ("planned", "running", "completed", "aborted", "interrupted")
+ENDED_STATES = ("completed", "aborted", "interrupted")
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.\-]{0,99}$")
+CONDITION_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_\-]{0,31}$")
+CODE_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]{0,31}$")
+
+
+class StudyError(ValueError):
+    """Bad input for the study: the message names the problem (HTTP 422)."""
+
+
+class StudyNotFound(StudyError):
+    """A study, participant or trial that does not exist (HTTP 404)."""
+
+
+class StudyConflict(StudyError):
+    """An action the current state does not allow, e.g. starting a trial while another
+    runs on the same rig (HTTP 409)."""
+
+
+def _now() -> datetime:
+    return datetime.now(UTC)
+
+
+def _iso(at: datetime | None) -> str | None:
+    if at is None:
+        return None
+    if at.tzinfo is None:  # SQLite gives naive datetimes back; they were stored as UTC
+        at = at.replace(tzinfo=UTC)
+    return at.isoformat()
+
+
+def _aware(at: datetime) -> datetime:
+    return at if at.tzinfo is not None else at.replace(tzinfo=UTC)
+
+
+def check_conditions(kind: str, names: Sequence[str]) -> list[str]:
+    """Interfaces or courses: at least one (two interfaces), lower-case identifiers, no
+    repeats."""
+    names = [str(name).strip() for name in names]
+    if kind == "interfaces" and len(names) < 2:
+        raise StudyError("interfaces: a comparison needs at least two interfaces")
+    if kind == "courses" and not names:
+        raise StudyError("courses: at least one course is needed")
+    for name in names:
+        if not CONDITION_PATTERN.match(name):
+            raise StudyError(f"{kind}: {name!r} is not a valid name (lower-case letters, "
+                             "digits, - and _, up to 32 characters)")
+    if len(set(names)) != len(names):
+        raise StudyError(f"{kind}: names must be different, got {names}")
+    return names
+
+
+@dataclass
+class StudyStore:
+    sessions: sessionmaker[Session]
+
+    # Studies --------------------------------------------------------------------------
+
+    def create_study(self, name: str, interfaces: Sequence[str], courses: Sequence[str],
+                     penalty_per_pin_s: float = 5.0, counterbalancing: str = "blocked",
+                     notes: str = "") -> dict:
+        with self.sessions.begin() as session:
+            study = self._insert_study(session, name, interfaces, courses, penalty_per_pin_s,
+                                       counterbalancing, notes)
+            return self._describe_study(session, study)
+
+    @staticmethod
+    def _insert_study(session: Session, name: str, interfaces: Sequence[str],
+                      courses: Sequence[str], penalty_per_pin_s: float = 5.0,
+                      counterbalancing: str = "blocked", notes: str = "") -> Study:
+        name = name.strip()
+        if not NAME_PATTERN.match(name):
+            raise StudyError(f"name: {name!r} is not a valid study name (letters, digits, "
+                             "space, - _ and ., up to 100 characters)")
+        interfaces = check_conditions("interfaces", interfaces)
+        courses = check_conditions("courses", courses)
+        if not 0 <= penalty_per_pin_s <= 600:  # also refuses NaN
+            raise StudyError(f"penalty_per_pin_s: {penalty_per_pin_s} is outside 0..600 s")
+        try:
+            plan_trials(1, interfaces, courses, counterbalancing)
+        except ValueError as exc:
+            raise StudyError(f"counterbalancing: {exc}") from None
+        if session.scalar(select(Study.id).where(Study.name == name)) is not None:
+            raise StudyConflict(f"name: a study called {name!r} exists already")
+        study = Study(name=name, interfaces=interfaces, courses=courses,
+                      penalty_per_pin_s=float(penalty_per_pin_s),
+                      counterbalancing=counterbalancing, notes=notes)
+        session.add(study)
+        session.flush()
+        return study
+
+    def list_studies(self) -> list[dict]:
+        with self.sessions.begin() as session:
+            return [self._describe_study(session, study)
+                    for study in session.scalars(select(Study).order_by(Study.id))]
+
+    def get_study(self, study_id: int) -> dict:
+        with self.sessions.begin() as session:
+            return self._describe_study(session, self._study(session, study_id))
+
+    def find_study(self, name: str) -> dict | None:
+        with self.sessions.begin() as session:
+            study = session.scalar(select(Study).where(Study.name == name))
+            return None if study is None else self._describe_study(session, study)
+
+    def update_study(self, study_id: int, *, notes: str | None = None,
+                     penalty_per_pin_s: float | None = None) -> dict:
+        """Notes may change at any time; the penalty only while no trial has a result
+        (it would silently change the scores already given)."""
+        with self.sessions.begin() as session:
+            study = self._study(session, study_id)
+            if notes is not None:
+                study.notes = notes
+            if penalty_per_pin_s is not None and penalty_per_pin_s != study.penalty_per_pin_s:
+                scored = session.scalar(
+                    select(func.count(Trial.id)).join(Participant)
+                    .where(Participant.study_id == study.id, Trial.total_time_s.is_not(None)))
+                if scored:
+                    raise StudyConflict("penalty_per_pin_s: the study already has scored "
+                                        "trials; create a new study to change the penalty")
+                if not 0 <= penalty_per_pin_s <= 600:
+                    raise StudyError(f"penalty_per_pin_s: {penalty_per_pin_s} is outside "
+                                     "0..600 s")
+                study.penalty_per_pin_s = float(penalty_per_pin_s)
+            return self._describe_study(session, study)
+
+    @staticmethod
+    def _study(session: Session, study_id: int) -> Study:
+        study = session.get(Study, study_id)
+        if study is None:
+            raise StudyNotFound(f"study {study_id} not found")
+        return study
+
+    @staticmethod
+    def _describe_study(session: Session, study: Study) -> dict:
+        participants = session.scalar(select(func.count(Participant.id))
+                                      .where(Participant.study_id == study.id))
+        return {"id": study.id, "name": study.name, "interfaces": list(study.interfaces),
+                "courses": list(study.courses), "penalty_per_pin_s": study.penalty_per_pin_s,
+                "counterbalancing": study.counterbalancing, "notes": study.notes,
+                "created_at": _iso(study.created_at), "participants": participants}
+
+    # Participants -------------------------------------------------------------------
+
+    def add_participant(self, study_id: int, code: str | None = None, *,
+                        age_band: str | None = None, handedness: str | None = None,
+                        prior_experience: str | None = None, consent: bool = False,
+                        name: str = "", contact: str = "", notes: str = "") -> dict:
+        """A participant with the next free number (code P01, P02, ... unless given) and
+        the run sheet planned from the counterbalancing scheme."""
+        with self.sessions.begin() as session:
+            study = self._study(session, study_id)
+            participant = self._new_participant(session, study, code)
+            participant.age_band = age_band or None
+            participant.handedness = handedness or None
+            participant.prior_experience = prior_experience or None
+            participant.notes = notes
+            if consent:
+                participant.consent_at = _now()
+            if name or contact:
+                session.add(ParticipantIdentity(participant_id=participant.id, name=name,
+                                                contact=contact))
+            for planned in plan_trials(participant.number, study.interfaces, study.courses,
+                                       study.counterbalancing):
+                session.add(Trial(participant_id=participant.id,
+                                  number=planned.order_index + 1,
+                                  order_index=planned.order_index,
+                                  interface=planned.interface, course=planned.course,
+                                  attempt=1, state="planned"))
+            session.flush()
+            return self._describe_participant(session, participant)
+
+    @staticmethod
+    def _new_participant(session: Session, study: Study, code: str | None) -> Participant:
+        taken = session.execute(select(Participant.number, Participant.code)
+                                .where(Participant.study_id == study.id)).all()
+        numbers = {number for number, _ in taken}
+        codes = {existing.lower() for _, existing in taken}
+        if code is None or not code.strip():
+            number = max(numbers, default=0) + 1
+            code = f"P{number:02d}"
+            while code.lower() in codes:
+                number += 1
+                code = f"P{number:02d}"
+        else:
+            code = code.strip()
+            if not CODE_PATTERN.match(code):
+                raise StudyError(f"code: {code!r} is not a valid participant code (letters, "
+                                 "digits, - and _, up to 32 characters)")
+            if code.lower() in codes:
+                raise StudyConflict(f"code: participant {code} exists already in this study")
+            digits = re.search(r"(\d+)$", code)
+            number = int(digits.group(1)) if digits else 0
+            if number < 1 or number in numbers:
+                number = max(numbers, default=0) + 1
+        participant = Participant(study_id=study.id, code=code, number=number, notes="")
+        session.add(participant)
+        session.flush()
+        return participant
+
+    def list_participants(self, study_id: int) -> list[dict]:
+        with self.sessions.begin() as session:
+            self._study(session, study_id)
+            rows = session.scalars(select(Participant).where(Participant.study_id == study_id)
+                                   .order_by(Participant.number))
+            return [self._describe_participant(session, p) for p in rows]
+
+    def update_participant(self, participant_id: int, **changes: object) -> dict:
+        """Edit the participant's details; consent=True records the consent time (once),
+        consent=False withdraws it (trials already run are kept)."""
+        allowed = {"age_band", "handedness", "prior_experience", "notes", "consent", "name",
+                   "contact"}
+        unknown = set(changes) - allowed
+        if unknown:
+            raise StudyError(f"participant: unknown fields {sorted(unknown)}")
+        with self.sessions.begin() as session:
+            participant = self._participant(session, participant_id)
+            for field in ("age_band", "handedness", "prior_experience"):
+                if field in changes:
+                    setattr(participant, field, changes[field] or None)
+            if "notes" in changes:
+                participant.notes = str(changes["notes"] or "")
+            if "consent" in changes:
+                if changes["consent"] and participant.consent_at is None:
+                    participant.consent_at = _now()
+                elif not changes["consent"]:
+                    participant.consent_at = None
+            if "name" in changes or "contact" in changes:
+                identity = session.get(ParticipantIdentity, participant.id)
+                if identity is None:
+                    identity = ParticipantIdentity(participant_id=participant.id, name="",
+                                                   contact="")
+                    session.add(identity)
+                if "name" in changes:
+                    identity.name = str(changes["name"] or "")
+                if "contact" in changes:
+                    identity.contact = str(changes["contact"] or "")
+            session.flush()
+            return self._describe_participant(session, participant)
+
+    def identity(self, participant_id: int) -> dict:
+        with self.sessions.begin() as session:
+            participant = self._participant(session, participant_id)
+            identity = session.get(ParticipantIdentity, participant.id)
+            return {"participant": participant.code,
+                    "name": identity.name if identity else "",
+                    "contact": identity.contact if identity else ""}
+
+    @staticmethod
+    def _participant(session: Session, participant_id: int) -> Participant:
+        participant = session.get(Participant, participant_id)
+        if participant is None:
+            raise StudyNotFound(f"participant {participant_id} not found")
+        return participant
+
+    @staticmethod
+    def _describe_participant(session: Session, participant: Participant) -> dict:
+        counts = dict(session.execute(select(Trial.state, func.count(Trial.id))
+                                      .where(Trial.participant_id == participant.id)
+                                      .group_by(Trial.state)).all())
+        return {"id": participant.id, "study_id": participant.study_id,
+                "code": participant.code, "number": participant.number,
+                "age_band": participant.age_band, "handedness": participant.handedness,
+                "prior_experience": participant.prior_experience,
+                "consent_at": _iso(participant.consent_at), "notes": participant.notes,
+                "trials": {state: counts.get(state, 0) for state in TRIAL_STATES}}
+
+    # Run sheet ----------------------------------------------------------------------
+
+    def run_sheet(self, participant_id: int) -> dict:
+        """The participant's trials in run order, the questionnaires due after each
+        interface block, and the open session."""
+        with self.sessions.begin() as session:
+            participant = self._participant(session, participant_id)
+            study = self._study(session, participant.study_id)
+            trials = self._trials_of(session, participant.id)
+            answered = {(r.interface, r.instrument) for r in session.scalars(
+                select(QuestionnaireResponse)
+                .where(QuestionnaireResponse.participant_id == participant.id))}
+            questionnaires = []
+            for interface in study.interfaces:
+                block = [t for t in trials if t.interface == interface]
+                block_done = bool(block) and all(
+                    any(t2.state == "completed" and t2.course == t.course for t2 in block)
+                    for t in block)
+                for instrument in ("sus", "tlx"):
+                    questionnaires.append({"interface": interface, "instrument": instrument,
+                                           "due": block_done,
+                                           "answered": (interface, instrument) in answered})
+            open_session = session.scalar(
+                select(StudySession).where(StudySession.participant_id == participant.id,
+                                           StudySession.ended_at.is_(None))
+                .order_by(StudySession.id.desc()))
+            return {"participant": self._describe_participant(session, participant),
+                    "study": self._describe_study(session, study),
+                    "trials": [self._describe_trial(t, participant.code) for t in trials],
+                    "questionnaires": questionnaires,
+                    "session": None if open_session is None else {
+                        "id": open_session.id, "started_at": _iso(open_session.started_at)},
+                    "server_time": _iso(_now())}
+
+    @staticmethod
+    def _trials_of(session: Session, participant_id: int) -> list[Trial]:
+        return list(session.scalars(select(Trial).where(Trial.participant_id == participant_id)
+                                    .order_by(Trial.order_index, Trial.number)))
+
+    def reorder(self, participant_id: int, trial_ids: Sequence[int], reason: str) -> dict:
+        """A new run order for the participant's trials. Only trials still planned may
+        move, and the experimenter must say why; the reason is kept on every trial that
+        moved."""
+        reason = (reason or "").strip()
+        if not reason:
+            raise StudyError("reason: say why the order changes (it is kept with the trials)")
+        with self.sessions.begin() as session:
+            participant = self._participant(session, participant_id)
+            trials = self._trials_of(session, participant.id)
+            by_id = {t.id: t for t in trials}
+            if sorted(trial_ids) != sorted(by_id):
+                raise StudyError("trial_ids: give every trial of the participant exactly once")
+            for new_index, trial_id in enumerate(trial_ids):
+                trial = by_id[trial_id]
+                if trial.order_index != new_index and trial.state != "planned":
+                    raise StudyConflict(f"trial {trial.number}: only planned trials can "
+                                        f"move, this one is {trial.state}")
+            for new_index, trial_id in enumerate(trial_ids):
+                trial = by_id[trial_id]
+                if trial.order_index != new_index:
+                    trial.order_index = new_index
+                    trial.reorder_reason = reason
+        return self.run_sheet(participant_id)
+
+    # Trial life cycle ---------------------------------------------------------------
+
+    def get_trial(self, trial_id: int) -> dict:
+        with self.sessions.begin() as session:
+            trial = self._trial(session, trial_id)
+            code = session.get(Participant, trial.participant_id).code
+            return {**self._describe_trial(trial, code), "server_time": _iso(_now())}
+
+    def running_trial(self, rig: str) -> dict | None:
+        """The trial running on this rig, if any: a reloaded console restores its timer
+        from started_at and server_time."""
+        with self.sessions.begin() as session:
+            trial = session.scalar(select(Trial).where(Trial.rig == rig,
+                                                       Trial.state == "running"))
+            if trial is None:
+                return None
+            participant = session.get(Participant, trial.participant_id)
+            return {**self._describe_trial(trial, participant.code),
+                    "server_time": _iso(_now())}
+
+    def start_trial(self, trial_id: int, rig: str) -> dict:
+        with self.sessions.begin() as session:
+            trial = self._trial(session, trial_id)
+            participant = session.get(Participant, trial.participant_id)
+            if trial.state != "planned":
+                raise StudyConflict(f"trial {trial.number}: it is {trial.state}; only a "
+                                    "planned trial can start (use redo for another attempt)")
+            if participant.consent_at is None:
+                raise StudyConflict(f"participant {participant.code}: record consent before "
+                                    "running trials")
+            busy = session.scalar(select(Trial).where(Trial.state == "running",
+                                                      Trial.rig == rig))
+            if busy is not None:
+                raise StudyConflict(f"rig {rig}: trial {busy.id} is running on it; stop or "
+                                    "abort it first")
+            open_session = session.scalar(
+                select(StudySession).where(StudySession.participant_id == participant.id,
+                                           StudySession.ended_at.is_(None)))
+            if open_session is None:
+                open_session = StudySession(participant_id=participant.id, notes="")
+                session.add(open_session)
+                session.flush()
+            trial.state = "running"
+            trial.rig = rig
+            trial.session_id = open_session.id
+            trial.started_at = _now()
+            session.flush()
+            return {**self._describe_trial(trial, participant.code),
+                    "server_time": _iso(_now())}
+
+    def stop_trial(self, trial_id: int, pins: int | None = None,
+                   travel_time_s: float | None = None, notes: str | None = None) -> dict:
+        """Complete a running trial: the travel time is the time since Start unless the
+        course's automatic scoring gives it."""
+        with self.sessions.begin() as session:
+            trial = self._trial(session, trial_id)
+            if trial.state != "running":
+                raise StudyConflict(f"trial {trial.number}: it is {trial.state}, not running")
+            study = self._study_of(session, trial)
+            ended = _now()
+            if travel_time_s is None:
+                travel_time_s = (ended - _aware(trial.started_at)).total_seconds()
+            self._check_result(pins, travel_time_s)
+            trial.ended_at = ended
+            trial.state = "completed"
+            if pins is not None:
+                trial.pins = pins
+            if notes is not None:
+                trial.notes = notes
+            self._score(trial, study, travel_time_s)
+            self._recount(session, trial)
+            participant = session.get(Participant, trial.participant_id)
+            return self._describe_trial(trial, participant.code)
+
+    def abort_trial(self, trial_id: int, reason: str) -> dict:
+        reason = (reason or "").strip()
+        if not reason:
+            raise StudyError("reason: say why the trial is aborted (it is kept with it)")
+        with self.sessions.begin() as session:
+            trial = self._trial(session, trial_id)
+            if trial.state not in ("running", "planned"):
+                raise StudyConflict(f"trial {trial.number}: it is {trial.state}; only a "
+                                    "planned or running trial can be aborted")
+            trial.state = "aborted"
+            trial.abort_reason = reason
+            trial.ended_at = _now() if trial.started_at is not None else None
+            trial.counted = False
+            participant = session.get(Participant, trial.participant_id)
+            return self._describe_trial(trial, participant.code)
+
+    def redo_trial(self, trial_id: int) -> dict:
+        """A new planned attempt of the same interface and course, right after this one
+        on the run sheet; the earlier attempt is kept as it is."""
+        with self.sessions.begin() as session:
+            trial = self._trial(session, trial_id)
+            if trial.state not in ENDED_STATES:
+                raise StudyConflict(f"trial {trial.number}: it is {trial.state}; only an "
+                                    "ended trial can be redone")
+            siblings = self._trials_of(session, trial.participant_id)
+            for other in siblings:
+                if other.order_index > trial.order_index:
+                    other.order_index += 1
+            attempt = max(t.attempt for t in siblings
+                          if t.interface == trial.interface and t.course == trial.course)
+            redo = Trial(participant_id=trial.participant_id,
+                         number=max(t.number for t in siblings) + 1,
+                         order_index=trial.order_index + 1, interface=trial.interface,
+                         course=trial.course, attempt=attempt + 1, state="planned")
+            session.add(redo)
+            session.flush()
+            participant = session.get(Participant, trial.participant_id)
+            return self._describe_trial(redo, participant.code)
+
+    def update_trial(self, trial_id: int, *, pins: int | None = None,
+                     notes: str | None = None, travel_time_s: float | None = None) -> dict:
+        """The pin counter while a trial runs; pins, notes and a corrected travel time
+        after it ended. Each change is committed at once."""
+        with self.sessions.begin() as session:
+            trial = self._trial(session, trial_id)
+            self._check_result(pins, travel_time_s)
+            if travel_time_s is not None and trial.state != "completed":
+                raise StudyConflict(f"trial {trial.number}: only a completed trial's travel "
+                                    "time can be corrected")
+            if pins is not None:
+                trial.pins = pins
+            if notes is not None:
+                trial.notes = notes
+            if trial.state == "completed":
+                self._score(trial, self._study_of(session, trial),
+                            travel_time_s if travel_time_s is not None else trial.travel_time_s)
+            participant = session.get(Participant, trial.participant_id)
+            return self._describe_trial(trial, participant.code)
+
+    def recover_interrupted(self) -> list[int]:
+        """At server start: trials left running by a server that died are marked
+        interrupted (their telemetry is kept up to the last flush); their sessions stay
+        open so that the participant's run can resume."""
+        with self.sessions.begin() as session:
+            running = list(session.scalars(select(Trial).where(Trial.state == "running")))
+            for trial in running:
+                last = session.scalar(select(func.max(TelemetryChunk.index))
+                                      .where(TelemetryChunk.trial_id == trial.id))
+                trial.state = "interrupted"
+                trial.ended_at = _now()
+                note = "server stopped while the trial was running"
+                if last is not None:
+                    note += f"; telemetry kept up to chunk {last}"
+                trial.abort_reason = note
+                trial.counted = False
+            return [trial.id for trial in running]
+
+    def interrupt_running(self, rig: str, reason: str) -> int | None:
+        """A trial running on a rig that is going away (server shutdown) is interrupted."""
+        with self.sessions.begin() as session:
+            trial = session.scalar(select(Trial).where(Trial.rig == rig,
+                                                       Trial.state == "running"))
+            if trial is None:
+                return None
+            trial.state = "interrupted"
+            trial.ended_at = _now()
+            trial.abort_reason = reason
+            return trial.id
+
+    @staticmethod
+    def _check_result(pins: int | None, travel_time_s: float | None) -> None:
+        if pins is not None and (isinstance(pins, bool) or not isinstance(pins, int)
+                                 or not 0 <= pins <= 1000):
+            raise StudyError(f"pins: {pins!r} must be a whole number from 0 to 1000")
+        if travel_time_s is not None and not (0 <= travel_time_s < 86400):
+            raise StudyError(f"travel_time_s: {travel_time_s} must be from 0 to 86400 s")
+
+    @staticmethod
+    def _score(trial: Trial, study: Study, travel_time_s: float | None) -> None:
+        trial.travel_time_s = travel_time_s
+        trial.penalty_s = study.penalty_per_pin_s * trial.pins
+        trial.total_time_s = None if travel_time_s is None else travel_time_s + trial.penalty_s
+
+    @staticmethod
+    def _recount(session: Session, trial: Trial) -> None:
+        """The latest completed attempt of an interface and course is the counted one."""
+        cell = list(session.scalars(select(Trial).where(
+            Trial.participant_id == trial.participant_id, Trial.interface == trial.interface,
+            Trial.course == trial.course)))
+        completed = [t for t in cell if t.state == "completed"]
+        latest = max(completed, key=lambda t: (t.attempt, t.number), default=None)
+        for t in cell:
+            t.counted = t is latest
+
+    def _study_of(self, session: Session, trial: Trial) -> Study:
+        return self._study(session, session.get(Participant, trial.participant_id).study_id)
+
+    @staticmethod
+    def _trial(session: Session, trial_id: int) -> Trial:
+        trial = session.get(Trial, trial_id)
+        if trial is None:
+            raise StudyNotFound(f"trial {trial_id} not found")
+        return trial
+
+    @staticmethod
+    def _describe_trial(trial: Trial, participant_code: str) -> dict:
+        return {"id": trial.id, "participant_id": trial.participant_id,
+                "participant": participant_code, "number": trial.number,
+                "order_index": trial.order_index, "interface": trial.interface,
+                "course": trial.course, "attempt": trial.attempt, "state": trial.state,
+                "rig": trial.rig, "session_id": trial.session_id,
+                "started_at": _iso(trial.started_at), "ended_at": _iso(trial.ended_at),
+                "travel_time_s": trial.travel_time_s, "pins": trial.pins,
+                "penalty_s": trial.penalty_s, "total_time_s": trial.total_time_s,
+                "counted": trial.counted, "abort_reason": trial.abort_reason,
+                "reorder_reason": trial.reorder_reason, "notes": trial.notes,
+                "source": trial.source}
+
+    # Telemetry ----------------------------------------------------------------------
+
+    def append_telemetry(self, trial_id: int, index: int, rows: Sequence[Sequence[float]],
+                         events: Sequence[dict] = ()) -> None:
+        with self.sessions.begin() as session:
+            session.add(TelemetryChunk(trial_id=trial_id, index=index,
+                                       data=telemetry.pack(rows), events=list(events)))
+
+    def telemetry(self, trial_id: int) -> dict:
+        """A trial's telemetry as columns, and its gesture events."""
+        with self.sessions.begin() as session:
+            self._trial(session, trial_id)
+            chunks = list(session.scalars(select(TelemetryChunk)
+                                          .where(TelemetryChunk.trial_id == trial_id)
+                                          .order_by(TelemetryChunk.index)))
+            array = telemetry.concatenate([chunk.data for chunk in chunks])
+            events = [event for chunk in chunks for event in chunk.events]
+        return {"trial_id": trial_id, "columns": list(telemetry.COLUMNS),
+                "rows": int(len(array)),
+                "data": {name: np.round(array[:, i].astype(float), 5).tolist()
+                         for i, name in enumerate(telemetry.COLUMNS)},
+                "events": events}
+
+    # Questionnaires -----------------------------------------------------------------
+
+    def answer_questionnaire(self, participant_id: int, interface: str, instrument: str,
+                             answers: dict) -> dict:
+        """Score and save a SUS form ({"items": [10 answers 1..5]}) or a NASA-TLX form
+        ({"ratings": {subscale: 0..100}, "pairs": {pair: winner}} or "tallies")."""
+        with self.sessions.begin() as session:
+            participant = self._participant(session, participant_id)
+            study = self._study(session, participant.study_id)
+            if interface not in study.interfaces:
+                raise StudyError(f"interface: {interface!r} is not one of the study's "
+                                 f"interfaces {list(study.interfaces)}")
+            weighted = None
+            if instrument == "sus":
+                items = answers.get("items")
+                if not isinstance(items, list):
+                    raise StudyError("items: the SUS needs its 10 answers as a list")
+                score = score_sus(items)
+                stored = {"items": items}
+            elif instrument == "tlx":
+                ratings = answers.get("ratings")
+                if not isinstance(ratings, dict):
+                    raise StudyError("ratings: NASA-TLX needs a rating for each subscale")
+                tallies = answers.get("tallies")
+                pairs = answers.get("pairs")
+                if pairs is not None:
+                    if not isinstance(pairs, dict):
+                        raise StudyError("pairs: the 15 pairwise choices, as an object")
+                    tallies = tally_from_choices(pairs)
+                result = score_tlx(ratings, tallies)
+                score, weighted = result.raw, result.weighted
+                stored = {"ratings": ratings, "pairs": pairs, "tallies": tallies}
+            else:
+                raise StudyError(f"instrument: {instrument!r} is not sus or tlx")
+            response = QuestionnaireResponse(participant_id=participant.id,
+                                             interface=interface, instrument=instrument,
+                                             answers=stored, score=score,
+                                             weighted_score=weighted)
+            session.add(response)
+            session.flush()
+            return self._describe_response(response, participant.code)
+
+    def questionnaires(self, participant_id: int) -> list[dict]:
+        with self.sessions.begin() as session:
+            participant = self._participant(session, participant_id)
+            rows = session.scalars(select(QuestionnaireResponse)
+                                   .where(QuestionnaireResponse.participant_id
+                                          == participant.id)
+                                   .order_by(QuestionnaireResponse.id))
+            return [self._describe_response(r, participant.code) for r in rows]
+
+    @staticmethod
+    def _describe_response(response: QuestionnaireResponse, code: str) -> dict:
+        return {"id": response.id, "participant": code, "interface": response.interface,
+                "instrument": response.instrument, "created_at": _iso(response.created_at),
+                "answers": response.answers, "score": response.score,
+                "weighted_score": response.weighted_score}
+
+    # Report and exchange ------------------------------------------------------------
+
+    def report(self, study_id: int) -> dict:
+        with self.sessions.begin() as session:
+            study = self._study(session, study_id)
+            trials, responses = self._results(session, study)
+            interfaces, courses = list(study.interfaces), list(study.courses)
+            name = study.name
+        report = study_report(interfaces, courses, trials, responses)
+        return {"study": name, **report}
+
+    @staticmethod
+    def _results(session: Session, study: Study
+                 ) -> tuple[list[TrialResult], list[QuestionnaireResult]]:
+        rows = session.execute(
+            select(Trial, Participant.code).join(Participant)
+            .where(Participant.study_id == study.id, Trial.counted.is_(True),
+                   Trial.state == "completed")).all()
+        trials = [TrialResult(participant=code, interface=t.interface, course=t.course,
+                              travel_time_s=t.travel_time_s, pins=t.pins,
+                              total_time_s=t.total_time_s) for t, code in rows]
+        latest: dict[tuple[str, str, str], QuestionnaireResponse] = {}
+        responses = session.execute(
+            select(QuestionnaireResponse, Participant.code).join(Participant)
+            .where(Participant.study_id == study.id)
+            .order_by(QuestionnaireResponse.id)).all()
+        for response, code in responses:
+            latest[(code, response.interface, response.instrument)] = response
+        results = []
+        for (code, interface, instrument), response in sorted(latest.items()):
+            if instrument == "sus":
+                results.append(QuestionnaireResult(code, interface, "sus", response.score))
+            else:
+                results.append(QuestionnaireResult(code, interface, "tlx_raw", response.score))
+                if response.weighted_score is not None:
+                    results.append(QuestionnaireResult(code, interface, "tlx_weighted",
+                                                       response.weighted_score))
+        return trials, results
+
+    def export_long(self, study_id: int, include_identities: bool = False) -> str:
+        """One row per trial, every field; names and contacts only when asked for."""
+        with self.sessions.begin() as session:
+            study = self._study(session, study_id)
+            rows = session.execute(
+                select(Trial, Participant).join(Participant)
+                .where(Participant.study_id == study.id)
+                .order_by(Participant.number, Trial.order_index, Trial.number)).all()
+            out = []
+            for trial, participant in rows:
+                record = {"study": study.name, "participant": participant.code,
+                          "trial": trial.number, "interface": trial.interface,
+                          "course": trial.course, "state": trial.state,
+                          "attempt": trial.attempt, "started_at": _iso(trial.started_at),
+                          "ended_at": _iso(trial.ended_at),
+                          "travel_time_s": trial.travel_time_s, "pins": trial.pins,
+                          "penalty_s": trial.penalty_s, "total_time_s": trial.total_time_s,
+                          "counted": trial.counted, "abort_reason": trial.abort_reason,
+                          "reorder_reason": trial.reorder_reason, "notes": trial.notes}
+                if include_identities:
+                    identity = session.get(ParticipantIdentity, participant.id)
+                    record["name"] = identity.name if identity else ""
+                    record["contact"] = identity.contact if identity else ""
+                out.append(record)
+        return write_long_csv(out, IDENTITY_COLUMNS if include_identities else ())
+
+    def export_wide(self, study_id: int) -> str:
+        report = self.report(study_id)
+        return write_wide_csv(report, report["interfaces"], report["course_names"])
+
+    def import_long(self, text: str, study_name: str) -> dict:
+        """Import trials from a long CSV into a study, all or nothing. A new study takes
+        the interfaces and courses found in the file, in order of first appearance; an
+        existing one refuses unknown ones. Unknown participants are created; a trial that
+        is already there (same participant and trial number) is not added again."""
+        with self.sessions.begin() as session:
+            study = session.scalar(select(Study).where(Study.name == study_name))
+            penalty = study.penalty_per_pin_s if study is not None else 5.0
+            imported = parse_long_csv(text, penalty)
+            if not imported:
+                raise StudyError("the file has no trials")
+            named = list(dict.fromkeys(row.study for row in imported if row.study))
+            if len(named) > 1:
+                raise StudyError(f"column study: the file holds trials of several studies "
+                                 f"({', '.join(named)}); import them one at a time")
+            if study is None:
+                interfaces = list(dict.fromkeys(row.interface for row in imported))
+                courses = list(dict.fromkeys(row.course for row in imported))
+                study = self._insert_study(session, study_name, interfaces, courses)
+            else:
+                for row in imported:
+                    for kind, value, known in (("interface", row.interface, study.interfaces),
+                                               ("course", row.course, study.courses)):
+                        if value not in known:
+                            raise StudyError(f"row {row.row}, column {kind}: {value!r} is "
+                                             f"not one of the study's {kind}s {list(known)}")
+            participants = {p.code: p for p in session.scalars(
+                select(Participant).where(Participant.study_id == study.id))}
+            added = skipped = created = 0
+            for row in imported:
+                participant = participants.get(row.participant)
+                if participant is None:
+                    participant = self._new_participant(session, study, row.participant)
+                    participants[row.participant] = participant
+                    created += 1
+                    identity = {key: row.extra.get(key) or "" for key in IDENTITY_COLUMNS}
+                    if any(identity.values()):  # an export made with identities
+                        session.add(ParticipantIdentity(participant_id=participant.id,
+                                                        **identity))
+                exists = session.scalar(select(Trial).where(
+                    Trial.participant_id == participant.id, Trial.number == row.trial))
+                if exists is not None:
+                    if (exists.interface, exists.course) != (row.interface, row.course):
+                        raise StudyError(
+                            f"row {row.row}, column trial: {row.participant} trial "
+                            f"{row.trial} exists already as {exists.interface}/"
+                            f"{exists.course}, the file says {row.interface}/{row.course}")
+                    skipped += 1
+                    continue
+                session.add(Trial(
+                    participant_id=participant.id, number=row.trial,
+                    order_index=row.trial - 1, interface=row.interface, course=row.course,
+                    attempt=row.attempt, state=row.state, started_at=row.started_at,
+                    ended_at=row.ended_at, travel_time_s=row.travel_time_s, pins=row.pins,
+                    penalty_s=row.penalty_s, total_time_s=row.total_time_s,
+                    counted=row.counted, abort_reason=row.abort_reason,
+                    reorder_reason=row.reorder_reason, notes=row.notes, source="import"))
+                added += 1
+            session.flush()
+            self._check_counted(session, study, participants.values())
+            return {"study": self._describe_study(session, study), "added": added,
+                    "skipped": skipped, "participants_created": created}
+
+    @staticmethod
+    def _check_counted(session: Session, study: Study,
+                       participants: Iterable[Participant]) -> None:
+        """At most one counted completed trial per participant, interface and course."""
+        for participant in participants:
+            seen: set[tuple[str, str]] = set()
+            for trial in session.scalars(select(Trial).where(
+                    Trial.participant_id == participant.id, Trial.counted.is_(True))):
+                cell = (trial.interface, trial.course)
+                if cell in seen:
+                    raise StudyError(f"counted: {participant.code} has more than one counted "
+                                     f"trial for {trial.interface}/{trial.course}")
+                seen.add(cell)
