@@ -58,3 +58,28 @@ def test_sigkill_during_a_trial_keeps_it_interrupted_with_telemetry_and_resumes(
             assert redo["attempt"] == 2 and redo["state"] == "planned"
     finally:
         second.stop()
+
+
+def test_ctrl_c_during_a_trial_writes_its_telemetry_and_marks_it_interrupted(tmp_path):
+    data_dir = tmp_path / "data"
+    first = ServerProcess(data_dir).start()
+    try:
+        with first.client(admin=True) as api:
+            study = api.post("/api/study/studies", json={"name": "Stop"}).json()
+            participant = api.post(f"/api/study/studies/{study['id']}/participants",
+                                   json={"consent": True}).json()
+            sheet = api.get(f"/api/study/participants/{participant['id']}/run-sheet").json()
+            trial = sheet["trials"][0]
+            api.post(f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"})
+            time.sleep(0.5)  # less than a flush interval: only the shutdown writes it
+    finally:
+        assert first.stop() == 0
+    second = ServerProcess(data_dir).start()
+    try:
+        with second.client(admin=True) as api:
+            after = api.get(f"/api/study/trials/{trial['id']}").json()
+            assert after["state"] == "interrupted"
+            assert "shut down" in after["abort_reason"]
+            assert api.get(f"/api/study/trials/{trial['id']}/telemetry").json()["rows"] > 5
+    finally:
+        second.stop()
