@@ -1,8 +1,9 @@
 """The database: engine, sessions, and Alembic migrations applied from code.
 
 SQLite in the data directory by default (WAL mode, so a reader never blocks the
-writer); any SQLAlchemy URL with --database-url (PostgreSQL is tested by the study
-issue). Migrations live in migrations/ at the repository root.
+writer); any SQLAlchemy URL with --database-url. SQLite and PostgreSQL are the tested
+backends: `postgresql://` and `postgres://` URLs go to the psycopg (3) driver, which is
+installed with the server. Migrations live in migrations/ at the repository root.
 """
 
 from __future__ import annotations
@@ -21,7 +22,22 @@ def default_url(data_dir: Path) -> str:
     return f"sqlite:///{(data_dir / 'wristpilot.db').resolve()}"
 
 
+# The driver we ship for each scheme users write without one.
+DRIVER_SCHEMES = {"postgresql": "postgresql+psycopg", "postgres": "postgresql+psycopg"}
+
+
+def normalize_url(url: str) -> str:
+    """The URL with the shipped driver named: postgresql:// and postgres:// become
+    postgresql+psycopg:// (SQLAlchemy would otherwise look for psycopg2, and refuses
+    postgres:// altogether); any other URL is returned unchanged."""
+    scheme, sep, rest = url.partition("://")
+    if sep and scheme.lower() in DRIVER_SCHEMES:
+        return f"{DRIVER_SCHEMES[scheme.lower()]}://{rest}"
+    return url
+
+
 def make_engine(url: str) -> Engine:
+    url = normalize_url(url)
     if url.startswith("sqlite"):
         engine = create_engine(url, connect_args={"check_same_thread": False})
 
@@ -34,13 +50,27 @@ def make_engine(url: str) -> Engine:
             cursor.close()
 
         return engine
-    return create_engine(url, pool_pre_ping=True)
+    engine = create_engine(url, pool_pre_ping=True)
+    if engine.dialect.name == "postgresql":
+
+        # Timestamps come back in the session's time zone, which is the server's setting;
+        # UTC makes what the API returns independent of how the server was set up.
+        @event.listens_for(engine, "connect")
+        def _postgresql_session(dbapi_connection, _record) -> None:  # noqa: ANN001
+            autocommit = dbapi_connection.autocommit
+            dbapi_connection.autocommit = True
+            cursor = dbapi_connection.cursor()
+            cursor.execute("SET TIME ZONE 'UTC'")
+            cursor.close()
+            dbapi_connection.autocommit = autocommit
+
+    return engine
 
 
 def alembic_config(url: str) -> Config:
     config = Config()
     config.set_main_option("script_location", str(MIGRATIONS))
-    config.set_main_option("sqlalchemy.url", url.replace("%", "%%"))
+    config.set_main_option("sqlalchemy.url", normalize_url(url).replace("%", "%%"))
     return config
 
 
