@@ -18,11 +18,34 @@ from sqlalchemy import (
     Text,
     UniqueConstraint,
 )
+from sqlalchemy.engine import Dialect
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+from sqlalchemy.types import TypeDecorator
+
+GESTURE_NAME_MAX = 32
 
 
 def utcnow() -> datetime:
     return datetime.now(UTC)
+
+
+class UtcDateTime(TypeDecorator):
+    """A timezone-aware UTC datetime on every backend: SQLite keeps no offset, so what
+    comes back from it is marked UTC (it was stored as UTC)."""
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value: datetime | None, dialect: Dialect) -> datetime | None:
+        if value is not None and value.tzinfo is None:
+            raise ValueError("naive datetime: store UTC times with a timezone")
+        return value
+
+    def process_result_value(self, value: datetime | None,
+                             dialect: Dialect) -> datetime | None:
+        if value is not None and value.tzinfo is None:
+            return value.replace(tzinfo=UTC)
+        return value
 
 
 class Base(DeclarativeBase):
@@ -37,8 +60,8 @@ class Device(Base):
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     token_hash: Mapped[str] = mapped_column(String(64), unique=True, index=True)
     rig: Mapped[str] = mapped_column(String(64))
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
-    last_seen_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+    last_seen_at: Mapped[datetime | None] = mapped_column(UtcDateTime)
     description: Mapped[str] = mapped_column(String(200), default="")
     revoked: Mapped[bool] = mapped_column(default=False)
 
@@ -49,10 +72,10 @@ class GestureLog(Base):
     __tablename__ = "gesture_log"
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow, index=True)
+    at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow, index=True)
     rig: Mapped[str] = mapped_column(String(64))
     device_id: Mapped[int | None] = mapped_column(ForeignKey("devices.id"))
-    gesture: Mapped[str] = mapped_column(String(32))
+    gesture: Mapped[str] = mapped_column(String(GESTURE_NAME_MAX))
     score: Mapped[float] = mapped_column(Float)
     action: Mapped[str] = mapped_column(String(32))
     mode_after: Mapped[str] = mapped_column(String(16))
@@ -70,7 +93,7 @@ class Recording(Base):
     __tablename__ = "recordings"
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
     rig: Mapped[str] = mapped_column(String(64))
     participant: Mapped[str | None] = mapped_column(String(64), index=True)
     hand: Mapped[str] = mapped_column(String(8), default="right")
@@ -95,7 +118,7 @@ class Epoch(Base):
     recording_id: Mapped[int] = mapped_column(ForeignKey("recordings.id", ondelete="CASCADE"),
                                               index=True)
     index: Mapped[int] = mapped_column(Integer)
-    gesture: Mapped[str] = mapped_column(String(32))
+    gesture: Mapped[str] = mapped_column(String(GESTURE_NAME_MAX))
     start_ms: Mapped[float] = mapped_column(Float)
     end_ms: Mapped[float] = mapped_column(Float)
     status: Mapped[str] = mapped_column(String(16))  # proposed, accepted, rejected
@@ -111,7 +134,7 @@ class TemplateSet(Base):
     __tablename__ = "template_sets"
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
     participant: Mapped[str | None] = mapped_column(String(64), index=True)
     hand: Mapped[str] = mapped_column(String(8))
     method: Mapped[str] = mapped_column(String(16))
@@ -130,7 +153,7 @@ class Study(Base):
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     name: Mapped[str] = mapped_column(String(100), unique=True)
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
     interfaces: Mapped[list] = mapped_column(JSON)
     courses: Mapped[list] = mapped_column(JSON)
     penalty_per_pin_s: Mapped[float] = mapped_column(Float, default=5.0)
@@ -151,11 +174,11 @@ class Participant(Base):
                                           index=True)
     code: Mapped[str] = mapped_column(String(32))
     number: Mapped[int] = mapped_column(Integer)  # drives counterbalancing
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
     age_band: Mapped[str | None] = mapped_column(String(16))
     handedness: Mapped[str | None] = mapped_column(String(16))
     prior_experience: Mapped[str | None] = mapped_column(String(200))
-    consent_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    consent_at: Mapped[datetime | None] = mapped_column(UtcDateTime)
     notes: Mapped[str] = mapped_column(Text, default="")
 
 
@@ -179,8 +202,8 @@ class StudySession(Base):
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     participant_id: Mapped[int] = mapped_column(
         ForeignKey("participants.id", ondelete="CASCADE"), index=True)
-    started_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
-    ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    started_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+    ended_at: Mapped[datetime | None] = mapped_column(UtcDateTime)
     notes: Mapped[str] = mapped_column(Text, default="")
 
 
@@ -203,8 +226,8 @@ class Trial(Base):
     attempt: Mapped[int] = mapped_column(Integer, default=1)
     state: Mapped[str] = mapped_column(String(16), default="planned")
     rig: Mapped[str | None] = mapped_column(String(64))
-    started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
-    ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    started_at: Mapped[datetime | None] = mapped_column(UtcDateTime)
+    ended_at: Mapped[datetime | None] = mapped_column(UtcDateTime)
     travel_time_s: Mapped[float | None] = mapped_column(Float)
     pins: Mapped[int] = mapped_column(Integer, default=0)
     penalty_s: Mapped[float | None] = mapped_column(Float)
@@ -228,7 +251,7 @@ class QuestionnaireResponse(Base):
         ForeignKey("participants.id", ondelete="CASCADE"), index=True)
     interface: Mapped[str] = mapped_column(String(32))
     instrument: Mapped[str] = mapped_column(String(16))  # sus, tlx
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
     answers: Mapped[dict] = mapped_column(JSON)
     score: Mapped[float] = mapped_column(Float)  # SUS 0..100, raw TLX 0..100
     weighted_score: Mapped[float | None] = mapped_column(Float)  # weighted TLX

@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from server.recognition.datasets import CSV_COLUMNS, parse_recordings_csv
 from server.recognition.epochs import EpochProposal
-from server.study.models import Epoch, Recording
+from server.study.models import GESTURE_NAME_MAX, Epoch, Recording
 
 EPOCH_STATES = ("proposed", "accepted", "rejected")
 IMPORT_GAP_MS = 1000.0  # imported examples are laid end to end with this gap between
@@ -151,6 +151,10 @@ class RecordingStore:
                    hand: str = "right") -> int:
         """A recording of accepted epochs from CSV; a bad file saves nothing."""
         parsed = parse_recordings_csv(text)
+        for example, label, _ in parsed:
+            if len(label) > GESTURE_NAME_MAX:
+                raise RecordingError(f"label: example {example}: {label[:40]!r}... is longer "
+                                     f"than {GESTURE_NAME_MAX} characters")
         rows, epochs, prompts, offset = [], [], [], 0.0
         for index, (_, label, samples) in enumerate(parsed):
             block = np.array(samples, dtype=float)

@@ -62,15 +62,7 @@ def _now() -> datetime:
 
 
 def _iso(at: datetime | None) -> str | None:
-    if at is None:
-        return None
-    if at.tzinfo is None:  # SQLite gives naive datetimes back; they were stored as UTC
-        at = at.replace(tzinfo=UTC)
-    return at.isoformat()
-
-
-def _aware(at: datetime) -> datetime:
-    return at if at.tzinfo is not None else at.replace(tzinfo=UTC)
+    return None if at is None else at.isoformat()
 
 
 def check_conditions(kind: str, names: Sequence[str]) -> list[str]:
@@ -430,7 +422,7 @@ class StudyStore:
             study = self._study_of(session, trial)
             ended = _now()
             if travel_time_s is None:
-                travel_time_s = (ended - _aware(trial.started_at)).total_seconds()
+                travel_time_s = (ended - trial.started_at).total_seconds()
             self._check_result(pins, travel_time_s)
             trial.ended_at = ended
             trial.state = "completed"

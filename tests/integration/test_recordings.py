@@ -83,6 +83,12 @@ def test_prompted_recording_is_saved_with_proposed_epochs_and_round_trips_as_csv
         nan[3] = ",".join(nan[3].split(",")[:5] + ["nan"] + nan[3].split(",")[6:])
         refused = c.post("/api/recordings/import", content="\n".join(nan).encode())
         assert refused.status_code == 422 and ":4: NaN" in refused.json()["detail"]
+        lines = exported.text.splitlines()
+        label = f",{epochs[0]['gesture']},"
+        long_label = [lines[0]] + [line.replace(label, "," + "x" * 40 + ",", 1)
+                                   for line in lines[1:]]
+        refused = c.post("/api/recordings/import", content="\n".join(long_label).encode())
+        assert refused.status_code == 422 and "longer than 32" in refused.json()["detail"]
         assert len(c.get("/api/recordings").json()["recordings"]) == before  # nothing saved
         imported = c.post("/api/recordings/import?participant=P02",
                           content=exported.text.encode())
