@@ -1,5 +1,5 @@
 """The `wristpilot` command: serve, db upgrade, gestures eval, study import|export|report,
-watch-package."""
+user add|password|disable|list, watch-package."""
 
 from __future__ import annotations
 
@@ -25,7 +25,9 @@ def _serve_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--key", type=Path, default=env("KEY"), help="its private key")
     p.add_argument("--robot", default=env("ROBOT", "sim"),
                    help="sim | p2os:<serial device or socket://host:port> | rosbridge:<ws url>")
-    p.add_argument("--course", default=env("COURSE"))
+    p.add_argument("--course", default=env("COURSE"),
+                   help="set this course up on the rig (built-in: slalom, targets, building; "
+                        "a lab's own in <data-dir>/courses/NAME.json)")
     p.add_argument("--data-dir", type=Path, default=default_data_dir())
     p.add_argument("--database-url", default=env("DATABASE_URL"))
     p.add_argument("--max-roll", type=float, default=float(env("MAX_ROLL", "50")),
@@ -36,6 +38,10 @@ def _serve_parser(sub: argparse._SubParsersAction) -> None:
                    help="degrees around neutral that give no motion")
     p.add_argument("--dead-man", type=float, default=float(env("DEAD_MAN_TIMEOUT", "0.5")),
                    help="seconds without a fresh sample before the robot is stopped")
+    p.add_argument("--cors-origin", action="append",
+                   default=[o for o in (env("CORS_ORIGINS") or "").split(",") if o],
+                   help="allow this origin to call the API from a browser (repeatable; "
+                        "closed by default), e.g. a packaged Tizen app's origin")
     p.add_argument("--no-qr", action="store_true", help="do not print the QR code")
 
 
@@ -64,6 +70,23 @@ def _study_parser(sub: argparse._SubParsersAction) -> None:
             p.add_argument("--json", type=Path, help="also write the report as JSON here")
 
 
+def _user_parser(sub: argparse._SubParsersAction) -> None:
+    user = sub.add_parser("user", help="experimenter accounts for the console")
+    user_sub = user.add_subparsers(dest="user_command", required=True)
+    for name, help_text in (("add", "create an account (asks for the password)"),
+                            ("password", "set a new password (signs the user out)"),
+                            ("disable", "disable an account (signs the user out)"),
+                            ("list", "list the accounts")):
+        p = user_sub.add_parser(name, help=help_text, description=help_text)
+        if name != "list":
+            p.add_argument("username")
+        if name in ("add", "password"):
+            p.add_argument("--password-stdin", action="store_true",
+                           help="read the password from standard input (for scripts)")
+        p.add_argument("--data-dir", type=Path, default=default_data_dir())
+        p.add_argument("--database-url", default=env("DATABASE_URL"))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="wristpilot",
                                      description="Drive a mobile robot with a smartwatch.")
@@ -88,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--method", default="paper", help="paper (the original) or best")
     ev.add_argument("--json", type=Path, help="also write the results as JSON here")
     _study_parser(sub)
+    _user_parser(sub)
     pkg = sub.add_parser("watch-package", help="write an unsigned Tizen .wgt of the watch app")
     pkg.add_argument("--server-url", required=True,
                      help="the server the watch app connects to, e.g. https://192.168.1.20:8443")
@@ -117,6 +141,7 @@ def serve(args: argparse.Namespace) -> int:
     from server.api.pairing import new_code
     from server.api.tls import ensure_self_signed, lan_address
     from server.robots.factory import make_driver
+    from server.sim.course import CourseError, load_courses
     from server.study.db import upgrade
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -125,9 +150,15 @@ def serve(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"wristpilot: {exc}", file=sys.stderr)
         return 2
-    if args.course:
-        print(f"wristpilot: --course {args.course}: courses are not available yet",
-              file=sys.stderr)
+    try:
+        # Every course file is checked, so a broken one is found now, not mid-study.
+        catalogue = load_courses(args.data_dir)
+    except CourseError as exc:
+        print(f"wristpilot: {exc}", file=sys.stderr)
+        return 2
+    if args.course and args.course not in catalogue:
+        print(f"wristpilot: --course {args.course!r}: no such course; available: "
+              f"{', '.join(catalogue)}", file=sys.stderr)
         return 2
     if bool(args.cert) != bool(args.key):
         print("wristpilot: --cert and --key go together", file=sys.stderr)
@@ -137,7 +168,8 @@ def serve(args: argparse.Namespace) -> int:
                           key=args.key, robot=args.robot, course=args.course,
                           data_dir=args.data_dir, database_url=_database_url(args),
                           max_roll_deg=args.max_roll, max_pitch_deg=args.max_pitch,
-                          dead_band_deg=args.dead_band, dead_man_timeout=args.dead_man)
+                          dead_band_deg=args.dead_band, dead_man_timeout=args.dead_man,
+                          cors_origins=tuple(args.cors_origin))
     config.admin_token = env("ADMIN_TOKEN") or config.admin_token
     config.pairing_code = env("PAIRING_CODE") or new_code()
     try:
@@ -165,6 +197,10 @@ def serve(args: argparse.Namespace) -> int:
     print(f"  admin token:  {config.admin_token}")
     print(f"  pairing code: {config.pairing_code}")
     print(f"  robot:        {args.robot}")
+    if args.course:
+        scoring = ("walls, pins and automatic scoring" if args.robot == "sim"
+                   else "drawn only; score the trials by hand")
+        print(f"  course:       {args.course} ({scoring})")
     if args.http and not loopback:
         print("  note: over plain HTTP a phone or watch gets no motion sensors; "
               "drop --http for HTTPS")
@@ -343,6 +379,48 @@ def study_command(args: argparse.Namespace) -> int:
         engine.dispose()
 
 
+def _read_password(from_stdin: bool) -> str:
+    import getpass
+
+    if from_stdin:
+        return sys.stdin.readline().rstrip("\r\n")
+    first = getpass.getpass("password: ")
+    if getpass.getpass("again: ") != first:
+        raise ValueError("password: the two entries differ")
+    return first
+
+
+def user_command(args: argparse.Namespace) -> int:
+    from server.study.accounts import AccountError, AccountStore
+    from server.study.db import make_engine, session_factory, upgrade
+
+    args.data_dir.mkdir(parents=True, exist_ok=True)
+    url = _database_url(args)
+    upgrade(url)
+    engine = make_engine(url)
+    store = AccountStore(session_factory(engine))
+    try:
+        if args.user_command == "list":
+            for user in store.list_users():
+                flag = " (disabled)" if user["disabled"] else ""
+                print(f"{user['username']}{flag}  created {user['created_at']}")
+        elif args.user_command == "add":
+            store.add_user(args.username, _read_password(args.password_stdin))
+            print(f"user {args.username} created: sign in on the console with it")
+        elif args.user_command == "password":
+            store.set_password(args.username, _read_password(args.password_stdin))
+            print(f"password of {args.username} changed")
+        else:
+            store.disable(args.username)
+            print(f"user {args.username} disabled")
+        return 0
+    except (AccountError, ValueError) as exc:
+        print(f"wristpilot: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        engine.dispose()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "serve":
@@ -353,6 +431,8 @@ def main(argv: list[str] | None = None) -> int:
         return gestures_eval(args)
     if args.command == "study":
         return study_command(args)
+    if args.command == "user":
+        return user_command(args)
     if args.command == "watch-package":
         return watch_package(args)
     return 2

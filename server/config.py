@@ -40,7 +40,8 @@ class ServerConfig:
     max_pitch_deg: float = 50.0
     dead_band_deg: float = 6.0
     dead_man_timeout: float = 0.5
-    pairing_ttl: float = 600.0
+    pairing_ttl: float = 300.0
+    cors_origins: tuple[str, ...] = ()
 
     def controller_settings(self) -> ControllerSettings:
         mapping = MappingSettings(max_roll=math.radians(self.max_roll_deg),

@@ -1,5 +1,8 @@
-// WristPilot console: access to the server's REST API (/api) with the admin token:
-// token storage, JSON requests, and readable errors from {"detail": ...} bodies.
+// WristPilot console: access to the server's REST API (/api), either with the admin token
+// (Authorization header) or as a signed-in experimenter (the HttpOnly session cookie,
+// which the browser sends by itself, plus the session's CSRF token in a header on every
+// request that changes state); token storage, JSON requests, and readable errors from
+// {"detail": ...} bodies.
 
 const TOKEN_KEY = 'wristpilot.admin';
 
@@ -13,6 +16,23 @@ export function setToken(token) {
 
 export function clearToken() {
   try { localStorage.removeItem(TOKEN_KEY); } catch { /* ignore */ }
+}
+
+// The CSRF token of the signed-in session; kept in memory only (GET /api/auth/me gives it
+// back after a reload).
+let csrfToken = '';
+
+export function setCsrfToken(token) {
+  csrfToken = token || '';
+}
+
+/** Headers that authenticate a request made outside api() (e.g. a download). */
+export function authHeaders(method = 'GET') {
+  const headers = {};
+  const token = getToken();
+  if (token) headers.Authorization = `Bearer ${token}`;
+  else if (csrfToken && method !== 'GET' && method !== 'HEAD') headers['X-CSRF-Token'] = csrfToken;
+  return headers;
 }
 
 /** An HTTP or network failure; `status` is 0 when the server could not be reached. */
@@ -57,6 +77,7 @@ export function onUnauthorized(handler) {
 export async function api(path, { method = 'GET', body, token = getToken(), signal } = {}) {
   const headers = { Accept: 'application/json' };
   if (token) headers.Authorization = `Bearer ${token}`;
+  else if (csrfToken && method !== 'GET' && method !== 'HEAD') headers['X-CSRF-Token'] = csrfToken;
   if (body !== undefined) headers['Content-Type'] = 'application/json';
   let res;
   try {
@@ -77,7 +98,8 @@ export async function api(path, { method = 'GET', body, token = getToken(), sign
     const detail = data && typeof data === 'object' ? data.detail : undefined;
     const message = describeDetail(detail) || `${res.status} ${res.statusText || 'error'}`.trim();
     const err = new ApiError(res.status, message, detail);
-    if (res.status === 401 && token && token === getToken() && unauthorizedHandler) unauthorizedHandler(err);
+    const stale = token ? token === getToken() : Boolean(csrfToken);
+    if (res.status === 401 && stale && unauthorizedHandler) unauthorizedHandler(err);
     throw err;
   }
   return data;

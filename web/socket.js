@@ -73,7 +73,8 @@ export class LiveSocket {
     }
     this.ws = ws;
     ws.onopen = () => {
-      ws.send(JSON.stringify({ type: 'hello', token: this.token }));
+      // Signed in with a session, the cookie authenticates the socket: no token to send.
+      ws.send(JSON.stringify(this.token ? { type: 'hello', token: this.token } : { type: 'hello' }));
       // Live at the first state frame, or once the hello has stood for a second unrefused.
       clearTimeout(this.liveTimer);
       this.liveTimer = setTimeout(() => { if (this.ws === ws && !this.refused) this.#markLive(); }, 1000);

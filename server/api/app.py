@@ -15,7 +15,16 @@ from fastapi.responses import JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 
 from server import __version__
-from server.api import console_socket, recordings, rest, study, templates, watch_socket
+from server.api import (
+    console_socket,
+    courses,
+    recordings,
+    rest,
+    signin,
+    study,
+    templates,
+    watch_socket,
+)
 from server.api.pairing import PairingCodes
 from server.api.state import AppState
 from server.config import ServerConfig
@@ -70,6 +79,7 @@ def create_app(config: ServerConfig) -> FastAPI:
                   control_rate=config.control_rate, settings=config.controller_settings(),
                   on_gesture=state.log_gesture, recordings=state.recordings)
         state.rigs[rig.name] = rig
+        courses.setup_courses(state, rig)
         state.pairing[rig.name] = PairingCodes(config.pairing_ttl, config.pairing_code)
         interrupted = await asyncio.to_thread(state.study.recover_interrupted)
         if interrupted:
@@ -89,10 +99,12 @@ def create_app(config: ServerConfig) -> FastAPI:
     app = FastAPI(title="WristPilot", version=__version__, lifespan=lifespan,
                   docs_url=None, redoc_url=None)
     app.state.wristpilot = state
-    # Tokens travel in headers, never cookies, so any origin may call the API: a packaged
-    # Tizen app runs from its own origin.
-    app.add_middleware(CORSMiddleware, allow_origins=["*"], allow_methods=["*"],
-                       allow_headers=["*"])
+    # CORS is closed unless origins are named (--cors-origin): the console and the watch
+    # page are served from here. A packaged Tizen app runs from its own origin; name it.
+    if config.cors_origins:
+        app.add_middleware(CORSMiddleware, allow_origins=list(config.cors_origins),
+                           allow_methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
+                           allow_headers=["Authorization", "Content-Type"])
 
     @app.exception_handler(RequestValidationError)
     async def validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
@@ -128,6 +140,8 @@ def create_app(config: ServerConfig) -> FastAPI:
                                                       "column": exc.column})
 
     app.include_router(rest.router)
+    app.include_router(courses.router)
+    app.include_router(signin.router)
     app.include_router(recordings.router)
     app.include_router(templates.router)
     app.include_router(study.router)

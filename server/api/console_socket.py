@@ -1,7 +1,9 @@
 """The console's WebSocket, /ws/console/{rig}: live state of a rig at up to 10 Hz.
 
 Browsers cannot set headers on a WebSocket, so the admin token comes in the first
-frame, {"type": "hello", "token": "..."}.
+frame, {"type": "hello", "token": "..."}; a signed-in console sends {"type": "hello"}
+and its session cookie authenticates it, provided the page is one of this server's
+(browsers open WebSockets cross-site without asking, cookies included).
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import contextlib
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from server.api.auth import is_admin_token
+from server.api.auth import SESSION_COOKIE, is_admin_token, same_origin, session_of
 from server.api.protocol import CLOSE_PROTOCOL, CLOSE_UNAUTHORIZED, ProtocolError, parse_frame
 from server.api.socket_io import receive_text, refuse
 from server.api.state import AppState
@@ -39,9 +41,9 @@ async def console_socket(websocket: WebSocket, rig_name: str) -> None:
         return
     except WebSocketDisconnect:
         return
-    if hello.get("type") != "hello" or not is_admin_token(state, hello.get("token")):
-        await refuse(websocket, ProtocolError("unauthorized", "token: wrong admin token"),
-                      CLOSE_UNAUTHORIZED)
+    if not await _authorized(state, websocket, hello):
+        await refuse(websocket, ProtocolError("unauthorized", "token: wrong admin token, "
+                                               "or not signed in"), CLOSE_UNAUTHORIZED)
         return
     queue = rig.subscribe()
     reader = asyncio.create_task(_drain(websocket))
@@ -61,6 +63,16 @@ async def console_socket(websocket: WebSocket, rig_name: str) -> None:
         reader.cancel()
         with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect):
             await reader
+
+
+async def _authorized(state: AppState, websocket: WebSocket, hello: dict) -> bool:
+    if hello.get("type") != "hello":
+        return False
+    if "token" in hello:
+        return is_admin_token(state, hello["token"])
+    if not same_origin(websocket.headers.get("origin"), websocket.headers.get("host")):
+        return False
+    return await session_of(state, websocket.cookies.get(SESSION_COOKIE)) is not None
 
 
 async def _drain(websocket: WebSocket) -> None:

@@ -12,8 +12,9 @@ from __future__ import annotations
 import hashlib
 import secrets
 import time
-from collections import deque
 from dataclasses import dataclass
+
+from server.api.limits import FailureLimiter
 
 
 def new_code() -> str:
@@ -37,12 +38,11 @@ class PairingCode:
 class PairingCodes:
     """The current pairing code of one rig."""
 
-    def __init__(self, ttl: float = 600.0, initial: str | None = None,
+    def __init__(self, ttl: float = 300.0, initial: str | None = None,
                  max_failures: int = 5, failure_window: float = 60.0) -> None:
         self.ttl = ttl
         self.max_failures = max_failures
-        self.failure_window = failure_window
-        self._failures: dict[str, deque[float]] = {}
+        self.limiter = FailureLimiter(max_failures, failure_window)
         self._total_failures = 0
         self.current = PairingCode(initial or new_code(), time.monotonic() + ttl)
 
@@ -56,14 +56,7 @@ class PairingCodes:
         return self.current
 
     def rate_limited(self, client: str) -> bool:
-        now = time.monotonic()
-        for address in list(self._failures):  # forget addresses whose failures are old
-            recent = self._failures[address]
-            while recent and now - recent[0] > self.failure_window:
-                recent.popleft()
-            if not recent:
-                del self._failures[address]
-        return len(self._failures.get(client, ())) >= self.max_failures
+        return self.limiter.blocked(client) > 0
 
     def redeem(self, code: str, client: str) -> bool:
         """True if code is the current one (which is then used up)."""
@@ -71,7 +64,7 @@ class PairingCodes:
         if secrets.compare_digest(code.encode(), current.code.encode()):
             self._rotate()
             return True
-        self._failures.setdefault(client, deque()).append(time.monotonic())
+        self.limiter.fail(client)
         self._total_failures += 1
         if self._total_failures >= self.max_failures * 4:
             self._rotate()  # many guesses from many addresses: the code is spent

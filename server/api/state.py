@@ -1,5 +1,6 @@
 """What the running server holds: configuration, database, rigs and their pairing codes,
-and the telemetry recorders of running trials.
+the telemetry recorders of running trials, the course catalogue and the automatic
+scoring of trials on simulated courses (server/study/auto_scoring.py).
 
 Device-token lookups, the gesture log and the study go to the database in a worker
 thread, so the event loop that runs the rigs never waits on a disk.
@@ -14,9 +15,13 @@ from datetime import UTC, datetime
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.api.limits import FailureLimiter
 from server.api.pairing import PairingCodes, new_token, token_hash
 from server.config import ServerConfig
 from server.control.rig import GestureRecord, Rig
+from server.sim.course import Course
+from server.study.accounts import AccountStore
+from server.study.auto_scoring import AutoScorer, start_auto_scoring
 from server.study.models import Device, GestureLog
 from server.study.recordings import RecordingStore
 from server.study.study_store import StudyStore
@@ -31,11 +36,16 @@ class AppState:
     rigs: dict[str, Rig] = field(default_factory=dict)
     pairing: dict[str, PairingCodes] = field(default_factory=dict)
     trial_recorders: dict[str, TrialRecorder] = field(default_factory=dict)  # by rig
+    courses: dict[str, Course] = field(default_factory=dict)  # the catalogue, by name
+    auto_scorers: dict[str, AutoScorer] = field(default_factory=dict)  # by rig
 
     def __post_init__(self) -> None:
         self.recordings = RecordingStore(self.sessions)
         self.template_sets = TemplateSetStore(self.sessions)
         self.study = StudyStore(self.sessions)
+        self.accounts = AccountStore(self.sessions)
+        # Five failed sign-ins per address or username in five minutes, then a wait.
+        self.login_limiter = FailureLimiter(max_failures=5, window=300.0)
 
     async def load_templates(self, rig: Rig, hand: str) -> None:
         """Give the rig the templates it should use for this hand: the rig participant's
@@ -95,9 +105,19 @@ class AppState:
         recorder = TrialRecorder(self.study, rig, trial_id)
         self.trial_recorders[rig.name] = recorder
         recorder.start()
+        scorer = start_auto_scoring(
+            rig, trial,
+            lambda pins: asyncio.to_thread(self.study.update_trial, trial_id, pins=pins),
+            lambda pins, travel: self.stop_trial(trial_id, pins, travel_time_s=travel))
+        if scorer is not None:
+            self.auto_scorers[rig.name] = scorer
         return trial
 
     async def _end_recording(self, trial_id: int) -> None:
+        for rig_name, scorer in list(self.auto_scorers.items()):
+            if scorer.trial_id == trial_id:
+                del self.auto_scorers[rig_name]
+                await scorer.stop()
         for rig_name, recorder in list(self.trial_recorders.items()):
             if recorder.trial_id == trial_id:
                 del self.trial_recorders[rig_name]
@@ -117,6 +137,9 @@ class AppState:
 
     async def interrupt_trials(self, reason: str) -> None:
         """Server shutdown: running trials are written out and marked interrupted."""
+        for rig_name, scorer in list(self.auto_scorers.items()):
+            del self.auto_scorers[rig_name]
+            await scorer.stop()
         for rig_name, recorder in list(self.trial_recorders.items()):
             del self.trial_recorders[rig_name]
             await recorder.stop()
