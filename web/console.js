@@ -6,6 +6,7 @@
 import { api, getToken, setToken, clearToken, onUnauthorized } from './api.js';
 import { LivePage } from './live.js';
 import { TrainingPage } from './training.js';
+import { StudyPage } from './study.js';
 
 const RIG_KEY = 'wristpilot.console.rig';
 const NOTICE_MS = 8000;
@@ -14,6 +15,7 @@ const MAX_NOTICES = 4;
 const PAGES = {
   live: { title: 'Live', needsRig: true, create: (ctx) => new LivePage(ctx) },
   training: { title: 'Training', needsRig: true, create: (ctx) => new TrainingPage(ctx) },
+  study: { title: 'Study', needsRig: false, create: (ctx) => new StudyPage(ctx) },
 };
 const DEFAULT_PAGE = 'live';
 

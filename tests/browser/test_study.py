@@ -1,0 +1,156 @@
+"""The console's Study pages in real Chromium at tablet size (1024x768): create a study,
+add a participant with consent, run the first trial from the run sheet (REC badge,
+running timer, two touched pins, a reload mid-trial restores the same trial's timer),
+stop it and see the saved result, answer the SUS (a missing item is named first),
+import a long CSV through the file picker (a bad file names its row and column), then
+open Results (table with its Mean row, SVG plots) and download the long CSV."""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+from pathlib import Path
+
+from playwright.sync_api import expect
+
+from tests.support.pages import open_console
+
+STUDY = "Pilot study"
+# Three more participants with both interfaces on the slalom: with P01's smartwatch
+# trial the slalom has 3 paired participants.
+GOOD_CSV = (
+    "participant,interface,course,travel_time_s,pins\n"
+    "P02,smartwatch,slalom,31.5,1\n"
+    "P02,remote,slalom,42.0,0\n"
+    "P03,remote,slalom,39.0,2\n"
+    "P03,smartwatch,slalom,35.25,0\n"
+    "P04,smartwatch,slalom,28.0,0\n"
+    "P04,remote,slalom,30.5,1\n"
+)
+BAD_CSV = GOOD_CSV.replace("P03,remote,slalom,39.0,2", "P03,remote,slalom,39.0,two")
+
+
+def elapsed_ms(page) -> int:
+    return int(page.locator("#sr-timer").get_attribute("data-elapsed-ms"))
+
+
+def test_study_run_sheet_questionnaire_and_results(browser, server):
+    page = open_console(browser, server)
+
+    # Studies page: create a study with the defaults.
+    page.click("#nav a[data-page='study']")
+    expect(page.locator("#st-new-interfaces")).to_have_value("smartwatch, remote")
+    expect(page.locator("#st-new-courses")).to_have_value("slalom, targets, building")
+    expect(page.locator("#st-new-penalty")).to_have_value("5")
+    page.fill("#st-new-name", STUDY)
+    page.click("#st-create")
+
+    # The study: add P01 with consent (the name is kept apart).
+    expect(page.locator(".sx-title h1")).to_have_text(STUDY)
+    expect(page.locator(".sx-identity legend")).to_contain_text("kept apart, not exported")
+    page.fill("#sp-age", "25-34")
+    page.select_option("#sp-hand", "right")
+    page.check("#sp-consent")
+    page.fill("#sp-name", "Ada Example")
+    page.click("#sp-submit")
+    row = page.locator("#sp-participants tr[data-participant='P01']")
+    expect(row).to_contain_text("✓ given")
+    expect(row).to_contain_text("0 / 6 done")
+    row.locator(".sp-runsheet").click()
+
+    # Run sheet: the first planned trial is next; start it.
+    next_row = page.locator("#sr-trials tr.sr-next")
+    expect(next_row).to_contain_text("Smartwatch")
+    expect(next_row).to_contain_text("Slalom")
+    page.click("#sr-start")
+    runner = page.locator("#sr-runner")
+    expect(page.locator("#sr-rec")).to_have_text("REC")
+    expect(runner).to_have_class(re.compile(r"\brecording\b"))
+    trial_id = runner.get_attribute("data-trial-id")
+    assert trial_id
+    page.wait_for_function(
+        "() => Number(document.querySelector('#sr-timer')?.dataset.elapsedMs) >= 1000")
+    expect(page.locator("#sr-timer")).not_to_have_text("0:00.0")
+
+    page.click("#sr-pin-plus")
+    page.click("#sr-pin-plus")
+    expect(page.locator("#sr-pins")).to_have_text("2")
+    expect(page.locator("#sr-pin-state")).to_have_attribute("data-state", "saved")
+
+    # A reload mid-trial restores the running timer of the same trial, not a new one.
+    before = elapsed_ms(page)
+    page.reload()
+    expect(page.locator("#sr-rec")).to_have_text("REC")
+    expect(page.locator("#sr-runner")).to_have_attribute("data-trial-id", trial_id)
+    page.wait_for_function("() => document.querySelector('#sr-timer')?.dataset.elapsedMs")
+    after = elapsed_ms(page)
+    assert after >= before
+    page.wait_for_function(  # and it keeps running
+        f"() => Number(document.querySelector('#sr-timer').dataset.elapsedMs) > {after}")
+    expect(page.locator("#sr-pins")).to_have_text("2")
+
+    # Stop: the saved result at once.
+    page.click("#sr-stop")
+    result = page.locator("#sr-result")
+    expect(result).to_contain_text("Saved: trial 1")
+    expect(result.locator("[data-role='pins']")).to_have_text("2")
+    expect(result.locator("[data-role='penalty']")).to_have_text("10.0 s")
+    expect(result.locator("[data-role='total']")).to_have_text(re.compile(r"^\d+\.\d\d s$"))
+    travel = float(result.locator("[data-role='travel']").text_content().split()[0])
+    total = float(result.locator("[data-role='total']").text_content().split()[0])
+    assert travel * 1000 >= after and abs(total - travel - 10.0) < 0.011
+    expect(page.locator(f"#sr-trials tr[data-trial-id='{trial_id}']")).to_have_attribute(
+        "data-state", "completed")
+    expect(page.locator("#sr-rec")).to_have_count(0)
+
+    # SUS for the smartwatch: a missing item is named before anything is sent.
+    page.click(".sr-q[data-instrument='sus'][data-interface='smartwatch']")
+    for item, answer in enumerate([4, 2, 5, 1, 4, 2, 4, 1, 5], start=1):
+        page.check(f"#sus-{item}-{answer}")
+    page.click("#sq-submit")
+    expect(page.locator("#sq-error")).to_have_text("Item 10 is not answered.")
+    expect(page.locator(".sq-item[data-item='10']")).to_have_class(re.compile(r"\bsq-missing\b"))
+    page.check("#sus-10-2")
+    page.click("#sq-submit")
+    sus = page.locator(".sr-q[data-instrument='sus'][data-interface='smartwatch']")
+    expect(sus).to_contain_text("answered")
+
+    # Import a long CSV through the Studies page: a bad file first, then the good one.
+    page.click(".sx-crumbs a:text('Studies')")
+    page.fill("#st-import-study", STUDY)
+    page.set_input_files("#st-import-file", files=[{
+        "name": "bad.csv", "mimeType": "text/csv", "buffer": BAD_CSV.encode()}])
+    error = page.locator("#st-import-file").locator("xpath=ancestor::section").locator(".sx-error")
+    expect(error).to_contain_text("Row 3 (spreadsheet row 4), column pins")
+    page.set_input_files("#st-import-file", files=[{
+        "name": "pilot-long.csv", "mimeType": "text/csv", "buffer": GOOD_CSV.encode()}])
+    expect(page.locator(".sx-import-result")).to_contain_text("6 trials added")
+    expect(page.locator(".sx-import-result")).to_contain_text("3 participants created")
+
+    # Results: the slalom table with its Mean row, the statistics and the plots.
+    page.click(f".sx-study-list tr:has-text('{STUDY}') a:text('Results')")
+    slalom = page.locator(".rs-course[data-course='slalom']")
+    expect(slalom.locator("tbody tr")).to_have_count(4)
+    expect(slalom.locator("tfoot tr.rs-mean th")).to_have_text("Mean")
+    expect(slalom).to_contain_text("3 paired participants")
+    expect(slalom.locator("[data-stat='paired_t'] dd")).to_contain_text("t(2) =")
+    expect(slalom.locator("svg.plot-paired .plot-pair")).to_have_count(3)
+    expect(slalom.locator("svg.plot-box")).to_have_count(1)
+    expect(page.locator(".rs-q[data-instrument='sus'] svg.plot-box")).to_have_count(1)
+
+    # The long CSV download has the header and the trial just run, and no names.
+    with page.expect_download() as info:
+        page.click("#rs-long")
+    download = info.value
+    assert download.suggested_filename == "Pilot_study-long.csv"
+    text = Path(download.path()).read_text(encoding="utf-8")
+    assert text.startswith("study,participant,trial,interface,course,state,attempt")
+    rows = list(csv.DictReader(io.StringIO(text)))
+    first = next(r for r in rows if r["participant"] == "P01" and r["trial"] == "1")
+    assert (first["interface"], first["course"], first["state"]) == (
+        "smartwatch", "slalom", "completed")
+    assert first["pins"] == "2" and first["penalty_s"] == "10.0"
+    assert sum(r["participant"] in ("P02", "P03", "P04") for r in rows) == 6
+    assert "Ada Example" not in text
+    page.close()

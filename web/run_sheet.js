@@ -1,0 +1,591 @@
+// WristPilot console, study: one participant's run sheet (#/study/{id}/p/{pid}) and the
+// trial runner. The sheet lists the trials in run order with their state and results,
+// highlights the next planned one, lets the experimenter move planned trials (a reason
+// is required and kept), offers redo for ended trials, and shows the SUS and NASA-TLX
+// forms due after each interface block. The runner starts the next trial on the
+// console's rig, shows a recording badge and a timer computed from the server's clock
+// (a reload mid-trial asks the rig which trial runs and restores the timer), counts
+// touched pins (each change is saved at once), takes notes, stops, aborts with a reason
+// and shows the saved result at once.
+
+import { api } from './api.js';
+import {
+  h, fill, showError, busy, crumbs, errorBox, paths, clock, secs, title, INSTRUMENT_TITLES,
+} from './study_util.js';
+
+const TICK_MS = 100;
+const WATCH_MS = 4000;        // while a trial runs: how often to check it still does
+const STATE_LABELS = {
+  planned: 'planned', running: 'running', completed: 'completed', aborted: 'aborted', interrupted: 'interrupted',
+};
+
+/** Milliseconds a trial has been running, from the server's clock when it answered. */
+function elapsedAtAnswer(trial, serverTime) {
+  const started = Date.parse(trial.started_at);
+  const now = Date.parse(serverTime);
+  return Number.isFinite(started) && Number.isFinite(now) ? Math.max(0, now - started) : 0;
+}
+
+export class RunSheetView {
+  constructor(ctx) {
+    this.ctx = ctx;
+    this.rig = ctx.rig;
+    this.studyId = ctx.route.studyId;
+    this.participantId = ctx.route.participantId;
+    this.alive = false;
+    this.sheet = null;
+    this.rigTrial = null;       // the trial running on this console's rig (any participant)
+    this.running = null;        // {trial, baseMs, baseAt}: this participant's running trial
+    this.pins = 0;
+    this.pinQueue = Promise.resolve();
+    this.pinsPending = 0;       // pin changes sent and not yet answered
+    this.notesDraft = null;     // {trialId, value}: notes typed while a trial runs
+    this.lastResult = null;     // the trial just stopped or aborted
+    this.draft = null;          // trial ids in a new order not yet saved
+    this.tickTimer = null;
+    this.watchTimer = null;
+  }
+
+  mount(root) {
+    this.alive = true;
+    this.crumbBar = crumbs([{ label: 'Studies', href: paths.studies() }, { label: '…' }]);
+    this.head = h('div', { className: 'sx-head' });
+    this.runner = h('section', { className: 'card sr-runner', id: 'sr-runner', 'aria-label': 'Trial runner' },
+      h('p', { className: 'fine' }, 'loading…'));
+    this.orderBar = h('div', { className: 'sr-orderbar', hidden: true });
+    this.table = h('div', { className: 'sx-table-wrap' });
+    fill(root, this.crumbBar, this.head, this.runner,
+      h('section', { className: 'card sx-card' },
+        h('div', { className: 'card-head' }, h('h2', {}, 'Run sheet'),
+          h('span', { className: 'fine' }, 'move planned trials with ▲ ▼; questionnaires follow each interface block')),
+        this.orderBar, this.table));
+    this.load();
+  }
+
+  unmount() {
+    this.alive = false;
+    clearInterval(this.tickTimer);
+    clearTimeout(this.watchTimer);
+  }
+
+  // ---------------------------------------------------------- loading
+
+  async load() {
+    let sheet, rigState = { trial: null };
+    try {
+      [sheet, rigState] = await Promise.all([
+        api(`/api/study/participants/${this.participantId}/run-sheet`),
+        this.rig ? api(`/api/study/rigs/${encodeURIComponent(this.rig)}/running`) : Promise.resolve({ trial: null }),
+      ]);
+    } catch (err) {
+      if (!this.alive) return;
+      fill(this.runner, h('p', { className: 'sx-error' }, err.status === 404
+        ? `Participant ${this.participantId} does not exist.` : `Could not load the run sheet: ${err.message}`));
+      this.ctx.fail('', err);
+      return;
+    }
+    if (!this.alive) return;
+    this.ctx.reached();
+    this.apply(sheet, rigState.trial);
+  }
+
+  /** Takes a fresh run sheet (and, when known, the rig's running trial) and redraws. */
+  apply(sheet, rigTrial = undefined) {
+    this.sheet = sheet;
+    if (rigTrial !== undefined) this.rigTrial = rigTrial;
+    const mine = sheet.trials.find((t) => t.state === 'running');
+    if (mine) {
+      const fromRig = this.rigTrial && this.rigTrial.id === mine.id;
+      const source = fromRig ? this.rigTrial : mine;
+      const serverTime = fromRig ? this.rigTrial.server_time : sheet.server_time;
+      if (!this.running || this.running.trial.id !== mine.id) {
+        this.running = { trial: source, baseMs: elapsedAtAnswer(source, serverTime), baseAt: performance.now() };
+        this.pins = source.pins || 0;
+      } else {
+        this.running.trial = { ...this.running.trial, ...mine, pins: this.pins };
+      }
+      if (this.rigTrial && this.rigTrial.id === mine.id) this.rigTrial = mine;
+    } else {
+      this.running = null;
+      if (this.rigTrial && this.rigTrial.participant_id === sheet.participant.id) this.rigTrial = null;
+    }
+    if (this.draft && !this.sameTrials(this.draft)) this.draft = null;
+    const study = sheet.study;
+    const p = sheet.participant;
+    this.crumbBar.replaceWith(this.crumbBar = crumbs([
+      { label: 'Studies', href: paths.studies() }, { label: study.name, href: paths.study(study.id) },
+      { label: `${p.code} run sheet` }]));
+    this.renderHead();
+    this.renderRunner();
+    this.renderTable();
+    this.startClock();
+  }
+
+  sameTrials(ids) {
+    const a = [...ids].sort((x, y) => x - y).join();
+    return a === this.sheet.trials.map((t) => t.id).sort((x, y) => x - y).join();
+  }
+
+  nextPlanned() {
+    return this.sheet.trials.find((t) => t.state === 'planned') || null;
+  }
+
+  // ---------------------------------------------------------- header
+
+  renderHead() {
+    const { participant: p, study } = this.sheet;
+    const consent = p.consent_at
+      ? h('span', { className: 'sx-consent yes' }, '✓ consent recorded')
+      : h('span', { className: 'sx-consent-cell' }, h('span', { className: 'sx-consent no' }, 'no consent recorded'),
+        h('button', { type: 'button', className: 'quiet', id: 'sr-consent', onclick: (e) => this.recordConsent(e.currentTarget) },
+          'Record consent'));
+    const facts = [p.age_band, p.handedness && `${p.handedness}-handed`, p.prior_experience].filter(Boolean).join(' · ');
+    fill(this.head,
+      h('div', { className: 'sx-title' },
+        h('h1', {}, `${p.code}`, h('span', { className: 'sx-sub' }, ` · ${study.name}`)),
+        h('p', { className: 'sx-meta' }, facts || 'no details recorded', ' · ', consent)),
+      h('a', { className: 'quiet sx-button', href: paths.study(study.id) }, 'Participants'),
+      h('a', { className: 'quiet sx-button', href: paths.results(study.id) }, 'Results'));
+  }
+
+  async recordConsent(button) {
+    await busy(button, async () => {
+      try {
+        await api(`/api/study/participants/${this.participantId}`, { method: 'PATCH', body: { consent: true } });
+        this.ctx.notify(`Consent of ${this.sheet.participant.code} recorded.`);
+        await this.load();
+      } catch (err) { this.ctx.fail('Consent not recorded', err); }
+    });
+  }
+
+  // ---------------------------------------------------------- the runner
+
+  renderRunner() {
+    const error = this.runnerError = errorBox('sr-runner-error');
+    if (this.running) {
+      this.renderRunning(error);
+      return;
+    }
+    const next = this.nextPlanned();
+    const parts = [];
+    if (this.lastResult) parts.push(this.resultPanel(this.lastResult));
+    if (!next) {
+      parts.push(h('p', { className: 'sr-done' }, 'Every planned trial of this participant has ended.'),
+        this.dueText());
+    } else {
+      const p = this.sheet.participant;
+      const otherOnRig = this.rigTrial && this.rigTrial.participant_id !== p.id ? this.rigTrial : null;
+      let blocked = '';
+      if (!this.rig) blocked = 'The server runs no rig: trials cannot start.';
+      else if (!p.consent_at) blocked = `Record ${p.code}'s consent before running trials.`;
+      else if (otherOnRig) blocked = `Rig ${this.rig} is running trial ${otherOnRig.number} of ${otherOnRig.participant}: stop it first.`;
+      const start = h('button', { type: 'button', id: 'sr-start', className: 'sr-start', disabled: Boolean(blocked),
+        onclick: (e) => this.start(next, e.currentTarget) }, 'Start');
+      parts.push(h('div', { className: 'sr-runner-main' },
+        h('div', { className: 'sr-trial-title' },
+          h('span', { className: 'sr-kicker' }, 'Next trial'),
+          this.trialTitle(next)),
+        start),
+      blocked ? h('p', { className: 'sr-blocked', role: 'status' }, blocked,
+        otherOnRig ? h('a', { href: paths.runSheet(this.studyId, otherOnRig.participant_id) }, ` Open ${otherOnRig.participant}'s run sheet.`) : null)
+        : h('p', { className: 'fine' }, `Runs on rig ${this.rig}; the travel time is measured by the server from Start to Stop.`));
+    }
+    parts.push(error);
+    fill(this.runner, ...parts);
+    this.runner.classList.remove('recording');
+    this.runner.dataset.trialId = '';
+  }
+
+  trialTitle(t) {
+    return h('span', { className: 'sr-trial-name' },
+      h('b', {}, title(t.interface)), ' · ', h('b', {}, title(t.course)),
+      h('span', { className: 'fine' }, ` · trial ${t.number}${t.attempt > 1 ? `, attempt ${t.attempt}` : ''}`));
+  }
+
+  renderRunning(error) {
+    const t = this.running.trial;
+    const penalty = this.sheet.study.penalty_per_pin_s;
+    this.timerEl = h('output', { id: 'sr-timer', className: 'sr-timer', 'aria-label': 'Elapsed time', 'aria-live': 'off' }, '0:00.0');
+    this.pinsEl = h('output', { id: 'sr-pins', className: 'sr-pins-count', 'aria-label': 'Touched pins' }, String(this.pins));
+    this.penaltyEl = h('span', { className: 'fine', id: 'sr-penalty' });
+    const draft = this.notesDraft && this.notesDraft.trialId === t.id ? this.notesDraft.value : null;
+    const notes = this.notesEl = h('textarea', { id: 'sr-notes', rows: 2, maxlength: 5000, value: draft ?? (t.notes || ''),
+      placeholder: 'anything worth noting about this trial',
+      oninput: () => { this.notesDraft = { trialId: t.id, value: notes.value }; },
+      onchange: () => this.saveNotes() });
+    this.pinStateEl = h('span', { className: 'sr-pin-state', id: 'sr-pin-state', role: 'status', dataset: { state: 'saved' } });
+    const reason = h('input', { id: 'sr-abort-reason', type: 'text', maxlength: 1000, autocomplete: 'off',
+      placeholder: 'why is the trial aborted?' });
+    const abortForm = h('form', { className: 'sr-abort-form', hidden: true, novalidate: true,
+      onsubmit: (e) => { e.preventDefault(); this.abort(t, reason, e.submitter); } },
+    h('label', { className: 'sx-field' }, h('span', { className: 'sx-label' }, 'Reason for aborting (kept with the trial)'), reason),
+    h('div', { className: 'sx-actions' },
+      h('button', { type: 'submit', className: 'sr-danger', id: 'sr-abort-confirm' }, 'Abort trial'),
+      h('button', { type: 'button', className: 'quiet', onclick: () => { abortForm.hidden = true; } }, 'Keep running')));
+    fill(this.runner,
+      h('div', { className: 'sr-runner-main' },
+        h('div', { className: 'sr-trial-title' },
+          h('span', { className: 'sr-rec', id: 'sr-rec', role: 'status' }, h('span', { className: 'sr-rec-dot', 'aria-hidden': 'true' }), 'REC'),
+          this.trialTitle(t),
+          t.rig && t.rig !== this.rig ? h('span', { className: 'fine' }, ` · on rig ${t.rig}`) : null),
+        this.timerEl,
+        h('button', { type: 'button', id: 'sr-stop', className: 'sr-stop', onclick: (e) => this.stop(t, e.currentTarget) }, 'Stop')),
+      h('div', { className: 'sr-runner-row' },
+        h('div', { className: 'sr-pins', role: 'group', 'aria-label': 'Touched pins' },
+          h('span', { className: 'sx-label' }, 'Pins touched'),
+          h('button', { type: 'button', id: 'sr-pin-minus', className: 'sr-pin-btn', 'aria-label': 'One pin fewer',
+            onclick: () => this.changePins(-1) }, '−'),
+          this.pinsEl,
+          h('button', { type: 'button', id: 'sr-pin-plus', className: 'sr-pin-btn', 'aria-label': 'One more touched pin',
+            onclick: () => this.changePins(+1) }, '+'),
+          this.penaltyEl, this.pinStateEl),
+        h('label', { className: 'sx-field sr-notes' }, h('span', { className: 'sx-label' }, 'Notes'), notes),
+        h('button', { type: 'button', className: 'quiet sr-abort', id: 'sr-abort', onclick: () => {
+          abortForm.hidden = false; reason.focus();
+        } }, 'Abort…')),
+      abortForm, error);
+    this.penaltyPerPin = penalty;
+    this.showPins();
+    this.runner.classList.add('recording');
+    this.runner.dataset.trialId = String(t.id);
+  }
+
+  resultPanel(t) {
+    const redo = h('button', { type: 'button', className: 'quiet', id: 'sr-redo-last', onclick: (e) => this.redo(t, e.currentTarget) },
+      'Redo this trial');
+    if (t.state !== 'completed') {
+      return h('div', { className: 'sr-result aborted', id: 'sr-result', role: 'status' },
+        h('p', {}, h('b', {}, `Trial ${t.number} ${t.state}`), ` (${title(t.interface)} · ${title(t.course)}): ${t.abort_reason || 'no reason given'}. It is kept, marked ${t.state}.`),
+        redo);
+    }
+    return h('div', { className: 'sr-result', id: 'sr-result', role: 'status' },
+      h('p', { className: 'sr-result-title' }, h('b', {}, `Saved: trial ${t.number}`),
+        ` · ${title(t.interface)} · ${title(t.course)}`),
+      h('dl', { className: 'sr-result-values' },
+        h('div', {}, h('dt', {}, 'Travel'), h('dd', { dataset: { role: 'travel' } }, secs(t.travel_time_s, 2))),
+        h('div', {}, h('dt', {}, 'Pins'), h('dd', { dataset: { role: 'pins' } }, String(t.pins))),
+        h('div', {}, h('dt', {}, 'Penalty'), h('dd', { dataset: { role: 'penalty' } }, secs(t.penalty_s, 1))),
+        h('div', { className: 'total' }, h('dt', {}, 'Total'), h('dd', { dataset: { role: 'total' } }, secs(t.total_time_s, 2)))),
+      redo);
+  }
+
+  /** What is due now: the questionnaires of finished blocks not yet answered. */
+  dueText() {
+    const due = this.sheet.questionnaires.filter((q) => q.due && !q.answered);
+    if (!due.length) return null;
+    return h('p', { className: 'sr-due-text' }, 'Due now: ',
+      due.map((q, i) => [i ? ', ' : '', h('a', { href: paths.form(this.studyId, this.participantId, q.instrument, q.interface) },
+        `${INSTRUMENT_TITLES[q.instrument]} for ${title(q.interface)}`)]));
+  }
+
+  startClock() {
+    clearInterval(this.tickTimer);
+    clearTimeout(this.watchTimer);
+    if (!this.running) return;
+    const tick = () => {
+      if (!this.running || !this.timerEl) return;
+      const ms = this.running.baseMs + (performance.now() - this.running.baseAt);
+      this.timerEl.textContent = clock(ms);
+      this.timerEl.dataset.elapsedMs = String(Math.round(ms));
+    };
+    tick();
+    this.tickTimer = setInterval(tick, TICK_MS);
+    this.watchTimer = setTimeout(() => this.watchRunning(), WATCH_MS);
+  }
+
+  /** While a trial runs, checks now and then that it still does (another console may
+   *  have stopped it, or the server restarted and marked it interrupted). */
+  async watchRunning() {
+    if (!this.alive || !this.running) return;
+    const id = this.running.trial.id;
+    try {
+      const trial = await api(`/api/study/trials/${id}`);
+      if (!this.alive || !this.running || this.running.trial.id !== id) return;
+      this.ctx.reached();
+      if (trial.state !== 'running') {
+        this.ctx.notify(`Trial ${trial.number} is no longer running: it is ${trial.state}.`, 'error');
+        this.running = null;
+        this.lastResult = trial;
+        await this.load();
+        return;
+      }
+    } catch (err) {
+      if (err.status === 0) this.ctx.setLive('offline');
+    }
+    if (this.alive && this.running) this.watchTimer = setTimeout(() => this.watchRunning(), WATCH_MS);
+  }
+
+  showPins() {
+    if (!this.pinsEl) return;
+    this.pinsEl.textContent = String(this.pins);
+    this.penaltyEl.textContent = this.pins ? `+${(this.pins * this.penaltyPerPin).toFixed(1)} s penalty` : 'no penalty';
+    const minus = this.runner.querySelector('#sr-pin-minus');
+    if (minus) minus.disabled = this.pins <= 0;
+    this.showPinState(this.pinsPending ? 'saving' : 'saved');
+  }
+
+  showPinState(state) {
+    if (!this.pinStateEl) return;
+    this.pinStateEl.dataset.state = state;
+    this.pinStateEl.textContent = { saving: 'saving…', saved: 'saved', error: 'not saved: sent again with Stop' }[state];
+  }
+
+  async start(trial, button) {
+    showError(this.runnerError, null);
+    await busy(button, async () => {
+      let started;
+      try {
+        started = await api(`/api/study/trials/${trial.id}/start`, { method: 'POST', body: { rig: this.rig } });
+      } catch (err) {
+        showError(this.runnerError, err);
+        if (err.status === 0) this.ctx.fail('', err);
+        if (err.status === 409) this.load();
+        return;
+      }
+      this.lastResult = null;
+      this.rigTrial = started;
+      this.running = { trial: started, baseMs: elapsedAtAnswer(started, started.server_time), baseAt: performance.now() };
+      this.pins = started.pins || 0;
+      this.pinsPending = 0;
+      this.notesDraft = null;
+      this.pinQueue = Promise.resolve();
+      this.renderRunner();
+      this.startClock();
+      this.refreshSheet();
+    });
+  }
+
+  async refreshSheet() {
+    try {
+      const sheet = await api(`/api/study/participants/${this.participantId}/run-sheet`);
+      if (this.alive) this.apply(sheet);
+    } catch (err) { this.ctx.fail('Run sheet not refreshed', err); }
+  }
+
+  /** +1 / -1 pin: shown at once, saved at once (in order, one request after another). */
+  changePins(delta) {
+    if (!this.running) return;
+    const value = Math.max(0, this.pins + delta);
+    if (value === this.pins) return;
+    this.pins = value;
+    this.showPins();
+    const id = this.running.trial.id;
+    this.pinsPending += 1;
+    this.showPinState('saving');
+    this.pinQueue = this.pinQueue.then(async () => {
+      let failed = false;
+      try {
+        await api(`/api/study/trials/${id}`, { method: 'PATCH', body: { pins: value } });
+      } catch (err) {
+        failed = true;
+        this.ctx.fail(`Pins (${value}) not saved`, err);
+      }
+      this.pinsPending -= 1;
+      if (failed) this.showPinState('error');
+      else if (!this.pinsPending) this.showPinState('saved');
+    });
+  }
+
+  async saveNotes() {
+    if (!this.running || !this.notesEl) return;
+    const id = this.running.trial.id;
+    const notes = this.notesEl.value;
+    try {
+      await api(`/api/study/trials/${id}`, { method: 'PATCH', body: { notes } });
+    } catch (err) { this.ctx.fail('Notes not saved', err); }
+  }
+
+  async stop(trial, button) {
+    showError(this.runnerError, null);
+    await busy(button, async () => {
+      await this.pinQueue;
+      let stopped;
+      try {
+        stopped = await api(`/api/study/trials/${trial.id}/stop`, { method: 'POST',
+          body: { pins: this.pins, notes: this.notesEl ? this.notesEl.value : undefined } });
+      } catch (err) {
+        showError(this.runnerError, err);
+        if (err.status === 0) this.ctx.fail('', err);
+        if (err.status === 409) this.load();
+        return;
+      }
+      this.ended(stopped);
+      this.ctx.notify(`Trial ${stopped.number} saved: total ${secs(stopped.total_time_s, 2)}.`);
+    });
+  }
+
+  async abort(trial, reasonInput, button) {
+    const reason = reasonInput.value.trim();
+    if (!reason) {
+      showError(this.runnerError, new Error('Reason: say why the trial is aborted; the reason is kept with it.'));
+      reasonInput.focus();
+      return;
+    }
+    showError(this.runnerError, null);
+    await busy(button, async () => {
+      await this.pinQueue;
+      try {
+        const aborted = await api(`/api/study/trials/${trial.id}/abort`, { method: 'POST', body: { reason } });
+        this.ended(aborted);
+        this.ctx.notify(`Trial ${aborted.number} aborted; it is kept, marked aborted.`);
+      } catch (err) {
+        showError(this.runnerError, err);
+        if (err.status === 0) this.ctx.fail('', err);
+      }
+    });
+  }
+
+  ended(trial) {
+    clearInterval(this.tickTimer);
+    clearTimeout(this.watchTimer);
+    this.running = null;
+    this.rigTrial = null;
+    this.timerEl = null;
+    this.pinsEl = null;
+    this.pinStateEl = null;
+    this.notesDraft = null;
+    this.lastResult = trial;
+    const i = this.sheet.trials.findIndex((t) => t.id === trial.id);
+    if (i >= 0) this.sheet.trials[i] = { ...this.sheet.trials[i], ...trial };
+    this.renderRunner();
+    this.renderTable();
+    this.refreshSheet();
+  }
+
+  async redo(trial, button) {
+    await busy(button, async () => {
+      try {
+        const redo = await api(`/api/study/trials/${trial.id}/redo`, { method: 'POST' });
+        this.ctx.notify(`Attempt ${redo.attempt} of ${title(redo.interface)} · ${title(redo.course)} planned right after trial ${trial.number}.`);
+        if (this.lastResult && this.lastResult.id === trial.id) this.lastResult = null;
+        await this.refreshSheet();
+      } catch (err) { this.ctx.fail(`Trial ${trial.number} not redone`, err); }
+    });
+  }
+
+  // ---------------------------------------------------------- the table
+
+  order() {
+    const byId = new Map(this.sheet.trials.map((t) => [t.id, t]));
+    return (this.draft || this.sheet.trials.map((t) => t.id)).map((id) => byId.get(id));
+  }
+
+  renderTable() {
+    const trials = this.order();
+    const next = this.nextPlanned();
+    const lastOfInterface = new Map();
+    trials.forEach((t, i) => lastOfInterface.set(t.interface, i));
+    const rows = [];
+    trials.forEach((t, i) => {
+      rows.push(this.trialRow(t, i, trials, next));
+      if (lastOfInterface.get(t.interface) === i) rows.push(this.questionnaireRow(t.interface));
+    });
+    fill(this.table, h('table', { className: 'sx-table sr-table', id: 'sr-trials' },
+      h('thead', {}, h('tr', {}, ['', 'Interface', 'Course', 'Try', 'State', 'Travel', 'Pins', 'Total', ''].map((x) => h('th', { scope: 'col' }, x)))),
+      h('tbody', {}, rows)));
+    this.renderOrderBar();
+  }
+
+  trialRow(t, i, trials, next) {
+    const movable = t.state === 'planned';
+    const up = movable && i > 0 && trials[i - 1].state === 'planned';
+    const down = movable && i < trials.length - 1 && trials[i + 1].state === 'planned';
+    const isNext = !this.draft && next && next.id === t.id;
+    const notes = [
+      t.abort_reason ? `reason: ${t.abort_reason}` : '',
+      t.reorder_reason ? `moved: ${t.reorder_reason}` : '',
+      t.notes ? `notes: ${t.notes}` : '',
+      t.state === 'completed' && !t.counted ? 'not counted (a later attempt counts)' : '',
+      t.source === 'import' ? 'imported' : '',
+    ].filter(Boolean);
+    const actions = [];
+    if (movable) {
+      actions.push(h('button', { type: 'button', className: 'sr-move', disabled: !up, 'aria-label': `Move trial ${t.number} up`,
+        onclick: () => this.move(i, -1) }, '▲'));
+      actions.push(h('button', { type: 'button', className: 'sr-move', disabled: !down, 'aria-label': `Move trial ${t.number} down`,
+        onclick: () => this.move(i, +1) }, '▼'));
+    } else if (t.state !== 'running') {
+      actions.push(h('button', { type: 'button', className: 'quiet sr-redo', onclick: (e) => this.redo(t, e.currentTarget) }, 'Redo'));
+    }
+    return h('tr', { className: ['sr-row', `state-${t.state}`, isNext ? 'sr-next' : ''].join(' '),
+      dataset: { trialId: String(t.id), state: t.state } },
+    h('td', { className: 'num' }, String(i + 1)),
+    h('td', {}, title(t.interface)),
+    h('td', {}, title(t.course)),
+    h('td', { className: 'num' }, String(t.attempt)),
+    h('td', {},
+      h('span', { className: `sr-state state-${t.state}` }, STATE_LABELS[t.state] || t.state),
+      isNext ? h('span', { className: 'sr-next-tag' }, 'next') : null,
+      t.counted ? h('span', { className: 'sr-counted', title: 'the attempt the analysis uses' }, 'counted') : null,
+      notes.length ? h('div', { className: 'sr-row-notes' }, notes.join(' · ')) : null),
+    h('td', { className: 'num' }, secs(t.travel_time_s, 2)),
+    h('td', { className: 'num' }, t.state === 'planned' ? '—' : String(t.pins)),
+    h('td', { className: 'num sr-total' }, secs(t.total_time_s, 2)),
+    h('td', { className: 'sx-cell-actions' }, actions));
+  }
+
+  questionnaireRow(iface) {
+    const forms = this.sheet.questionnaires.filter((q) => q.interface === iface);
+    const buttons = forms.map((q) => {
+      const status = q.answered ? 'answered' : q.due ? 'due now' : 'after the block';
+      return h('a', { className: `sr-q ${q.answered ? 'answered' : q.due ? 'due' : 'later'}`,
+        href: paths.form(this.studyId, this.participantId, q.instrument, q.interface),
+        dataset: { instrument: q.instrument, interface: q.interface } },
+      h('b', {}, `${q.answered ? '✓ ' : ''}${INSTRUMENT_TITLES[q.instrument]}`), h('span', {}, status));
+    });
+    return h('tr', { className: 'sr-qrow', dataset: { interface: iface } },
+      h('td', { colspan: 9 }, h('div', { className: 'sr-qcell' },
+        h('span', { className: 'sr-qlabel' }, `After the ${title(iface)} block:`), buttons)));
+  }
+
+  move(i, delta) {
+    const ids = this.order().map((t) => t.id);
+    const j = i + delta;
+    if (j < 0 || j >= ids.length) return;
+    [ids[i], ids[j]] = [ids[j], ids[i]];
+    const original = this.sheet.trials.map((t) => t.id);
+    this.draft = ids.join() === original.join() ? null : ids;
+    this.renderTable();
+    const focusRow = this.table.querySelectorAll('tr.sr-row')[j];
+    const button = focusRow && focusRow.querySelectorAll('.sr-move')[delta < 0 ? 0 : 1];
+    if (button && !button.disabled) button.focus();
+  }
+
+  renderOrderBar() {
+    if (!this.draft) { this.orderBar.hidden = true; this.orderBar.replaceChildren(); return; }
+    const reason = h('input', { id: 'sr-order-reason', type: 'text', maxlength: 1000, autocomplete: 'off',
+      placeholder: 'e.g. the slalom course is being rebuilt' });
+    const error = errorBox();
+    const save = h('button', { type: 'submit', className: 'primary', id: 'sr-order-save' }, 'Save new order');
+    fill(this.orderBar, h('form', { novalidate: true, onsubmit: (e) => { e.preventDefault(); this.saveOrder(reason, error, save); } },
+      h('p', {}, h('b', {}, 'The order has changed.'), ' Say why (kept with every moved trial), then save.'),
+      h('div', { className: 'sx-row' },
+        h('label', { className: 'sx-field sr-reason' }, h('span', { className: 'sx-label' }, 'Reason for the new order'), reason),
+        save,
+        h('button', { type: 'button', className: 'quiet', onclick: () => { this.draft = null; this.renderTable(); } }, 'Undo changes')),
+      error));
+    this.orderBar.hidden = false;
+  }
+
+  async saveOrder(reasonInput, error, button) {
+    const reason = reasonInput.value.trim();
+    if (!reason) {
+      showError(error, new Error('Reason: say why the order changes; it is kept with the moved trials.'));
+      reasonInput.focus();
+      return;
+    }
+    showError(error, null);
+    await busy(button, async () => {
+      try {
+        const sheet = await api(`/api/study/participants/${this.participantId}/order`, { method: 'POST',
+          body: { trial_ids: this.draft, reason } });
+        this.draft = null;
+        this.ctx.notify('New run order saved.');
+        if (this.alive) this.apply(sheet);
+      } catch (err) {
+        showError(error, err);
+        if (err.status === 0) this.ctx.fail('', err);
+      }
+    });
+  }
+}

@@ -1,0 +1,223 @@
+// WristPilot console, study pages: shared helpers. Building DOM nodes without innerHTML
+// (every string becomes a text node), number and time formatting, the study's hash
+// paths, and the two requests api.js does not make: posting a CSV text body and
+// downloading a file (both with the console's credentials, as api() sends them).
+
+import * as apiModule from './api.js';
+
+const { getToken, ApiError, describeDetail } = apiModule;
+
+/** The headers that authenticate a request made outside api(): api.js's authHeaders when
+ *  it has them (admin token or a signed-in session's CSRF token), else the admin token. */
+function authHeaders(method) {
+  if (typeof apiModule.authHeaders === 'function') return apiModule.authHeaders(method);
+  const token = getToken();
+  return token ? { Authorization: `Bearer ${token}` } : {};
+}
+
+// ------------------------------------------------------------ DOM
+
+/**
+ * h('button', {className: 'primary', type: 'button', onclick: fn}, 'Start') -> element.
+ * Props: className, dataset (object), hidden/disabled/checked/value and other DOM
+ * properties, on<event> listeners, anything else as an attribute. Children: nodes,
+ * strings (as text), numbers, null/false (skipped) or arrays of those.
+ */
+export function h(tag, props = {}, ...children) {
+  const node = document.createElement(tag);
+  for (const [key, value] of Object.entries(props || {})) {
+    if (value == null || value === false && !(key in PROPERTY_KEYS)) continue;
+    if (key === 'className') node.setAttribute('class', value);
+    else if (key === 'dataset') Object.assign(node.dataset, value);
+    else if (key.startsWith('on') && typeof value === 'function') node.addEventListener(key.slice(2), value);
+    else if (key in PROPERTY_KEYS) node[key] = value;
+    else node.setAttribute(key, value === true ? '' : String(value));
+  }
+  append(node, children);
+  return node;
+}
+
+const PROPERTY_KEYS = { hidden: 1, disabled: 1, checked: 1, value: 1, selected: 1, required: 1, multiple: 1 };
+
+export function append(node, children) {
+  for (const child of children) {
+    if (child == null || child === false) continue;
+    if (Array.isArray(child)) append(node, child);
+    else node.append(child instanceof Node ? child : String(child));
+  }
+}
+
+/** Replaces the children of `node` with `children` (same rules as h). */
+export function fill(node, ...children) {
+  node.replaceChildren();
+  append(node, children);
+  return node;
+}
+
+/** Shows the error's message in `node` (an alert paragraph), or hides it for null. */
+export function showError(node, err) {
+  if (!node) return;
+  const text = err ? (err.message || String(err)) : '';
+  node.textContent = text;
+  node.hidden = !text;
+}
+
+// ------------------------------------------------------------ formatting
+
+const DASH = '—';
+const finite = (x) => typeof x === 'number' && Number.isFinite(x);
+
+export function num(x, digits = 1) { return finite(x) ? x.toFixed(digits) : DASH; }
+export function secs(x, digits = 1) { return finite(x) ? `${x.toFixed(digits)} s` : DASH; }
+export function percent(x, digits = 0) { return finite(x) ? `${(x * 100).toFixed(digits)} %` : DASH; }
+export function signed(x, digits = 1) { return finite(x) ? `${x > 0 ? '+' : ''}${x.toFixed(digits)}` : DASH; }
+
+/** A p value as papers print it: "0.012", "< 0.001". */
+export function pValue(p) {
+  if (!finite(p)) return DASH;
+  return p < 0.001 ? '< 0.001' : p.toFixed(3);
+}
+
+/** Elapsed milliseconds as m:ss.t (h:mm:ss beyond an hour). */
+export function clock(ms) {
+  const tenths = Math.max(0, Math.floor(ms / 100));
+  const t = tenths % 10;
+  const s = Math.floor(tenths / 10) % 60;
+  const m = Math.floor(tenths / 600) % 60;
+  const hours = Math.floor(tenths / 36000);
+  const ss = String(s).padStart(2, '0');
+  return hours ? `${hours}:${String(m).padStart(2, '0')}:${ss}` : `${m}:${ss}.${t}`;
+}
+
+export function dateTime(iso) {
+  if (!iso) return DASH;
+  const d = new Date(iso);
+  return Number.isNaN(d.getTime()) ? DASH : d.toLocaleString([], { dateStyle: 'medium', timeStyle: 'short' });
+}
+
+export function date(iso) {
+  if (!iso) return DASH;
+  const d = new Date(iso);
+  return Number.isNaN(d.getTime()) ? DASH : d.toLocaleDateString([], { dateStyle: 'medium' });
+}
+
+/** "smartwatch" -> "Smartwatch"; interface and course names are lower-case identifiers. */
+export function title(name) {
+  const s = String(name ?? '');
+  return s ? s[0].toUpperCase() + s.slice(1).replace(/[_-]/g, ' ') : s;
+}
+
+export const INSTRUMENT_TITLES = { sus: 'SUS', tlx: 'NASA-TLX' };
+
+// ------------------------------------------------------------ hash paths
+
+export const paths = {
+  studies: () => '#/study',
+  study: (id) => `#/study/${id}`,
+  results: (id) => `#/study/${id}/results`,
+  runSheet: (id, pid) => `#/study/${id}/p/${pid}`,
+  form: (id, pid, instrument, iface) => `#/study/${id}/p/${pid}/${instrument}/${encodeURIComponent(iface)}`,
+};
+
+/** The study route of the current hash: {view, studyId, participantId, instrument, iface}. */
+export function parseStudyHash(hash = location.hash) {
+  const parts = hash.replace(/^#\/?/, '').split('/').filter(Boolean).slice(1);
+  const id = (s) => (/^\d+$/.test(s || '') ? Number(s) : null);
+  const studyId = id(parts[0]);
+  if (studyId == null) return { view: 'studies' };
+  if (parts[1] === 'results') return { view: 'results', studyId };
+  if (parts[1] === 'p' && id(parts[2]) != null) {
+    const participantId = id(parts[2]);
+    if ((parts[3] === 'sus' || parts[3] === 'tlx') && parts[4]) {
+      return { view: 'form', studyId, participantId, instrument: parts[3], iface: decodeURIComponent(parts[4]) };
+    }
+    return { view: 'run-sheet', studyId, participantId };
+  }
+  return { view: 'study', studyId };
+}
+
+// ------------------------------------------------------------ raw requests
+
+let unauthorized = null;
+
+/** Called with the error when a raw request gets a 401 (the console signs out). */
+export function onRawUnauthorized(handler) { unauthorized = handler; }
+
+async function rawFetch(path, init) {
+  let res;
+  try {
+    res = await fetch(path, { cache: 'no-store', credentials: 'same-origin', ...init,
+      headers: { ...authHeaders(init.method || 'GET'), ...(init.headers || {}) } });
+  } catch {
+    throw new ApiError(0, 'Cannot reach the WristPilot server.');
+  }
+  if (!res.ok) {
+    let data = null;
+    try { data = JSON.parse(await res.text()); } catch { data = null; }
+    const detail = data && typeof data === 'object' ? data.detail : undefined;
+    const err = new ApiError(res.status, describeDetail(detail) || `${res.status} ${res.statusText || 'error'}`.trim(), detail);
+    err.body = data;
+    if (res.status === 401 && unauthorized) unauthorized(err);
+    throw err;
+  }
+  return res;
+}
+
+/** POSTs `text` (a CSV file's content) and returns the JSON answer; a refused file is an
+ *  ApiError whose `body` may carry {row, column}. */
+export async function postText(path, text, contentType = 'text/csv') {
+  const res = await rawFetch(path, { method: 'POST', body: text,
+    headers: { 'Content-Type': contentType, Accept: 'application/json' } });
+  return res.json();
+}
+
+/** Fetches a file with the token and saves it under the server's file name. */
+export async function download(path, fallbackName) {
+  const res = await rawFetch(path, { method: 'GET' });
+  const disposition = res.headers.get('Content-Disposition') || '';
+  const match = /filename="?([^";]+)"?/i.exec(disposition);
+  saveBlob(await res.blob(), match ? match[1] : fallbackName);
+}
+
+/** Offers `blob` as a download called `filename`. */
+export function saveBlob(blob, filename) {
+  const url = URL.createObjectURL(blob);
+  const a = h('a', { href: url, download: filename, hidden: true });
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10000);
+}
+
+// ------------------------------------------------------------ page parts
+
+/** The breadcrumb trail at the top of every study page: [{label, href}], the last one
+ *  being the current page (no link). */
+export function crumbs(items) {
+  const list = h('ol', { className: 'sx-crumbs' });
+  items.forEach((item, i) => {
+    const last = i === items.length - 1;
+    list.append(h('li', {}, last || !item.href
+      ? h('span', { 'aria-current': last ? 'page' : null }, item.label)
+      : h('a', { href: item.href }, item.label)));
+  });
+  return h('nav', { className: 'sx-crumbbar', 'aria-label': 'Study pages' }, list);
+}
+
+/** A labelled form field: <label>Text <input ...></label> with an optional hint. */
+export function field(labelText, control, hint = null) {
+  return h('label', { className: 'sx-field' },
+    h('span', { className: 'sx-label' }, labelText), control,
+    hint ? h('span', { className: 'sx-hint' }, hint) : null);
+}
+
+/** An alert paragraph for errors, hidden until showError fills it. */
+export function errorBox(id = null) {
+  return h('p', { className: 'sx-error', role: 'alert', id, hidden: true });
+}
+
+/** Disables `button` while `fn` runs. */
+export async function busy(button, fn) {
+  if (button) button.disabled = true;
+  try { return await fn(); } finally { if (button && button.isConnected) button.disabled = false; }
+}
