@@ -132,7 +132,8 @@ def create_app(config: ServerConfig) -> FastAPI:
 
     @app.exception_handler(QuestionnaireError)
     async def questionnaire_error(_request: Request, exc: QuestionnaireError) -> JSONResponse:
-        return JSONResponse(status_code=422, content={"detail": str(exc)})
+        return JSONResponse(status_code=422, content={"detail": str(exc),
+                                                      "field": exc.field})
 
     @app.exception_handler(CsvImportError)
     async def csv_error(_request: Request, exc: CsvImportError) -> JSONResponse:

@@ -118,6 +118,7 @@ class ImportedTrial:
     reorder_reason: str | None
     notes: str | None
     extra: dict[str, str] = field(default_factory=dict)
+    numbered: bool = True  # False: the file gave no trial number, it was counted here
 
     def to_result(self) -> TrialResult:
         """The :class:`TrialResult` of a counted trial (ValueError if not counted)."""
@@ -385,6 +386,7 @@ def parse_long_csv(
             reorder_reason=get("reorder_reason") or None,
             notes=get("notes") or None,
             extra={name: get(name) for name in extra_names if get(name)},
+            numbered=bool(get("trial")),
         ))
     return trials
 

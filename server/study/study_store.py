@@ -21,6 +21,7 @@ from server.study import telemetry
 from server.study.counterbalance import plan_trials
 from server.study.csv_format import (
     IDENTITY_COLUMNS,
+    ImportedTrial,
     parse_long_csv,
     write_long_csv,
     write_wide_csv,
@@ -706,8 +707,8 @@ class StudyStore:
                 record = {"study": study.name, "participant": participant.code,
                           "trial": trial.number, "interface": trial.interface,
                           "course": trial.course, "state": trial.state,
-                          "attempt": trial.attempt, "started_at": _iso(trial.started_at),
-                          "ended_at": _iso(trial.ended_at),
+                          "attempt": trial.attempt, "started_at": trial.started_at,
+                          "ended_at": trial.ended_at,
                           "travel_time_s": trial.travel_time_s, "pins": trial.pins,
                           "penalty_s": trial.penalty_s, "total_time_s": trial.total_time_s,
                           "counted": trial.counted, "abort_reason": trial.abort_reason,
@@ -762,29 +763,52 @@ class StudyStore:
                     if any(identity.values()):  # an export made with identities
                         session.add(ParticipantIdentity(participant_id=participant.id,
                                                         **identity))
-                exists = session.scalar(select(Trial).where(
-                    Trial.participant_id == participant.id, Trial.number == row.trial))
-                if exists is not None:
-                    if (exists.interface, exists.course) != (row.interface, row.course):
-                        raise StudyError(
-                            f"row {row.row}, column trial: {row.participant} trial "
-                            f"{row.trial} exists already as {exists.interface}/"
-                            f"{exists.course}, the file says {row.interface}/{row.course}")
+                target = self._import_target(session, participant, row)
+                if target is None:
                     skipped += 1
                     continue
-                session.add(Trial(
-                    participant_id=participant.id, number=row.trial,
-                    order_index=row.trial - 1, interface=row.interface, course=row.course,
-                    attempt=row.attempt, state=row.state, started_at=row.started_at,
-                    ended_at=row.ended_at, travel_time_s=row.travel_time_s, pins=row.pins,
-                    penalty_s=row.penalty_s, total_time_s=row.total_time_s,
-                    counted=row.counted, abort_reason=row.abort_reason,
-                    reorder_reason=row.reorder_reason, notes=row.notes, source="import"))
+                for name in ("state", "attempt", "started_at", "ended_at", "travel_time_s",
+                             "pins", "penalty_s", "total_time_s", "counted"):
+                    setattr(target, name, getattr(row, name))
+                for name in ("abort_reason", "reorder_reason", "notes"):
+                    setattr(target, name, getattr(row, name) or "")
+                target.source = "import"
                 added += 1
             session.flush()
             self._check_counted(session, study, participants.values())
             return {"study": self._describe_study(session, study), "added": added,
                     "skipped": skipped, "participants_created": created}
+
+    @staticmethod
+    def _import_target(session: Session, participant: Participant, row: ImportedTrial
+                       ) -> Trial | None:
+        """Where an imported row goes: a new trial, a planned one it fills in, or None
+        when the trial is there already. A row with a trial number is that trial of the
+        participant; a row without one is the attempt of its interface and course (so a
+        file of results can fill in run sheets planned in the console)."""
+        trials = list(session.scalars(select(Trial).where(
+            Trial.participant_id == participant.id)))
+        if row.numbered:
+            same = next((t for t in trials if t.number == row.trial), None)
+            if same is not None:
+                if (same.interface, same.course) != (row.interface, row.course):
+                    raise StudyError(
+                        f"row {row.row}, column trial: {row.participant} trial {row.trial} "
+                        f"exists already as {same.interface}/{same.course}, the file says "
+                        f"{row.interface}/{row.course}")
+                return same if same.state == "planned" and same.source != "import" else None
+            number = row.trial
+        else:
+            same = next((t for t in trials if (t.interface, t.course, t.attempt) == (
+                row.interface, row.course, row.attempt)), None)
+            if same is not None:
+                return same if same.state == "planned" else None
+            number = max((t.number for t in trials), default=0) + 1
+        trial = Trial(participant_id=participant.id, number=number,
+                      order_index=max((t.order_index for t in trials), default=-1) + 1,
+                      interface=row.interface, course=row.course)
+        session.add(trial)
+        return trial
 
     @staticmethod
     def _check_counted(session: Session, study: Study,

@@ -106,3 +106,27 @@ def test_interrupted_trials_are_recovered_and_state_rules_hold(store):
         store.stop_trial(first["id"])
     with pytest.raises(StudyError, match="pins"):
         store.update_trial(second["id"], pins=-1)
+
+
+def test_a_results_file_without_trial_numbers_fills_in_planned_run_sheets(store):
+    study = store.create_study("Fill", ["smartwatch", "remote"], ["slalom"])
+    participant = store.add_participant(study["id"], consent=True)
+    text = ("participant,interface,course,travel_time_s,pins\n"
+            f"{participant['code']},remote,slalom,40.5,1\n"
+            f"{participant['code']},smartwatch,slalom,31.25,0\n"
+            "P02,smartwatch,slalom,29.0,0\n")
+    result = store.import_long(text, "Fill")
+    assert (result["added"], result["skipped"], result["participants_created"]) == (3, 0, 1)
+    sheet = store.run_sheet(participant["id"])["trials"]
+    assert len(sheet) == 2  # filled in, not added beside
+    done = {t["interface"]: t for t in sheet}
+    assert done["remote"]["state"] == "completed" and done["remote"]["total_time_s"] == 45.5
+    assert done["smartwatch"]["travel_time_s"] == 31.25 and done["smartwatch"]["counted"]
+    again = store.import_long(text, "Fill")
+    assert (again["added"], again["skipped"]) == (0, 3)
+    third = store.add_participant(study["id"], consent=True)
+    first = store.run_sheet(third["id"])["trials"][0]
+    store.start_trial(first["id"], "sim")
+    store.stop_trial(first["id"], travel_time_s=20.0)
+    exported = store.export_long(study["id"])
+    assert "Z," in exported and "+00:00" not in exported  # timestamps in UTC, as documented
