@@ -38,12 +38,11 @@ export class ResultsView {
   unmount() { this.alive = false; }
 
   async load() {
-    let study, report, participants;
+    let study, report;
     try {
-      [study, report, participants] = await Promise.all([
+      [study, report] = await Promise.all([
         api(`/api/study/studies/${this.studyId}`),
         api(`/api/study/studies/${this.studyId}/report`),
-        api(`/api/study/studies/${this.studyId}/participants`),
       ]);
     } catch (err) {
       if (!this.alive) return;
@@ -56,34 +55,10 @@ export class ResultsView {
     this.ctx.reached();
     this.study = study;
     this.report = report;
-    const scores = await this.questionnaireScores(participants.participants || []);
-    if (!this.alive) return;
-    this.render(scores);
+    this.render();
   }
 
-  /** Each participant's latest score per interface and instrument (the report gives only
-   *  summaries, and a box plot needs the values). */
-  async questionnaireScores(participants) {
-    const scores = { sus: {}, tlx_raw: {}, tlx_weighted: {} };   // instrument -> interface -> [values]
-    const answered = await Promise.all(participants.map((p) =>
-      api(`/api/study/participants/${p.id}/questionnaires`).then((d) => d.responses || []).catch(() => null)));
-    if (answered.includes(null)) this.ctx.notify('Some questionnaire answers could not be loaded; their plots are incomplete.', 'error');
-    for (const responses of answered) {
-      const latest = new Map();
-      for (const r of responses || []) latest.set(`${r.interface}/${r.instrument}`, r);
-      for (const r of latest.values()) {
-        const add = (key, value) => {
-          if (typeof value !== 'number') return;
-          (scores[key][r.interface] ||= []).push(value);
-        };
-        if (r.instrument === 'sus') add('sus', r.score);
-        else { add('tlx_raw', r.score); add('tlx_weighted', r.weighted_score); }
-      }
-    }
-    return scores;
-  }
-
-  render(scores) {
+  render() {
     const r = this.report;
     const ifaces = r.interfaces;
     const cmp = r.comparison;
@@ -98,7 +73,7 @@ export class ResultsView {
         this.downloads()),
       this.overall(),
       ...r.course_names.map((course) => this.course(course, r.courses[course], ifaces, cmp)),
-      this.questionnaires(scores, ifaces, cmp));
+      this.questionnaires(ifaces, cmp));
   }
 
   downloads() {
@@ -188,7 +163,7 @@ export class ResultsView {
       c.note ? h('p', { className: 'fine rs-note' }, c.note) : null);
   }
 
-  questionnaires(scores, ifaces, cmp) {
+  questionnaires(ifaces, cmp) {
     const q = this.report.questionnaires || {};
     const blocks = INSTRUMENTS.filter((ins) => q[ins.key] && ifaces.some((i) => (q[ins.key].interfaces[i] || {}).n)).map((ins) => {
       const data = q[ins.key];
@@ -204,7 +179,7 @@ export class ResultsView {
           (p.wilcoxon_p != null ? ` · Wilcoxon p = ${pValue(p.wilcoxon_p)}` : '')
         : 'no participant answered for both interfaces yet';
       const groups = ifaces.map((iface, i) => ({ label: title(iface), colour: SERIES_COLOURS[i % SERIES_COLOURS.length],
-        values: (scores[ins.key] && scores[ins.key][iface]) || [] }));
+        values: Object.values((data.interfaces[iface] || {}).scores || {}) }));
       return h('div', { className: 'rs-q', dataset: { instrument: ins.key } },
         h('h3', {}, ins.label, h('span', { className: 'fine' }, ` · ${ins.hint}`)),
         h('div', { className: 'rs-q-body' },

@@ -324,9 +324,11 @@ def _questionnaire_report(
             values = {p: s for (ins, i, p), s in scores.items()
                       if ins == instrument and i == iface}
             by_iface[iface] = values
-            ordered = [values[p] for p in sorted(values, key=participant_sort_key)]
+            codes = sorted(values, key=participant_sort_key)
+            ordered = [values[p] for p in codes]
             per_iface[iface] = {"n": len(ordered), "mean": _mean(ordered),
-                                "sd": _sd(ordered), "median": _median(ordered)}
+                                "sd": _sd(ordered), "median": _median(ordered),
+                                "scores": {p: values[p] for p in codes}}
         paired: dict[str, Any] = {"n_pairs": 0, "mean_difference": None, "t": None,
                                   "t_p": None, "df": None, "wilcoxon_statistic": None,
                                   "wilcoxon_p": None, "note": None}
@@ -375,7 +377,8 @@ def study_report(
              "cohen_dz", "rank_biserial", "reduction", "share_faster": {A, B},
              "faster_count": {A, B}, "note"}},
          "overall": {"n_pairs", "share_faster": {A, B}, "faster_count": {A, B}},
-         "questionnaires": {instrument: {"interfaces": {iface: {n, mean, sd, median}},
+         "questionnaires": {instrument: {"interfaces": {iface: {n, mean, sd, median,
+                                                                scores: {participant: score}}},
                             "paired": {n_pairs, mean_difference, t, t_p, df,
                                        wilcoxon_statistic, wilcoxon_p, note}}}}
 

@@ -346,6 +346,7 @@ def test_questionnaire_summary_and_paired_comparison():
     assert watch["mean"] == pytest.approx(np.mean(sus_watch))
     assert watch["sd"] == pytest.approx(np.std(sus_watch, ddof=1))
     assert watch["median"] == pytest.approx(np.median(sus_watch))
+    assert sorted(watch["scores"].values()) == sorted(sus_watch)  # for box plots
     paired = q["sus"]["paired"]
     e = expected_t(np.array(sus_watch) - np.array(sus_remote))
     assert paired["n_pairs"] == 4
@@ -358,7 +359,8 @@ def test_questionnaire_summary_and_paired_comparison():
     assert paired["wilcoxon_p"] == pytest.approx(
         stats.wilcoxon(sus_watch, sus_remote).pvalue)
     tlx = q["tlx_raw"]
-    assert tlx["interfaces"]["watch"] == {"n": 1, "mean": 40.0, "sd": None, "median": 40.0}
+    assert tlx["interfaces"]["watch"] == {"n": 1, "mean": 40.0, "sd": None, "median": 40.0,
+                                          "scores": {"P1": 40.0}}
     assert tlx["interfaces"]["remote"]["n"] == 0
     assert tlx["paired"]["n_pairs"] == 0
     assert tlx["paired"]["t"] is None
