@@ -3,7 +3,7 @@
 // small hash router. Pages are classes with mount(el) / unmount(), listed in PAGES;
 // the study-management pages get added there.
 
-import { api, getToken, setToken, clearToken, onUnauthorized } from './api.js';
+import { api, getToken, setToken, clearToken, onUnauthorized, setCsrfToken } from './api.js';
 import { LivePage } from './live.js';
 import { TrainingPage } from './training.js';
 import { StudyPage } from './study.js';
@@ -22,13 +22,16 @@ const DEFAULT_PAGE = 'live';
 const $ = (id) => document.getElementById(id);
 const el = {
   signinView: $('signin-view'), signinForm: $('signin-form'), tokenInput: $('admin-token'),
+  username: $('username'), password: $('password'), tokenFields: $('token-fields'),
   signIn: $('sign-in'), signinError: $('signin-error'),
   appView: $('app-view'), nav: $('nav'), rig: $('rig'), rigPick: $('rig-pick'), rigName: $('rig-name'),
   live: $('live'), liveText: $('live-text'), signOut: $('sign-out'),
   banner: $('estop-banner'), page: $('page'), notices: $('notices'),
 };
 
-const shell = { token: '', rigs: [], rig: null, page: null, pageName: null };
+// token: the admin token when signed in with it; '' for an account's session (the
+// cookie authenticates, api.js adds the CSRF token). signedIn: either way.
+const shell = { token: '', signedIn: false, user: '', rigs: [], rig: null, page: null, pageName: null };
 
 // ------------------------------------------------------------ sign-in
 
@@ -39,7 +42,7 @@ function showSignIn(error = '') {
   el.signinError.textContent = error;
   el.signinError.hidden = !error;
   el.signIn.disabled = false;
-  el.tokenInput.focus();
+  (el.tokenFields.open ? el.tokenInput : el.username).focus();
 }
 
 async function signIn(token, { stored = false } = {}) {
@@ -64,6 +67,43 @@ async function signIn(token, { stored = false } = {}) {
   shell.token = token;
   setToken(token);
   el.tokenInput.value = '';
+  enter(data, 'admin');
+}
+
+/** An experimenter's account: the server sets the session cookie and gives the CSRF token. */
+async function signInWithAccount(username, password) {
+  el.signIn.disabled = true;
+  el.signinError.hidden = true;
+  let session;
+  try {
+    session = await api('/api/auth/login', { method: 'POST', body: { username, password }, token: '' });
+  } catch (err) {
+    el.password.value = '';
+    showSignIn(err.status ? err.message : `${err.message} Is the server running?`);
+    return;
+  }
+  el.password.value = '';
+  await resumeSession(session.csrf_token, session.username);
+}
+
+/** With a session cookie (a fresh sign-in, or a reload), fetch the rigs and go on. */
+async function resumeSession(csrfToken, user) {
+  setCsrfToken(csrfToken);
+  let data;
+  try {
+    data = await api('/api/rigs', { token: '' });
+  } catch (err) {
+    setCsrfToken('');
+    showSignIn(err.message);
+    return;
+  }
+  shell.token = '';
+  enter(data, user);
+}
+
+function enter(data, user) {
+  shell.signedIn = true;
+  shell.user = user;
   shell.rigs = Array.isArray(data && data.rigs) ? data.rigs.filter((r) => r && r.rig) : [];
   let saved = null;
   try { saved = localStorage.getItem(RIG_KEY); } catch { /* ignore */ }
@@ -71,11 +111,18 @@ async function signIn(token, { stored = false } = {}) {
   renderRigPicker();
   el.signinView.hidden = true;
   el.appView.hidden = false;
+  el.signOut.textContent = user === 'admin' ? 'Sign out' : `Sign out ${user}`;
   route();
 }
 
 function signOut(reason = '') {
+  if (shell.signedIn && !shell.token) {
+    // Ends the session on the server too; the cookie goes with it.
+    api('/api/auth/logout', { method: 'POST', token: '' }).catch(() => {});
+  }
   shell.token = '';
+  shell.signedIn = false;
+  setCsrfToken('');
   clearToken();
   setLive('offline');
   showSignIn(reason);
@@ -158,7 +205,7 @@ function unmountPage() {
 }
 
 function route() {
-  if (!shell.token) return;
+  if (!shell.signedIn) return;
   const name = currentPageName();
   for (const a of el.nav.querySelectorAll('a')) a.classList.toggle('active', a.dataset.page === name);
   unmountPage();
@@ -186,9 +233,18 @@ function boot() {
   onUnauthorized(() => signOut('The server refused the admin token (wrong token). Sign in again.'));
   el.signinForm.addEventListener('submit', (e) => {
     e.preventDefault();
-    const token = el.tokenInput.value.trim();
-    if (!token) { showSignIn('Enter the admin token.'); return; }
-    signIn(token);
+    if (el.tokenFields.open) {
+      const token = el.tokenInput.value.trim();
+      if (!token) { showSignIn('Enter the admin token.'); return; }
+      signIn(token);
+      return;
+    }
+    const username = el.username.value.trim();
+    if (!username || !el.password.value) { showSignIn('Enter your username and password.'); return; }
+    signInWithAccount(username, el.password.value);
+  });
+  el.tokenFields.addEventListener('toggle', () => {
+    (el.tokenFields.open ? el.tokenInput : el.username).focus();
   });
   el.signOut.addEventListener('click', () => signOut());
   el.rig.addEventListener('change', () => {
@@ -199,8 +255,15 @@ function boot() {
   });
   window.addEventListener('hashchange', route);
   const token = getToken();
-  if (token) signIn(token, { stored: true });
-  else showSignIn();
+  if (token) {
+    el.tokenFields.open = true;
+    signIn(token, { stored: true });
+    return;
+  }
+  // A session cookie from an earlier sign-in (a reload): the server says whose.
+  api('/api/auth/me', { token: '' })
+    .then((me) => (me && me.via === 'session' ? resumeSession(me.csrf_token, me.name) : showSignIn()))
+    .catch(() => showSignIn());
 }
 
 boot();

@@ -3,17 +3,7 @@
 // paths, and the two requests api.js does not make: posting a CSV text body and
 // downloading a file (both with the console's credentials, as api() sends them).
 
-import * as apiModule from './api.js';
-
-const { getToken, ApiError, describeDetail } = apiModule;
-
-/** The headers that authenticate a request made outside api(): api.js's authHeaders when
- *  it has them (admin token or a signed-in session's CSRF token), else the admin token. */
-function authHeaders(method) {
-  if (typeof apiModule.authHeaders === 'function') return apiModule.authHeaders(method);
-  const token = getToken();
-  return token ? { Authorization: `Bearer ${token}` } : {};
-}
+import { ApiError, authHeaders, describeDetail } from './api.js';
 
 // ------------------------------------------------------------ DOM
 

@@ -14,6 +14,7 @@ def open_console(browser, server):
     """The console at tablet size, signed in, its live socket up."""
     page = browser.new_page(viewport={"width": 1024, "height": 768})
     page.goto(f"{server.base_url}/console/")
+    page.click("#token-fields summary")
     page.fill("#admin-token", ADMIN_TOKEN)
     page.click("#sign-in")
     page.wait_for_selector("#live[data-state='live']", timeout=10000)
