@@ -26,6 +26,7 @@ CLOSE_PROTOCOL = 4400
 CLOSE_UNAUTHORIZED = 4401
 CLOSE_HELLO_TIMEOUT = 4408
 CLOSE_RIG_BUSY = 4409
+CLOSE_CONTROL_TAKEN = 4410  # the console took control; the watch must not reconnect
 
 
 class ProtocolError(Exception):

@@ -180,3 +180,35 @@ async def gesture_log(rig: Annotated[Rig, Depends(get_rig)],
     if not 1 <= limit <= 1000:
         raise HTTPException(422, detail="limit: must be 1 to 1000")
     return {"gestures": await state.recent_gestures(rig.name, limit)}
+
+
+# Devices and control --------------------------------------------------------------
+
+@router.get("/devices", dependencies=admin)
+async def list_devices(state: Annotated[AppState, Depends(app_state)]) -> dict:
+    """Paired watches: revoked ones stay listed, marked."""
+    return {"devices": await state.list_devices()}
+
+
+@router.post("/devices/{device_id}/revoke", dependencies=admin)
+async def revoke_device(device_id: int, state: Annotated[AppState, Depends(app_state)]) -> dict:
+    if not await state.revoke_device(device_id):
+        raise HTTPException(404, detail=f"device: no device {device_id}")
+    return {"devices": await state.list_devices()}
+
+
+@router.post("/rigs/{rig}/control", dependencies=admin)
+async def take_control(rig: Annotated[Rig, Depends(get_rig)],
+                       state: Annotated[AppState, Depends(app_state)]) -> dict:
+    """The console takes control: the watch is disconnected (Autonomous, robot stopped)
+    and may not control the rig again until DELETE /api/rigs/{rig}/control."""
+    taken_from = await state.take_control(rig.name)
+    return {"taken_from": taken_from, **rig.state()}
+
+
+@router.delete("/rigs/{rig}/control", dependencies=admin)
+async def allow_control(rig: Annotated[Rig, Depends(get_rig)],
+                        state: Annotated[AppState, Depends(app_state)]) -> dict:
+    """Let the watch the console took control from connect again."""
+    state.allow_control(rig.name)
+    return rig.state()

@@ -9,6 +9,7 @@ thread, so the event loop that runs the rigs never waits on a disk.
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
@@ -17,6 +18,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from server.api.limits import FailureLimiter
 from server.api.pairing import PairingCodes, new_token, token_hash
+from server.api.protocol import CLOSE_CONTROL_TAKEN, CLOSE_UNAUTHORIZED
 from server.config import ServerConfig
 from server.control.rig import GestureRecord, Rig
 from server.sim.course import Course
@@ -36,6 +38,13 @@ class AppState:
     rigs: dict[str, Rig] = field(default_factory=dict)
     pairing: dict[str, PairingCodes] = field(default_factory=dict)
     trial_recorders: dict[str, TrialRecorder] = field(default_factory=dict)  # by rig
+    # The controlling watch of each rig: (device id, a coroutine function that closes
+    # its socket with a code and a reason).
+    watch_connections: dict[str, tuple[int, Callable[[int, str], Awaitable[None]]]] = field(
+        default_factory=dict)
+    # A device the console took control from may not control the rig again until the
+    # console allows it.
+    locked_out: dict[str, int] = field(default_factory=dict)
     courses: dict[str, Course] = field(default_factory=dict)  # the catalogue, by name
     auto_scorers: dict[str, AutoScorer] = field(default_factory=dict)  # by rig
 
@@ -80,6 +89,50 @@ class AppState:
     async def find_device(self, token: str) -> tuple[int, str] | None:
         """(device id, rig) for a valid device token."""
         return await asyncio.to_thread(self._find_device, token)
+
+    def _list_devices(self) -> list[dict]:
+        with self.sessions.begin() as session:
+            rows = session.scalars(select(Device).order_by(Device.id)).all()
+            return [{"id": d.id, "rig": d.rig, "description": d.description,
+                     "created_at": d.created_at.isoformat(),
+                     "last_seen_at": d.last_seen_at.isoformat() if d.last_seen_at else None,
+                     "revoked": d.revoked,
+                     "connected": self.watch_connections.get(d.rig, (None,))[0] == d.id}
+                    for d in rows]
+
+    async def list_devices(self) -> list[dict]:
+        return await asyncio.to_thread(self._list_devices)
+
+    def _revoke_device(self, device_id: int) -> str | None:
+        with self.sessions.begin() as session:
+            device = session.get(Device, device_id)
+            if device is None:
+                return None
+            device.revoked = True
+            return device.rig
+
+    async def revoke_device(self, device_id: int) -> bool:
+        """Revoke a device token; a watch connected with it is disconnected at once."""
+        rig = await asyncio.to_thread(self._revoke_device, device_id)
+        if rig is None:
+            return False
+        connected = self.watch_connections.get(rig)
+        if connected is not None and connected[0] == device_id:
+            await connected[1](CLOSE_UNAUTHORIZED, "token revoked by the console")
+        return True
+
+    async def take_control(self, rig: str) -> int | None:
+        """Disconnect the rig's watch (the rig goes Autonomous and stops) and keep that
+        device out until allow_control; the device id, or None if no watch was on."""
+        connected = self.watch_connections.get(rig)
+        if connected is None:
+            return None
+        self.locked_out[rig] = connected[0]
+        await connected[1](CLOSE_CONTROL_TAKEN, "the console took control of the rig")
+        return connected[0]
+
+    def allow_control(self, rig: str) -> None:
+        self.locked_out.pop(rig, None)
 
     # Gesture log --------------------------------------------------------------------
 

@@ -16,6 +16,7 @@ import time
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from server.api.protocol import (
+    CLOSE_CONTROL_TAKEN,
     CLOSE_HELLO_TIMEOUT,
     CLOSE_PROTOCOL,
     CLOSE_RIG_BUSY,
@@ -90,6 +91,11 @@ async def watch_socket(websocket: WebSocket) -> None:
                                                f"{rig_name!r}, which this server does not "
                                                "run; pair again"), CLOSE_UNAUTHORIZED)
         return
+    if state.locked_out.get(rig_name) == device_id:
+        await refuse(websocket, ProtocolError("control_taken", "the console took control "
+                                               f"of rig {rig_name!r}; ask the experimenter"),
+                      CLOSE_CONTROL_TAKEN)
+        return
     if rig.watch is None:
         await state.load_templates(rig, hello.hand)
     try:
@@ -99,6 +105,17 @@ async def watch_socket(websocket: WebSocket) -> None:
                                                f"{rig_name!r}"), CLOSE_RIG_BUSY)
         return
     log.info("watch %s connected to rig %s (%s)", device_id, rig_name, hello.device)
+
+    async def close(code: int, reason: str) -> None:
+        rig.detach_watch(session)  # the robot stops now, not when the socket is gone
+        try:
+            kind = "control_taken" if code == CLOSE_CONTROL_TAKEN else "unauthorized"
+            await send(ProtocolError(kind, reason).frame())
+            await websocket.close(code, reason)
+        except (RuntimeError, OSError, WebSocketDisconnect):
+            pass
+
+    state.watch_connections[rig.name] = (device_id, close)
     try:
         await send({"type": "welcome", "protocol": PROTOCOL_VERSION, "rig": rig.name,
                     "mode": str(rig.controller.mode)})
@@ -106,6 +123,8 @@ async def watch_socket(websocket: WebSocket) -> None:
     except (WebSocketDisconnect, RuntimeError, OSError):  # the watch went away
         pass
     finally:
+        if state.watch_connections.get(rig.name, (None,))[0] == device_id:
+            del state.watch_connections[rig.name]
         rig.detach_watch(session)
         log.info("watch %s disconnected from rig %s", device_id, rig_name)
 
