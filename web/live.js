@@ -68,7 +68,8 @@ const TEMPLATE = `
             <dd class="keep"><span id="pairing-code" class="code">------</span>
                 <span class="fine" data-role="pairing-expiry"></span></dd>
             <dt>Driver</dt>
-            <dd><span id="driver" data-state="unknown"><span class="dot"></span><span data-role="driver-text">—</span></span></dd>
+            <dd><span id="driver" data-state="unknown"><span class="dot"></span><span data-role="driver-text">—</span></span>
+                <div class="fine" data-role="driver-detail"></div></dd>
             <dt>Pose</dt>
             <dd id="pose"><span>x <b data-role="x">0.00</b> m</span> <span>y <b data-role="y">0.00</b> m</span> <span>θ <b data-role="theta">0.0</b>°</span></dd>
             <dt>Last gesture</dt>
@@ -113,7 +114,7 @@ export class LivePage {
       vMax: q('[data-role="v-max"]'), omegaMax: q('[data-role="omega-max"]'),
       watch: q('#watch'), watchText: q('[data-role="watch-text"]'), watchDevice: q('[data-role="watch-device"]'),
       pairingCode: q('#pairing-code'), pairingExpiry: q('[data-role="pairing-expiry"]'),
-      driver: q('#driver'), driverText: q('[data-role="driver-text"]'),
+      driver: q('#driver'), driverText: q('[data-role="driver-text"]'), driverDetail: q('[data-role="driver-detail"]'),
       pose: q('#pose'), poseX: q('[data-role="x"]'), poseY: q('[data-role="y"]'), poseTheta: q('[data-role="theta"]'),
       lastGesture: q('#last-gesture'), gestureAge: q('[data-role="gesture-age"]'),
       centre: q('[data-act="centre"]'),
@@ -217,6 +218,12 @@ export class LivePage {
     const dstatus = String(driver.status ?? 'unknown');
     this.el.driver.dataset.state = dstatus === 'connected' ? 'ok' : 'warn';
     this.el.driverText.textContent = `${driver.kind ?? '?'} · ${dstatus}`;
+    this.el.driverDetail.textContent = driverDetail(driver);
+    this.el.driverDetail.title = this.el.driverDetail.textContent;
+    const fault = st.fault;
+    if (fault && fault.reason && prev && (!prev.fault || prev.fault.since !== fault.since)) {
+      this.ctx.notify(`Autonomous: ${fault.reason}`, 'error');
+    }
 
     // pose
     const pose = st.pose || {};
@@ -343,6 +350,30 @@ export class LivePage {
 }
 
 // ------------------------------------------------------------ helpers
+
+/** One line under the driver status: why it is not connected, else what the robot reports. */
+function driverDetail(d) {
+  if (d.status !== 'connected') return d.detail ? String(d.detail) : '';
+  const parts = [];
+  const robot = d.robot || {};
+  if (robot.subclass) parts.push(`${robot.name || 'robot'} (${robot.subclass})`);
+  else if (robot.cmd_vel) parts.push(String(robot.cmd_vel));
+  if (d.detail) parts.push(String(d.detail));
+  if (typeof d.battery === 'number') parts.push(`battery ${fmt(d.battery, 1)} V`);
+  if (d.motors_enabled === false) parts.push('motors off');
+  const stall = d.stall || {};
+  const stalled = [stall.left && 'left', stall.right && 'right'].filter(Boolean);
+  if (stalled.length) parts.push(`stalled ${stalled.join(' + ')}`);
+  const bumpers = d.bumpers || {};
+  for (const side of ['front', 'rear']) {
+    if (Array.isArray(bumpers[side]) && bumpers[side].length) parts.push(`${side} bumper ${bumpers[side].join(',')}`);
+  }
+  const last = d.last_command;
+  if (last && typeof last.v === 'number') {
+    parts.push(`last ${last.name ?? 'command'} ${fmt(last.v, 2)} m/s ${fmt(finite(last.omega), 2)} rad/s`);
+  }
+  return parts.join(' · ');
+}
 
 function finite(x) {
   return typeof x === 'number' && Number.isFinite(x) ? x : 0;

@@ -5,7 +5,9 @@ through the SamplePipeline (attitude, gestures) into the Controller; the control
 ticks at the control rate, and at once whenever a fresh batch arrives (so a sample
 reaches the driver within a millisecond instead of waiting for the next tick), and
 sends the command to the driver. State goes to the watch and to consoles at up to
-10 Hz, and at once on every change of mode.
+10 Hz, and at once on every change of mode. A driver that cannot drive its robot (not
+connected yet, or a fault) holds the rig in Autonomous with a zero command, and the
+reason goes to the watch and the consoles.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import contextlib
 import logging
 import time
 from collections.abc import Awaitable, Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from server.control.controller import Controller, ControllerSettings
 from server.control.modes import Mode, Transition
@@ -24,8 +26,9 @@ from server.control.recording import RecordingPlan, RecordingSession
 from server.recognition.spotter import Spotter, SpotterSettings
 from server.recognition.starters import load_starters
 from server.recognition.template import Template
-from server.robots.base import RobotDriver
+from server.robots.base import DriverStatus, RobotDriver
 from server.sensing.clock import DeviceClock
+from server.sim.course_run import CourseRun
 from server.study.recordings import RecordingStore
 
 log = logging.getLogger(__name__)
@@ -95,6 +98,13 @@ class Rig:
         self.template_source = "starters"
         self.recording: RecordingSession | None = None
         self._recording_task: asyncio.Task | None = None
+        self.remote_owner: object | None = None  # the console driving by remote control
+        self.course: CourseRun | None = None  # set up by server/study/auto_scoring.py
+        # The driver as last seen by the loop: its status, why the robot cannot be
+        # driven (None when it can), and the fault that holds the rig in Autonomous.
+        self._driver_seen: str | None = None
+        self.robot_reason: str | None = None
+        self.fault: dict | None = None
 
     def templates_for(self, hand: str) -> list[Template]:
         if self._templates and hand in self._templates:
@@ -141,7 +151,7 @@ class Rig:
 
     def attach_watch(self, send: Sender, hand: str, device: str,
                      device_id: int | None) -> WatchSession:
-        if self.watch is not None:
+        if self.watch is not None or self.remote_owner is not None:
             raise RigBusy(self.name)
         self.controller.settings.wrist.hand = hand
         session = WatchSession(send, hand, device, device_id, DeviceClock(),
@@ -185,7 +195,7 @@ class Rig:
                 transition = self.controller.on_gesture(
                     event.gesture, session.clock.to_server(event.t), now)
                 if transition is not None:
-                    transitions.append((transition, event.score))
+                    transitions.append((self._without_robot(transition), event.score))
         self.controller.on_attitude(session.clock.to_server(newest), pipeline.up,
                                     pipeline.angular_rate, now)
         for transition, score in transitions:
@@ -215,6 +225,40 @@ class Rig:
 
     # Experimenter -------------------------------------------------------------------
 
+    # The remote control ----------------------------------------------------------
+
+    async def claim_remote(self, owner: object) -> None:
+        """A console drives the rig by remote control (the study's baseline): the watch
+        must be off (the caller takes control from it first); Teleoperated, no motion
+        until the dead-man button is held with the stick centred."""
+        if self.remote_owner is not None and self.remote_owner is not owner:
+            raise RigBusy(self.name)
+        if self.watch is not None:
+            raise RigBusy(self.name)
+        if self.recording is not None:
+            raise RecordingRefused("a gesture recording is running on this rig")
+        self.remote_owner = owner
+        self.controller.set_remote_active(True)
+        self._wake.set()
+        self._broadcast_state(force=True)
+
+    async def release_remote(self, owner: object) -> None:
+        if self.remote_owner is not owner:
+            return
+        self.remote_owner = None
+        self.controller.set_remote_active(False)
+        await self.driver.stop()  # now, not at the next tick
+        self._wake.set()
+        self._broadcast_state(force=True)
+
+    def handle_remote(self, owner: object, forward: float, turn: float, held: bool) -> None:
+        """The remote's stick (-1..1 each; turn +1 to the left) and dead-man button."""
+        if self.remote_owner is not owner:
+            return
+        now = time.monotonic()
+        self.controller.on_remote(forward, turn, held, now, now)
+        self._wake.set()
+
     async def request_mode(self, mode: Mode) -> bool:
         if mode is Mode.TELEOPERATED and self.recording is not None:
             return False
@@ -229,7 +273,7 @@ class Rig:
     async def set_estop(self, engaged: bool) -> None:
         self.controller.set_estop(engaged)
         if engaged:
-            await self.driver.stop()  # now, not at the next tick
+            await self.driver.emergency_stop()  # now, not at the next tick
         self._wake.set()
         self._broadcast_state(force=True)
 
@@ -336,16 +380,63 @@ class Rig:
 
     async def _tick(self, now: float, dt: float) -> None:
         was_stale = self.controller.stale
+        driver_changed = self._check_driver()
         command = self.controller.tick(now, dt)
         if command.stop:
             await self.driver.stop()
         elif command.send:
             await self.driver.send(command.v, command.omega, stamp=now)
-        self._broadcast_state(force=self.controller.stale != was_stale)
+        self._broadcast_state(force=self.controller.stale != was_stale or driver_changed)
+
+    # The driver ---------------------------------------------------------------------
+
+    @staticmethod
+    def _reason(status: DriverStatus) -> str | None:
+        """Why the robot cannot be driven, in words for the watch and the console."""
+        if status.ready:
+            return None
+        what = {"connecting": "robot not connected yet", "fault": "robot fault",
+                "disconnected": "robot disconnected"}.get(status.status,
+                                                          f"robot {status.status}")
+        return f"{what}: {status.detail}" if status.detail else what
+
+    def _check_driver(self) -> bool:
+        """Once per tick: a driver that cannot drive the robot puts the rig in Autonomous
+        (the controller then sends the zero) and its reason goes out. True when the
+        status changed."""
+        status = self.driver.status
+        changed = status.status != self._driver_seen
+        self._driver_seen = status.status
+        self.robot_reason = reason = self._reason(status)
+        if status.status == "fault":
+            since = time.time() if self.fault is None or changed else self.fault["since"]
+            self.fault = {"reason": reason, "since": since}
+        else:
+            self.fault = None
+        if reason is not None and self.controller.mode is Mode.TELEOPERATED:
+            self.controller.request_mode(Mode.AUTONOMOUS)
+            log.warning("rig %s: Autonomous and stop: %s", self.name, reason)
+            changed = True
+        return changed
+
+    def _without_robot(self, transition: Transition) -> Transition:
+        """A gesture may not switch to Teleoperated while the robot cannot be driven."""
+        if transition.mode is not Mode.TELEOPERATED or not transition.changed:
+            return transition
+        status = self.driver.status
+        if status.ready:
+            return transition
+        self.controller.request_mode(Mode.AUTONOMOUS)
+        refused = "robot_fault" if status.status == "fault" else "robot_not_connected"
+        return replace(transition, mode=Mode.AUTONOMOUS, changed=False, refused=refused)
 
     # State out ----------------------------------------------------------------------
 
     def state(self) -> dict:
+        driver = self.driver.status
+        fault = None
+        if driver.status == "fault":  # as of now, not of the last tick
+            fault = self.fault or {"reason": self._reason(driver), "since": time.time()}
         pose = self.driver.pose
         v, omega = self.driver.velocity
         status = self.controller.status()
@@ -362,15 +453,21 @@ class Rig:
                       "hand": watch.hand if watch else self.controller.settings.wrist.hand},
             "stale": status["stale"],
             "estop": status["estop"],
+            "input": self.controller.source,
+            "remote": {"held": self.controller.remote_held,
+                       "armed": self.controller.remote_armed}
+            if self.remote_owner is not None else None,
             "armed": status["armed"],
             "arming": status["arming"],
             "wrist": {"roll": round(status["roll"], 4), "pitch": round(status["pitch"], 4)},
-            "driver": self.driver.status.to_json(),
+            "driver": driver.to_json(),
+            "fault": fault,
             "limits": {"v_max": round(self.controller.mapping.max_linear, 4),
                        "omega_max": round(self.controller.mapping.max_angular, 4)},
             "last_gesture": self.last_gesture,
             "templates": {"source": self.template_source, "participant": self.participant},
             "recording": self.recording.progress() if self.recording else None,
+            "course": self.course.summary() if self.course is not None else None,
             "t": time.time(),
         }
 
@@ -385,6 +482,8 @@ class Rig:
             frame = {"type": "state", "mode": state["mode"], "v": state["v"],
                      "omega": state["omega"], "stale": state["stale"],
                      "estop": state["estop"], "armed": state["armed"]}
+            if self.robot_reason:
+                frame["reason"] = self.robot_reason
             self._spawn(self._send_quietly(self.watch.send, frame))
 
     def subscribe(self) -> asyncio.Queue:

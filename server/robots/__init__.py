@@ -1,2 +1,3 @@
-"""Robot drivers: the interface the rig drives, and its implementations (sim for now;
-p2os and rosbridge implement the same interface)."""
+"""Robot drivers: the interface the rig drives (base), and its implementations: `sim`
+(the simulated P3-AT), `p2os` (Pioneer robots and MobileSim/AMRISim over ARCOS; the
+codec in arcos) and `rosbridge` (ROS robots); factory builds one from --robot."""

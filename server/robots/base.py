@@ -6,6 +6,11 @@ reports the robot's pose and its connection status. Every command carries a stam
 driver never acts on one older than its command timeout (a command queued behind a
 stall must not drive the robot later). Drivers must also stop the robot by themselves
 when commands stop arriving (watchdog), whatever the rig does.
+
+Drivers run on the rig's event loop, so nothing here may block it: start() returns
+without waiting for the robot (the status says "connecting"), and send() and stop() only
+hand the newest command to the driver's own I/O. The rig watches `status`: anything but
+"connected" puts it in Autonomous with a zero command.
 """
 
 from __future__ import annotations
@@ -20,11 +25,30 @@ from server.sim.kinematics import Pose
 @dataclass(frozen=True)
 class DriverStatus:
     kind: str
-    status: str  # "connecting" | "connected" | "disconnected" | "error"
+    # "connecting" (not yet connected), "connected", "fault" (the link failed or the
+    # robot reports a condition that stops it: the driver keeps retrying, the detail
+    # says why) or "disconnected" (not started, or closed).
+    status: str
     detail: str = ""
     # Server monotonic time (s) at which the robot last came to a stop, where known:
     # lets a console (and the tests) tell how long stopping took.
     stopped_at: float | None = None
+    target: str | None = None  # what the driver connects to (device, URL)
+    robot: dict | None = None  # the robot's own description, e.g. name and subclass
+    battery: float | None = None  # V
+    stall: dict | None = None  # {"left": bool, "right": bool}
+    bumpers: dict | None = None  # {"front": [segment numbers pressed], "rear": [...]}
+    motors_enabled: bool | None = None
+    stop_button: bool | None = None  # the robot's own STOP button is pressed
+    # The last motion command put on the wire: {"name", "v" (m/s), "omega" (rad/s),
+    # "at" (monotonic s)}.
+    last_command: dict | None = None
+    odometry: dict | None = None  # the robot's reported pose {"x", "y", "theta"}, m, rad
+
+    @property
+    def ready(self) -> bool:
+        """The robot can be driven."""
+        return self.status == "connected"
 
     def to_json(self) -> dict:
         out: dict = {"kind": self.kind, "status": self.status}
@@ -32,6 +56,11 @@ class DriverStatus:
             out["detail"] = self.detail
         if self.stopped_at is not None:
             out["stopped_at"] = round(self.stopped_at, 4)
+        for key in ("target", "robot", "battery", "stall", "bumpers", "motors_enabled",
+                    "stop_button", "last_command", "odometry"):
+            value = getattr(self, key)
+            if value is not None:
+                out[key] = value
         return out
 
 
@@ -71,6 +100,10 @@ class RobotDriver(ABC):
     @abstractmethod
     async def stop(self) -> None:
         """Zero velocity now, overriding deceleration where the robot allows it."""
+
+    async def emergency_stop(self) -> None:
+        """The e-stop: zero now by the strongest means the robot has (default: stop)."""
+        await self.stop()
 
     @property
     @abstractmethod

@@ -3,7 +3,8 @@
 Commands are clamped through the wheel-speed limits (keeping curvature) and executed
 at once; the pose is integrated exactly in fixed steps (default 10 ms), catching up with
 the wall clock. Like the Pioneer's firmware it has a watchdog: with no command for
-`watchdog` seconds it stops by itself.
+`watchdog` seconds it stops by itself. Given a world (server/sim/world.py), each step
+goes through it: walls and pins stop the robot, and the course notes what happens.
 """
 
 from __future__ import annotations
@@ -14,14 +15,17 @@ import time
 
 from server.robots.base import DriverStatus, RobotDriver
 from server.sim.kinematics import P3AT, DiffDriveGeometry, Pose, integrate_pose, limit_to_wheels
+from server.sim.world import World
 
 
 class SimDriver(RobotDriver):
     kind = "sim"
 
     def __init__(self, geometry: DiffDriveGeometry = P3AT, step: float = 0.01,
-                 watchdog: float = 0.5, command_timeout: float = 0.5) -> None:
+                 watchdog: float = 0.5, command_timeout: float = 0.5,
+                 world: World | None = None) -> None:
         super().__init__(command_timeout)
+        self.world = world  # None: open floor
         self.geometry = geometry
         self.step = step
         self.watchdog = watchdog
@@ -75,7 +79,10 @@ class SimDriver(RobotDriver):
 
     def _advance(self, now: float) -> None:
         while self._sim_time + self.step <= now:
-            self._pose = integrate_pose(self._pose, self._v, self._omega, self.step)
+            if self.world is None:
+                self._pose = integrate_pose(self._pose, self._v, self._omega, self.step)
+            else:
+                self._pose = self.world.step(self._pose, self._v, self._omega, self.step)
             self._sim_time += self.step
 
     async def _run(self) -> None:

@@ -1,1 +1,2 @@
-"""2D world of the simulated robot: differential-drive kinematics (courses come later)."""
+"""2D world of the simulated robot: differential-drive kinematics, courses as data files
+(pins, walls, gates, start and goal), collisions and automatic scoring."""

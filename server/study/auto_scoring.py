@@ -1,0 +1,136 @@
+"""Courses on rigs, and the automatic scoring of trials on a simulated one.
+
+install_course() sets a course up on a rig: on the simulated robot its world goes into
+the driver (walls and pins stop the robot) and the course scores itself; on a real robot
+the course is only there to be drawn and trials are scored by hand. reset_course() puts
+the course back to its beginning (pins standing, no gate passed, timer off), and the
+robot on its start pose when it is standing still: a moving robot is never made to jump.
+
+AutoScorer follows a running trial on such a rig: every touched pin goes into the trial
+as it happens (store.update_trial), and at the goal, or when the last target falls, the
+trial is stopped with the course's travel time. Part of the async shell; the scoring
+itself is server/sim/scoring.py.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import Awaitable, Callable
+
+from server.control.rig import Rig
+from server.robots.sim import SimDriver
+from server.sim.course import Course
+from server.sim.course_run import CourseRun
+from server.sim.world import World
+
+log = logging.getLogger(__name__)
+
+POLL_S = 0.05
+
+
+def _standing_still(rig: Rig) -> bool:
+    v, omega = rig.driver.velocity
+    return abs(v) < 1e-9 and abs(omega) < 1e-9
+
+
+def install_course(rig: Rig, course: Course | None) -> bool:
+    """Set the course up on the rig (None: no course); True if the robot was put on the
+    course's start pose."""
+    driver = rig.driver
+    simulated = isinstance(driver, SimDriver)
+    if course is None:
+        if simulated:
+            driver.world = None
+        rig.course = None
+        return False
+    run = CourseRun(course, World(course) if simulated else None)
+    rig.course = run
+    if simulated:
+        driver.world = run.world
+    return reset_course(rig)
+
+
+def reset_course(rig: Rig) -> bool:
+    """The rig's course back to its beginning; True if the robot was put on the start
+    pose (only a simulated robot that stands still is)."""
+    run = rig.course
+    if run is None:
+        return False
+    driver = rig.driver
+    moved = False
+    if isinstance(driver, SimDriver) and _standing_still(rig):
+        driver.reset_pose(run.course.start())
+        moved = True
+    run.reset(driver.pose)
+    return moved
+
+
+PinsWriter = Callable[[int], Awaitable[object]]
+Finisher = Callable[[int | None, float], Awaitable[object]]
+
+
+class AutoScorer:
+    """Writes a course's score into a running trial; ends it at the finish."""
+
+    def __init__(self, run: CourseRun, trial_id: int, write_pins: PinsWriter,
+                 finish: Finisher, poll: float = POLL_S) -> None:
+        self.run = run
+        self.trial_id = trial_id
+        self.write_pins = write_pins
+        self.finish = finish
+        self.poll = poll
+        self._task: asyncio.Task | None = None
+
+    def start(self) -> None:
+        self._task = asyncio.create_task(self._follow(), name=f"auto-score-{self.trial_id}")
+
+    async def _follow(self) -> None:
+        written = 0  # a trial starts with no pins
+        while True:
+            current = self.run.score()
+            if current is None:
+                return
+            pins = current.pins_touched
+            if pins is not None and pins != written:
+                try:
+                    await self.write_pins(pins)
+                    written = pins
+                except Exception:  # retried at the next poll; the trial goes on
+                    log.exception("trial %s: could not save the pin count", self.trial_id)
+            if current.finished:
+                try:
+                    await self.finish(pins, current.travel_time_s)
+                except Exception:  # e.g. the experimenter stopped it a moment before
+                    log.warning("trial %s: not stopped at the finish", self.trial_id,
+                                exc_info=True)
+                return
+            await asyncio.sleep(self.poll)
+
+    async def stop(self) -> None:
+        """Stop following (the trial ended). Safe from within the finish itself."""
+        task, self._task = self._task, None
+        if task is None or task is asyncio.current_task():
+            return
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+
+
+def start_auto_scoring(rig: Rig, trial: dict, write_pins: PinsWriter,
+                       finish: Finisher) -> AutoScorer | None:
+    """For a trial that just started on the rig: reset the course and follow it, when the
+    rig scores automatically (simulated, with the trial's course set up). None otherwise:
+    the trial is scored by hand."""
+    run = rig.course
+    if run is None or not run.automatic:
+        return None
+    if trial.get("course") != run.course.name:
+        log.warning("trial %s is on course %r but rig %s has %r set up: scored by hand",
+                    trial.get("id"), trial.get("course"), rig.name, run.course.name)
+        return None
+    reset_course(rig)
+    scorer = AutoScorer(run, trial["id"], write_pins, finish)
+    scorer.start()
+    return scorer
