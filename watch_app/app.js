@@ -347,7 +347,7 @@
     app.pending.length = 0;
     app.serverStale = false;
     if (was) releaseWakeLock();
-    ['motion', 'nulls', 'link'].forEach(function (k) { messages.delete(k); });
+    ['motion', 'nulls', 'link', 'robot'].forEach(function (k) { messages.delete(k); });
     renderMessage();
     setConn('offline');
   }
@@ -514,6 +514,13 @@
         '. Update the watch app.', HIGH);
       return;
     }
+    if (code === 4410) {
+      // The console took control: retrying would only be refused, so wait here.
+      stop();
+      setNotice('link', 'The experimenter took control of the robot. Press Start when ' +
+        'they hand it back.', HIGH);
+      return;
+    }
     if (code === 4409) {
       setNotice('link', 'Another watch controls this robot. Retrying every 10 s.', HIGH);
       scheduleRetry(BUSY_RETRY_MS);
@@ -602,7 +609,17 @@
     app.serverStale = msg.stale === true;
     app.estop = msg.estop === true;
     app.lastStateAt = now();
+    showRobotReason(msg.reason);
     render();
+  }
+
+  // Why the robot cannot be driven (link lost, robot fault, not connected yet), as the
+  // server says it; shown until a state frame comes without one.
+  function showRobotReason(reason) {
+    const text = typeof reason === 'string' && reason
+      ? reason.charAt(0).toUpperCase() + reason.slice(1) : null;
+    const shown = messages.get('robot');
+    if ((shown ? shown.text : null) !== text) setNotice('robot', text, HIGH);
   }
 
   function ping() {
@@ -667,6 +684,7 @@
         screen: app.screen, streaming: app.streaming, conn: app.conn, welcomed: app.welcomed,
         rig: app.rig, hand: app.hand, mode: app.mode, v: app.v, omega: app.omega,
         stale: !ui.stale.hidden, estop: app.estop, seq: app.seq, pending: app.pending.length, rtt: app.rtt,
+        robot: messages.has('robot') ? messages.get('robot').text : null,
       };
     },
     stats: stats,

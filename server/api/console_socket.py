@@ -1,4 +1,8 @@
-"""The console's WebSocket, /ws/console/{rig}: live state of a rig at up to 10 Hz.
+"""The console's WebSocket, /ws/console/{rig}: live state of a rig at up to 10 Hz, and
+the remote control (the study's baseline): {"type": "remote_claim"} takes the rig from
+its watch, then {"type": "remote", "forward", "turn", "held"} frames drive it while the
+dead-man button is held, until {"type": "remote_release"} or the socket closes (the
+robot stops, and the watch may come back).
 
 Browsers cannot set headers on a WebSocket, so the admin token comes in the first
 frame, {"type": "hello", "token": "..."}; a signed-in console sends {"type": "hello"}
@@ -14,10 +18,17 @@ import contextlib
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from server.api.auth import SESSION_COOKIE, is_admin_token, same_origin, session_of
-from server.api.protocol import CLOSE_PROTOCOL, CLOSE_UNAUTHORIZED, ProtocolError, parse_frame
+from server.api.protocol import (
+    CLOSE_PROTOCOL,
+    CLOSE_UNAUTHORIZED,
+    ProtocolError,
+    parse_frame,
+    parse_remote,
+)
 from server.api.socket_io import receive_text, refuse
 from server.api.state import AppState
-from server.api.watch_socket import HELLO_TIMEOUT
+from server.api.watch_socket import HELLO_TIMEOUT, RATE_BURST, RATE_LIMIT, TokenBucket
+from server.control.rig import RecordingRefused, Rig, RigBusy
 
 router = APIRouter()
 CLOSE_NO_SUCH_RIG = 4404
@@ -46,14 +57,21 @@ async def console_socket(websocket: WebSocket, rig_name: str) -> None:
                                                "or not signed in"), CLOSE_UNAUTHORIZED)
         return
     queue = rig.subscribe()
-    reader = asyncio.create_task(_drain(websocket))
+    lock = asyncio.Lock()
+
+    async def send(frame: dict) -> None:
+        async with lock:
+            await websocket.send_json(frame)
+
+    owner = object()  # this connection, as the remote control's owner
+    reader = asyncio.create_task(_read(websocket, send, state, rig, owner))
     try:
-        await websocket.send_json({"type": "state", **rig.state()})
+        await send({"type": "state", **rig.state()})
         while not reader.done():
             getter = asyncio.create_task(queue.get())
             done, _ = await asyncio.wait({getter, reader}, return_when=asyncio.FIRST_COMPLETED)
             if getter in done:
-                await websocket.send_json(getter.result())
+                await send(getter.result())
             else:
                 getter.cancel()
     except (WebSocketDisconnect, RuntimeError, OSError):  # the console went away
@@ -63,6 +81,9 @@ async def console_socket(websocket: WebSocket, rig_name: str) -> None:
         reader.cancel()
         with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect):
             await reader
+        if rig.remote_owner is owner:  # the remote's console went away: stop
+            await rig.release_remote(owner)
+            state.allow_control(rig.name)
 
 
 async def _authorized(state: AppState, websocket: WebSocket, hello: dict) -> bool:
@@ -75,8 +96,48 @@ async def _authorized(state: AppState, websocket: WebSocket, hello: dict) -> boo
     return await session_of(state, websocket.cookies.get(SESSION_COOKIE)) is not None
 
 
-async def _drain(websocket: WebSocket) -> None:
-    """Read (and ignore) what the console sends, to notice when it goes away."""
+async def _read(websocket: WebSocket, send, state: AppState, rig: Rig,  # noqa: ANN001
+                owner: object) -> None:
+    """What the console sends: remote-control frames; anything else is answered with an
+    error frame and moves nothing."""
+    bucket = TokenBucket(RATE_LIMIT, RATE_BURST)
     with contextlib.suppress(WebSocketDisconnect):
         while True:
-            await receive_text(websocket)
+            raw = await receive_text(websocket)
+            try:
+                if not bucket.take():
+                    raise ProtocolError("rate_limited", f"more than {RATE_LIMIT:.0f} frames "
+                                                        "per second; frame dropped")
+                message = parse_frame(raw)
+                kind = message["type"]
+                if kind == "remote":
+                    if rig.remote_owner is not owner:
+                        raise ProtocolError("invalid_message", "remote: claim the rig first "
+                                            '({"type": "remote_claim"})')
+                    remote = parse_remote(message)
+                    rig.handle_remote(owner, remote.forward, remote.turn, remote.held)
+                elif kind == "remote_claim":
+                    await _claim(state, rig, owner)
+                    await send({"type": "remote", "claimed": True})
+                elif kind == "remote_release":
+                    await rig.release_remote(owner)
+                    state.allow_control(rig.name)
+                    await send({"type": "remote", "claimed": False})
+                else:
+                    raise ProtocolError("invalid_message", f"type: unknown message type "
+                                                           f"{kind!r}")
+            except ProtocolError as error:
+                await send(error.frame())
+
+
+async def _claim(state: AppState, rig: Rig, owner: object) -> None:
+    if rig.remote_owner is not None and rig.remote_owner is not owner:
+        raise ProtocolError("rig_busy", "another console drives this rig by remote control")
+    if rig.recording is not None:
+        raise ProtocolError("rig_busy", "a gesture recording is running on this rig")
+    await state.take_control(rig.name)  # the watch is disconnected and kept out
+    try:
+        await rig.claim_remote(owner)
+    except (RigBusy, RecordingRefused) as exc:
+        state.allow_control(rig.name)
+        raise ProtocolError("rig_busy", f"remote: {exc}") from None

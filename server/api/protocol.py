@@ -165,3 +165,25 @@ def parse_ping(message: dict) -> Ping:
     if not _is_number(t) or not _is_finite(t):
         raise ProtocolError("invalid_message", "t: missing or not a finite number")
     return Ping(float(t))
+
+
+@dataclass(frozen=True)
+class RemoteInput:
+    forward: float  # -1..1
+    turn: float  # -1..1, +1 to the left
+    held: bool  # the dead-man button
+
+
+def parse_remote(message: dict) -> RemoteInput:
+    """A console's remote-control frame: {"type": "remote", "forward", "turn", "held"}."""
+    values = {}
+    for name in ("forward", "turn"):
+        value = message.get(name)
+        if not _is_number(value) or not _is_finite(value) or not -1.0 <= value <= 1.0:
+            raise ProtocolError("invalid_message", f"{name}: missing or not a number in "
+                                                   "-1..1")
+        values[name] = float(value)
+    held = message.get("held")
+    if not isinstance(held, bool):
+        raise ProtocolError("invalid_message", "held: missing or not true/false")
+    return RemoteInput(values["forward"], values["turn"], held)

@@ -130,6 +130,9 @@ async def pairing_code(rig: Annotated[Rig, Depends(get_rig)],
 @router.post("/rigs/{rig}/mode", dependencies=admin)
 async def set_mode(body: ModeRequest, rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     mode = Mode(body.mode)
+    if mode is Mode.TELEOPERATED and not rig.driver.status.ready:
+        raise HTTPException(409, detail=f"mode: cannot switch to {mode}: "
+                                        f"{rig.robot_reason or 'the robot is not connected'}")
     if not await rig.request_mode(mode):
         reason = ("the e-stop is engaged" if rig.controller.modes.estop
                   else "no watch is connected")

@@ -1,7 +1,10 @@
 """The rig's controller: one control tick from the latest attitude, gestures and safety.
 
 Plain synchronous code: the rig loop feeds it attitudes, gestures, connection changes
-and the experimenter's requests, and asks it for a Command once per tick. A Command
+and the experimenter's requests, and asks it for a Command once per tick. The input is
+the watch, or the remote control (the study's baseline): the remote's stick goes through
+the same limits, acceleration limits and dead man; it drives only while its dead-man
+button is held, and only after the stick was centred when the button was pressed. A Command
 says what to send: stream (v, omega) while Teleoperated; one explicit stop when motion
 must end (mode change, dead man, e-stop, disconnect); nothing otherwise, so idle zeros
 never block another command source.
@@ -12,7 +15,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from server.control.mapping import AccelerationLimiter, MappingSettings, VelocityMapping
+from server.control.mapping import (
+    AccelerationLimiter,
+    MappingSettings,
+    VelocityMapping,
+    stick_centred,
+)
 from server.control.modes import Mode, ModeMachine, Transition
 from server.control.safety import Arming, DeadMan, Interlock, SafetySettings
 from server.sensing.wrist import WristAngles, WristSettings
@@ -54,6 +62,10 @@ class Controller:
         self.roll = 0.0
         self.pitch = 0.0
         self.watch_connected = False
+        self.source = "watch"  # or "remote"
+        self.remote_held = False
+        self.remote_armed = False
+        self.remote_axes = (0.0, 0.0)  # (forward, turn), -1..1
         self._stop_pending = False
         self._stale = False
 
@@ -101,7 +113,7 @@ class Controller:
 
     def request_mode(self, mode: Mode) -> bool:
         before = self.modes.mode
-        if mode is Mode.TELEOPERATED and not self.watch_connected:
+        if mode is Mode.TELEOPERATED and not (self.watch_connected or self.source == "remote"):
             return False
         ok = self.modes.request(mode)
         self._after_mode_change(before)
@@ -114,9 +126,41 @@ class Controller:
             self._stop_pending = True
         self._after_mode_change(before)
 
+    def set_remote_active(self, active: bool) -> None:
+        """The remote control takes over (Teleoperated, not moving until its button is
+        held with the stick centred) or gives back (Autonomous and stop)."""
+        before = self.modes.mode
+        self.source = "remote" if active else "watch"
+        self.remote_held = self.remote_armed = False
+        self.remote_axes = (0.0, 0.0)
+        self.dead_man.reset()
+        self._stop_pending = True
+        if active:
+            self.modes.request(Mode.TELEOPERATED)
+        else:
+            self.modes.request(Mode.AUTONOMOUS)
+        self._after_mode_change(before)
+
+    def on_remote(self, forward: float, turn: float, held: bool, sample_time: float,
+                  now: float) -> None:
+        """The remote's latest stick and dead-man button, stamped when received."""
+        if self.source != "remote" or not self.dead_man.is_fresh(sample_time, now):
+            return
+        if held and not self.remote_held:
+            self.remote_armed = stick_centred(forward, turn)
+        elif held and not self.remote_armed and stick_centred(forward, turn):
+            self.remote_armed = True
+        if held:
+            self.dead_man.feed(sample_time)
+            self.remote_axes = (forward, turn)
+        elif self.remote_held:
+            self._stop_pending = True  # released: stop now
+            self.remote_axes = (0.0, 0.0)
+        self.remote_held = held
+
     def set_watch_connected(self, connected: bool) -> None:
         self.watch_connected = connected
-        if not connected:
+        if not connected and self.source == "watch":
             before = self.modes.mode
             self.modes.request(Mode.AUTONOMOUS)
             self.dead_man.reset()
@@ -141,6 +185,8 @@ class Controller:
         return self._stale
 
     def tick(self, now: float, dt: float) -> Command:
+        if self.source == "remote":
+            return self._drive_remote(now, dt)
         stale = self.dead_man.stale(now) and (self.watch_connected
                                               or self.modes.mode is Mode.TELEOPERATED)
         self._stale = stale
@@ -155,6 +201,22 @@ class Controller:
         else:
             command = self._teleoperate(now, dt)
         return command
+
+    def _drive_remote(self, now: float, dt: float) -> Command:
+        self.roll = self.pitch = 0.0
+        self._stale = self.remote_held and self.dead_man.stale(now)
+        if self.modes.mode is not Mode.TELEOPERATED or not self.remote_held or self._stale:
+            if self._stale:  # frames stopped while held: stop, and re-arm at centre
+                self.remote_held = self.remote_armed = False
+                self._stop_pending = True
+            return self._stop_or_idle()
+        self._stop_pending = False
+        if not self.remote_armed:
+            self.limiter.reset()
+            return Command(0.0, 0.0, True, False)
+        v, omega = self.mapping.remote(*self.remote_axes)
+        v, omega = self.limiter.step(v, omega, dt)
+        return Command(v, omega, True, False)
 
     def _stop_or_idle(self) -> Command:
         self.limiter.reset()

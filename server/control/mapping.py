@@ -1,5 +1,6 @@
 """Wrist angles to body velocities: v = K_r roll, omega = K_p pitch, with a dead band,
-saturation and acceleration limits.
+saturation and acceleration limits; and the remote control's stick to the same
+velocities, within the same limits.
 
 K_r is chosen so that the largest comfortable wrist roll (max_roll, default 50 degrees)
 gives the robot's maximum linear velocity, and likewise K_p for pitch and the maximum
@@ -63,6 +64,19 @@ class VelocityMapping:
     def near_neutral(self, roll: float, pitch: float) -> bool:
         band = self.settings.dead_band
         return abs(roll) <= band and abs(pitch) <= band
+
+    def remote(self, forward: float, turn: float) -> tuple[float, float]:
+        """A stick's deflections (-1..1; turn +1 is to the left, counter-clockwise) to
+        (v, omega): full deflection gives the same maximum speeds as a full wrist angle."""
+        return (self.max_linear * dead_band_scale(forward, REMOTE_DEAD_BAND, 1.0),
+                self.max_angular * dead_band_scale(turn, REMOTE_DEAD_BAND, 1.0))
+
+
+REMOTE_DEAD_BAND = 0.08  # of full stick deflection: a gamepad stick at rest is not at 0
+
+
+def stick_centred(forward: float, turn: float) -> bool:
+    return abs(forward) <= REMOTE_DEAD_BAND and abs(turn) <= REMOTE_DEAD_BAND
 
 
 class AccelerationLimiter:
