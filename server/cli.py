@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import logging
 import sys
 import zipfile
 from pathlib import Path
 from urllib.parse import urlparse
 
-from server.config import ServerConfig, default_data_dir, env
+from server.config import ServerConfig, default_data_dir, env, rig_specs
 
 
 def _serve_parser(sub: argparse._SubParsersAction) -> None:
@@ -23,8 +22,10 @@ def _serve_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cert", type=Path, default=env("CERT"),
                    help="certificate file (e.g. made with mkcert)")
     p.add_argument("--key", type=Path, default=env("KEY"), help="its private key")
-    p.add_argument("--robot", default=env("ROBOT", "sim"),
-                   help="sim | p2os:<serial device or socket://host:port> | rosbridge:<ws url>")
+    p.add_argument("--robot", action="append",
+                   default=[r for r in (env("ROBOT") or "").split(",") if r],
+                   help="sim | p2os:<serial device or socket://host:port> | rosbridge:<ws "
+                        "url>; repeat for several rigs, optionally named: NAME=SPEC")
     p.add_argument("--course", default=env("COURSE"),
                    help="set this course up on the rig (built-in: slalom, targets, building; "
                         "a lab's own in <data-dir>/courses/NAME.json)")
@@ -42,6 +43,9 @@ def _serve_parser(sub: argparse._SubParsersAction) -> None:
                    default=[o for o in (env("CORS_ORIGINS") or "").split(",") if o],
                    help="allow this origin to call the API from a browser (repeatable; "
                         "closed by default), e.g. a packaged Tizen app's origin")
+    p.add_argument("--log-format", choices=("text", "json"),
+                   default=env("LOG_FORMAT", "text"),
+                   help="json: one JSON object per log line, for a log collector")
     p.add_argument("--no-qr", action="store_true", help="do not print the QR code")
 
 
@@ -140,13 +144,16 @@ def serve(args: argparse.Namespace) -> int:
     from server.api.app import RobotFirstServer, create_app
     from server.api.pairing import new_code
     from server.api.tls import ensure_self_signed, lan_address
+    from server.logs import configure
     from server.robots.factory import make_driver
     from server.sim.course import CourseError, load_courses
     from server.study.db import upgrade
 
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    configure(args.log_format)
     try:
-        make_driver(args.robot)
+        robots = rig_specs(args.robot)
+        for _, spec in robots:
+            make_driver(spec)
     except ValueError as exc:
         print(f"wristpilot: {exc}", file=sys.stderr)
         return 2
@@ -165,7 +172,7 @@ def serve(args: argparse.Namespace) -> int:
         return 2
     args.data_dir.mkdir(parents=True, exist_ok=True)
     config = ServerConfig(host=args.host, port=args.port, http=args.http, cert=args.cert,
-                          key=args.key, robot=args.robot, course=args.course,
+                          key=args.key, robots=robots, course=args.course,
                           data_dir=args.data_dir, database_url=_database_url(args),
                           max_roll_deg=args.max_roll, max_pitch_deg=args.max_pitch,
                           dead_band_deg=args.dead_band, dead_man_timeout=args.dead_man,
@@ -195,11 +202,19 @@ def serve(args: argparse.Namespace) -> int:
     print(f"  watch page:   {watch_url}")
     print(f"  console:      {base}/console/")
     print(f"  admin token:  {config.admin_token}")
-    print(f"  pairing code: {config.pairing_code}")
-    print(f"  robot:        {args.robot}")
+    if len(robots) == 1:
+        print(f"  pairing code: {config.pairing_code}")
+        print(f"  robot:        {robots[0][1]}")
+    else:
+        print(f"  pairing code: {config.pairing_code} (rig {robots[0][0]}; each rig has its "
+              "own, on the console)")
+        for name, spec in robots:
+            print(f"  rig {name}: {spec}")
     if args.course:
-        scoring = ("walls, pins and automatic scoring" if args.robot == "sim"
-                   else "drawn only; score the trials by hand")
+        simulated = all(spec == "sim" for _, spec in robots)
+        scoring = ("walls, pins and automatic scoring" if simulated
+                   else "automatic on simulated rigs; drawn only on real robots, score "
+                        "their trials by hand")
         print(f"  course:       {args.course} ({scoring})")
     if args.http and not loopback:
         print("  note: over plain HTTP a phone or watch gets no motion sensors; "
@@ -217,6 +232,7 @@ def serve(args: argparse.Namespace) -> int:
     # stopped by then (RobotFirstServer), and the rest is cleanup.
     server = RobotFirstServer(uvicorn.Config(app, host=args.host, port=args.port,
                                              ws_max_size=1 << 20, log_level="info",
+                                             log_config=None,
                                              timeout_graceful_shutdown=3, **ssl), app)
     # uvicorn re-raises the captured Ctrl-C once it has shut down cleanly.
     with contextlib.suppress(KeyboardInterrupt):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +19,32 @@ def env(name: str, default: str | None = None) -> str | None:
     return os.environ.get(f"WRISTPILOT_{name}", default)
 
 
+RIG_NAME = re.compile(r"^[a-z0-9][a-z0-9_\-]{0,31}$")
+
+
+def rig_specs(values: list[str]) -> tuple[tuple[str, str], ...]:
+    """--robot values, each SPEC or NAME=SPEC, to (name, spec) pairs. Unnamed rigs are
+    called sim (the simulator) or robot, then sim-2, robot-2, ... when repeated."""
+    out: list[tuple[str, str]] = []
+    for value in values or ["sim"]:
+        name, sep, spec = value.partition("=")
+        if not sep or ":" in name or "/" in name:  # no name given (a URL may hold "=")
+            name, spec = "", value
+        elif not RIG_NAME.match(name):
+            raise ValueError(f"--robot {value}: rig name {name!r} must be lower-case "
+                             "letters, digits, - or _, up to 32 characters")
+        if not name:
+            base = "sim" if spec == "sim" else "robot"
+            name, n = base, 1
+            while name in (taken for taken, _ in out):
+                n += 1
+                name = f"{base}-{n}"
+        if name in (taken for taken, _ in out):
+            raise ValueError(f"--robot {value}: rig {name!r} is named twice")
+        out.append((name, spec))
+    return tuple(out)
+
+
 def default_data_dir() -> Path:
     return Path(env("DATA_DIR") or Path.cwd() / "data")
 
@@ -29,7 +56,8 @@ class ServerConfig:
     http: bool = False
     cert: Path | None = None
     key: Path | None = None
-    robot: str = "sim"
+    # (rig name, driver spec) of every rig, e.g. (("sim", "sim"),); see rig_specs().
+    robots: tuple[tuple[str, str], ...] = (("sim", "sim"),)
     course: str | None = None
     data_dir: Path = field(default_factory=default_data_dir)
     database_url: str | None = None

@@ -25,6 +25,7 @@ from server.api import (
     templates,
     watch_socket,
 )
+from server.api.http_guard import HttpGuard
 from server.api.pairing import PairingCodes
 from server.api.state import AppState
 from server.config import ServerConfig
@@ -75,17 +76,21 @@ def create_app(config: ServerConfig) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):  # noqa: ANN202
-        rig = Rig("sim" if config.robot == "sim" else "robot", make_driver(config.robot),
-                  control_rate=config.control_rate, settings=config.controller_settings(),
-                  on_gesture=state.log_gesture, recordings=state.recordings)
-        state.rigs[rig.name] = rig
-        courses.setup_courses(state, rig)
-        state.pairing[rig.name] = PairingCodes(config.pairing_ttl, config.pairing_code)
+        for index, (name, spec) in enumerate(config.robots):
+            rig = Rig(name, make_driver(spec), control_rate=config.control_rate,
+                      settings=config.controller_settings(), on_gesture=state.log_gesture,
+                      recordings=state.recordings, metrics=state.metrics)
+            state.rigs[rig.name] = rig
+            courses.setup_courses(state, rig)
+            # The first rig may start with a given code (automation); the others draw one.
+            state.pairing[rig.name] = PairingCodes(
+                config.pairing_ttl, config.pairing_code if index == 0 else None)
         interrupted = await asyncio.to_thread(state.study.recover_interrupted)
         if interrupted:
             log.warning("trials %s were running when the server last stopped: marked "
                         "interrupted", interrupted)
-        await rig.start()
+        for rig in state.rigs.values():
+            await rig.start()
         try:
             yield
         finally:
@@ -99,6 +104,7 @@ def create_app(config: ServerConfig) -> FastAPI:
     app = FastAPI(title="WristPilot", version=__version__, lifespan=lifespan,
                   docs_url=None, redoc_url=None)
     app.state.wristpilot = state
+    app.add_middleware(HttpGuard, metrics=state.metrics)
     # CORS is closed unless origins are named (--cors-origin): the console and the watch
     # page are served from here. A packaged Tizen app runs from its own origin; name it.
     if config.cors_origins:

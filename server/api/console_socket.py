@@ -32,6 +32,7 @@ from server.control.rig import RecordingRefused, Rig, RigBusy
 
 router = APIRouter()
 CLOSE_NO_SUCH_RIG = 4404
+CONSOLE_TYPES = frozenset({"remote", "remote_claim", "remote_release"})
 
 
 @router.websocket("/ws/console/{rig_name}")
@@ -57,6 +58,7 @@ async def console_socket(websocket: WebSocket, rig_name: str) -> None:
                                                "or not signed in"), CLOSE_UNAUTHORIZED)
         return
     queue = rig.subscribe()
+    state.metrics.consoles.inc()
     lock = asyncio.Lock()
 
     async def send(frame: dict) -> None:
@@ -77,6 +79,7 @@ async def console_socket(websocket: WebSocket, rig_name: str) -> None:
     except (WebSocketDisconnect, RuntimeError, OSError):  # the console went away
         pass
     finally:
+        state.metrics.consoles.dec()
         rig.unsubscribe(queue)
         reader.cancel()
         with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect):
@@ -110,6 +113,8 @@ async def _read(websocket: WebSocket, send, state: AppState, rig: Rig,  # noqa: 
                                                         "per second; frame dropped")
                 message = parse_frame(raw)
                 kind = message["type"]
+                state.metrics.messages.labels(
+                    socket="console", type=kind if kind in CONSOLE_TYPES else "other").inc()
                 if kind == "remote":
                     if rig.remote_owner is not owner:
                         raise ProtocolError("invalid_message", "remote: claim the rig first "
@@ -127,6 +132,7 @@ async def _read(websocket: WebSocket, send, state: AppState, rig: Rig,  # noqa: 
                     raise ProtocolError("invalid_message", f"type: unknown message type "
                                                            f"{kind!r}")
             except ProtocolError as error:
+                state.metrics.error(error.code)
                 await send(error.frame())
 
 

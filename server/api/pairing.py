@@ -58,6 +58,10 @@ class PairingCodes:
     def rate_limited(self, client: str) -> bool:
         return self.limiter.blocked(client) > 0
 
+    def matches(self, code: str) -> bool:
+        """Whether code is the current one (nothing is used up or counted)."""
+        return secrets.compare_digest(code.encode(), self.peek().code.encode())
+
     def redeem(self, code: str, client: str) -> bool:
         """True if code is the current one (which is then used up)."""
         current = self.peek()

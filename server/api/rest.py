@@ -7,7 +7,8 @@ import time
 from dataclasses import replace
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi import APIRouter, Depends, HTTPException, Request, Response
+from prometheus_client import CONTENT_TYPE_LATEST
 from pydantic import BaseModel, Field
 
 from server import __version__
@@ -97,17 +98,21 @@ def health() -> dict:
 @router.post("/pair", response_model=PairResponse)
 async def pair(body: PairRequest, request: Request,
                state: Annotated[AppState, Depends(app_state)]) -> PairResponse:
+    """A code pairs the watch with the rig it was shown for (each rig has its own)."""
     client = request.client.host if request.client else "unknown"
-    rig_name = body.rig or next(iter(state.rigs))
-    if rig_name not in state.pairing:
-        raise HTTPException(404, detail=f"rig: no rig called {rig_name!r}")
-    codes = state.pairing[rig_name]
-    if codes.rate_limited(client):
+    if body.rig is not None and body.rig not in state.pairing:
+        raise HTTPException(404, detail=f"rig: no rig called {body.rig!r}")
+    names = [body.rig] if body.rig is not None else list(state.pairing)
+    if any(state.pairing[name].rate_limited(client) for name in names):
         raise HTTPException(429, detail="code: too many wrong codes; wait a minute")
-    if not codes.redeem(body.code, client):
-        raise HTTPException(401, detail="code: wrong or expired pairing code")
-    token = await state.create_device(rig_name, body.device)
-    return PairResponse(token=token, rig=rig_name)
+    for name in names:
+        if state.pairing[name].matches(body.code):
+            state.pairing[name].redeem(body.code, client)
+            token = await state.create_device(name, body.device)
+            return PairResponse(token=token, rig=name)
+    for name in names:  # a wrong code counts against every rig it could have been for
+        state.pairing[name].redeem(body.code, client)
+    raise HTTPException(401, detail="code: wrong or expired pairing code")
 
 
 @router.get("/rigs", dependencies=admin)
@@ -215,3 +220,9 @@ async def allow_control(rig: Annotated[Rig, Depends(get_rig)],
     """Let the watch the console took control from connect again."""
     state.allow_control(rig.name)
     return rig.state()
+
+
+@router.get("/metrics", dependencies=admin, include_in_schema=False)
+async def metrics(state: Annotated[AppState, Depends(app_state)]) -> Response:
+    """Prometheus text format (scrape with the admin token as a bearer token)."""
+    return Response(state.metrics.render(), media_type=CONTENT_TYPE_LATEST)

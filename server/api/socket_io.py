@@ -17,6 +17,8 @@ async def receive_text(websocket: WebSocket) -> str | bytes:
 
 
 async def refuse(websocket: WebSocket, error: ProtocolError, close_code: int) -> None:
+    """Answer with the error frame, then close with the code; counted in the metrics."""
+    websocket.app.state.wristpilot.metrics.error(error.code)
     with contextlib.suppress(Exception):
         await websocket.send_json(error.frame())
         await websocket.close(close_code, error.code)

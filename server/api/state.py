@@ -21,6 +21,7 @@ from server.api.pairing import PairingCodes, new_token, token_hash
 from server.api.protocol import CLOSE_CONTROL_TAKEN, CLOSE_UNAUTHORIZED
 from server.config import ServerConfig
 from server.control.rig import GestureRecord, Rig
+from server.metrics import Metrics
 from server.sim.course import Course
 from server.study.accounts import AccountStore
 from server.study.auto_scoring import AutoScorer, start_auto_scoring
@@ -38,6 +39,7 @@ class AppState:
     rigs: dict[str, Rig] = field(default_factory=dict)
     pairing: dict[str, PairingCodes] = field(default_factory=dict)
     trial_recorders: dict[str, TrialRecorder] = field(default_factory=dict)  # by rig
+    metrics: Metrics = field(default_factory=Metrics)
     # The controlling watch of each rig: (device id, a coroutine function that closes
     # its socket with a code and a reason).
     watch_connections: dict[str, tuple[int, Callable[[int, str], Awaitable[None]]]] = field(

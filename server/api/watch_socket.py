@@ -36,6 +36,7 @@ log = logging.getLogger(__name__)
 router = APIRouter()
 
 HELLO_TIMEOUT = 10.0
+KNOWN_TYPES = frozenset({"imu", "ping", "hello"})
 RATE_LIMIT = 100.0  # frames per second, sustained; the watch sends about 25
 RATE_BURST = 200.0
 
@@ -116,6 +117,8 @@ async def watch_socket(websocket: WebSocket) -> None:
             pass
 
     state.watch_connections[rig.name] = (device_id, close)
+    watches = state.metrics.watches.labels(rig=rig.name)
+    watches.inc()
     try:
         await send({"type": "welcome", "protocol": PROTOCOL_VERSION, "rig": rig.name,
                     "mode": str(rig.controller.mode)})
@@ -123,6 +126,7 @@ async def watch_socket(websocket: WebSocket) -> None:
     except (WebSocketDisconnect, RuntimeError, OSError):  # the watch went away
         pass
     finally:
+        watches.dec()
         if state.watch_connections.get(rig.name, (None,))[0] == device_id:
             del state.watch_connections[rig.name]
         rig.detach_watch(session)
@@ -132,6 +136,7 @@ async def watch_socket(websocket: WebSocket) -> None:
 async def _serve(websocket: WebSocket, send, rig, session) -> None:  # noqa: ANN001
     bucket = TokenBucket(RATE_LIMIT, RATE_BURST)
     last_t_ms = float("-inf")
+    metrics = rig.metrics
     while True:
         raw = await receive_text(websocket)
         try:
@@ -140,6 +145,8 @@ async def _serve(websocket: WebSocket, send, rig, session) -> None:  # noqa: ANN
                                                     "second; frame dropped")
             message = parse_frame(raw)
             kind = message["type"]
+            metrics.messages.labels(socket="watch", type=kind if kind in KNOWN_TYPES
+                                    else "other").inc()
             if kind == "imu":
                 imu = parse_imu(message, session.last_seq, last_t_ms)
                 last_t_ms = imu.rows[-1][0]
@@ -152,4 +159,5 @@ async def _serve(websocket: WebSocket, send, rig, session) -> None:  # noqa: ANN
             else:
                 raise ProtocolError("invalid_message", f"type: unknown message type {kind!r}")
         except ProtocolError as error:
+            metrics.error(error.code)
             await send(error.frame())

@@ -23,6 +23,7 @@ from server.control.controller import Controller, ControllerSettings
 from server.control.modes import Mode, Transition
 from server.control.pipeline import SamplePipeline
 from server.control.recording import RecordingPlan, RecordingSession
+from server.metrics import Metrics
 from server.recognition.spotter import Spotter, SpotterSettings
 from server.recognition.starters import load_starters
 from server.recognition.template import Template
@@ -78,8 +79,14 @@ class Rig:
                  templates: dict[str, list[Template]] | None = None,
                  spotter_settings: SpotterSettings | None = None,
                  on_gesture: Callable[[GestureRecord], Awaitable[None]] | None = None,
-                 recordings: RecordingStore | None = None) -> None:
+                 recordings: RecordingStore | None = None,
+                 metrics: Metrics | None = None) -> None:
         self.name = name
+        self.metrics = metrics or Metrics()
+        self._latency = self.metrics.latency.labels(rig=name)
+        self._overruns = self.metrics.overruns.labels(rig=name)
+        self._dead_man_trips = self.metrics.dead_man_trips.labels(rig=name)
+        self._batch_arrived: float | None = None  # the oldest batch not yet acted upon
         self.driver = driver
         self.period = 1.0 / control_rate
         self.controller = Controller(driver.max_linear, driver.max_angular, settings)
@@ -177,6 +184,8 @@ class Rig:
                          rows: list[list[float]]) -> None:
         """A validated batch: rows (t_ms, ax, ay, az, gx, gy, gz), in time order."""
         now = time.monotonic()
+        if self._batch_arrived is None:
+            self._batch_arrived = now
         if session.last_seq and seq > session.last_seq + 1:
             session.lost_batches += seq - session.last_seq - 1
         session.last_seq = seq
@@ -377,6 +386,8 @@ class Rig:
                 await self._tick(now, dt)
             except Exception:  # a driver fault must not end the loop that stops the robot
                 log.exception("rig %s: control tick failed", self.name)
+            if dt > 2 * self.period or time.monotonic() - now > self.period:
+                self._overruns.inc()
 
     async def _tick(self, now: float, dt: float) -> None:
         was_stale = self.controller.stale
@@ -386,6 +397,12 @@ class Rig:
             await self.driver.stop()
         elif command.send:
             await self.driver.send(command.v, command.omega, stamp=now)
+        arrived, self._batch_arrived = self._batch_arrived, None
+        if arrived is not None and (command.send or command.stop):
+            self._latency.observe(time.monotonic() - arrived)
+        if (self.controller.stale and not was_stale
+                and self.controller.mode is Mode.TELEOPERATED):
+            self._dead_man_trips.inc()  # the robot was being driven when input stopped
         self._broadcast_state(force=self.controller.stale != was_stale or driver_changed)
 
     # The driver ---------------------------------------------------------------------

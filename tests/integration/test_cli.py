@@ -128,3 +128,19 @@ def test_watch_package_writes_a_tizen_widget_with_the_server_url(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "server.cli", "watch-package", "--server-url",
                           "192.0.2.10"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--server-url" in bad.stderr
+
+
+def test_json_logs_are_one_object_per_line(tmp_path):
+    server = ServerProcess(tmp_path / "data", extra_args=["--log-format", "json"]).start()
+    try:
+        with server.client() as c:
+            c.get("/api/health")
+    finally:
+        server.stop()
+    records = []
+    for line in server.log().splitlines():
+        if line.startswith("{"):
+            records.append(json.loads(line))
+    assert records, server.log()
+    assert all({"ts", "level", "logger", "message"} <= set(r) for r in records)
+    assert any(r["logger"].startswith("uvicorn") for r in records)
