@@ -13,6 +13,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
+from sqlalchemy.exc import OperationalError
 
 from server import __version__
 from server.api import (
@@ -135,6 +136,13 @@ def create_app(config: ServerConfig) -> FastAPI:
         status = 404 if isinstance(exc, StudyNotFound) else 409 if isinstance(
             exc, StudyConflict) else 422
         return JSONResponse(status_code=status, content={"detail": str(exc)})
+
+    @app.exception_handler(OperationalError)
+    async def database_unavailable(_request: Request, exc: OperationalError) -> JSONResponse:
+        # Locked, full or gone: the transaction was rolled back, so nothing half-saved.
+        log.error("database unavailable: %s", exc.orig)
+        return JSONResponse(status_code=503, headers={"Retry-After": "2"}, content={
+            "detail": f"database: unavailable ({exc.orig}); nothing was changed, try again"})
 
     @app.exception_handler(QuestionnaireError)
     async def questionnaire_error(_request: Request, exc: QuestionnaireError) -> JSONResponse:

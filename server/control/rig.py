@@ -33,6 +33,7 @@ from server.sim.course_run import CourseRun
 from server.study.recordings import RecordingStore
 
 log = logging.getLogger(__name__)
+STALL_TIMEOUT = 1.0  # s a wheel may stay stalled while teleoperated before the rig stops
 
 Sender = Callable[[dict], Awaitable[None]]
 
@@ -110,6 +111,7 @@ class Rig:
         # The driver as last seen by the loop: its status, why the robot cannot be
         # driven (None when it can), and the fault that holds the rig in Autonomous.
         self._driver_seen: str | None = None
+        self._stalled_since: float | None = None
         self.robot_reason: str | None = None
         self.fault: dict | None = None
 
@@ -430,6 +432,19 @@ class Rig:
             self.fault = {"reason": reason, "since": since}
         else:
             self.fault = None
+        stall = status.stall or {}
+        # Counted only while teleoperated, so that after a stop the operator gets the
+        # whole STALL_TIMEOUT again to back off.
+        if any(stall.values()) and self.controller.mode is Mode.TELEOPERATED:
+            self._stalled_since = self._stalled_since or time.monotonic()
+            if time.monotonic() - self._stalled_since >= STALL_TIMEOUT and reason is None:
+                # Pushing against something it cannot move: stop rather than strain.
+                wheels = " and ".join(side for side, on in stall.items() if on)
+                reason = f"the robot's {wheels} wheel stalled: it is pushing against " \
+                         "something; Circle again and back off"
+                self.robot_reason = reason
+        else:
+            self._stalled_since = None
         if reason is not None and self.controller.mode is Mode.TELEOPERATED:
             self.controller.request_mode(Mode.AUTONOMOUS)
             log.warning("rig %s: Autonomous and stop: %s", self.name, reason)

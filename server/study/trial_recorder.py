@@ -11,6 +11,8 @@ import contextlib
 import logging
 import time
 
+from sqlalchemy.exc import OperationalError
+
 from server.control.modes import Mode
 from server.control.rig import Rig
 from server.study.study_store import StudyStore
@@ -76,12 +78,16 @@ class TrialRecorder:
                 await asyncio.to_thread(self.store.append_telemetry, self.trial_id,
                                         self._next_index, rows, events)
                 self._next_index += 1
-            except Exception:
+            except Exception as exc:
                 # Keep what was not saved: it goes with the next chunk.
                 self.flush_failures += 1
                 self._rows, self._events = rows + self._rows, events + self._events
-                log.exception("trial %s: telemetry flush failed (kept for the next one)",
-                              self.trial_id)
+                if isinstance(exc, OperationalError):  # locked or full: expected, retried
+                    log.warning("trial %s: telemetry not written yet (%s); kept for the "
+                                "next flush", self.trial_id, exc.orig)
+                else:
+                    log.exception("trial %s: telemetry flush failed (kept for the next "
+                                  "one)", self.trial_id)
 
     async def stop(self) -> None:
         """Stop sampling and write what is left."""
