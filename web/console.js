@@ -7,6 +7,8 @@ import { api, getToken, setToken, clearToken, onUnauthorized, setCsrfToken } fro
 import { LivePage } from './live.js';
 import { TrainingPage } from './training.js';
 import { StudyPage } from './study.js';
+import { RemotePage } from './remote.js';
+import { DevicesPage } from './devices.js';
 
 const RIG_KEY = 'wristpilot.console.rig';
 const NOTICE_MS = 8000;
@@ -16,6 +18,8 @@ const PAGES = {
   live: { title: 'Live', needsRig: true, create: (ctx) => new LivePage(ctx) },
   training: { title: 'Training', needsRig: true, create: (ctx) => new TrainingPage(ctx) },
   study: { title: 'Study', needsRig: false, create: (ctx) => new StudyPage(ctx) },
+  remote: { title: 'Remote', needsRig: true, create: (ctx) => new RemotePage(ctx) },
+  devices: { title: 'Devices', needsRig: false, create: (ctx) => new DevicesPage(ctx) },
 };
 const DEFAULT_PAGE = 'live';
 

@@ -1,11 +1,13 @@
-// WristPilot console, "Live" page: one rig's state as it happens — the world view, mode
-// and mode switch, v/omega gauges, watch and driver status, pairing code, pose, last
-// gesture, and the E-STOP. Page interface (see console.js): new LivePage(ctx), mount(el),
+// WristPilot console, "Live" page: one rig's state as it happens — the world view (with
+// the rig's course: course_view.js), mode and mode switch, v/omega gauges, the course's
+// summary and picker, watch and driver status, pairing code, pose, last gesture, and the
+// E-STOP. Page interface (see console.js): new LivePage(ctx), mount(el),
 // unmount().
 
 import { api, rigPath } from './api.js';
 import { LiveSocket } from './socket.js';
 import { WorldView } from './world.js';
+import { CourseFeed, CourseCard, viewState } from './course_view.js';
 
 const PAIRING_REFRESH_MS = 5000;
 const RAD2DEG = 180 / Math.PI;
@@ -59,6 +61,8 @@ const TEMPLATE = `
           </div>
         </section>
 
+        <div data-role="course-slot" class="course-slot"></div>
+
         <section class="card status">
           <dl>
             <dt>Watch</dt>
@@ -99,6 +103,8 @@ export class LivePage {
     this.root = null;
     this.world = null;
     this.socket = null;
+    this.courseFeed = null;
+    this.courseCard = null;
   }
 
   mount(el) {
@@ -131,6 +137,19 @@ export class LivePage {
       else if (act === 'zoom-out') this.world.zoom(1 / 1.5);
       else if (act === 'clear') this.world.clearTrail();
     });
+    this.courseCard = new CourseCard({
+      rig: this.rig, picker: true, notify: this.ctx.notify,
+      onSwitched: () => { this.world.clearTrail(); this.courseFeed.refresh(); },
+    });
+    el.querySelector('[data-role="course-slot"]').replaceWith(this.courseCard.root);
+    this.courseFeed = new CourseFeed(this.rig, {
+      onCourse: (detail) => {
+        this.world.setCourse(detail ? detail.course : null, detail ? detail.robot : null);
+        this.courseCard.setCourse(detail ? detail.course : null);
+      },
+      onState: (state) => this.world.setCourseState(viewState(state)),
+    });
+    this.courseFeed.start();
     this.el.estop.addEventListener('click', () => this.#toggleEstop());
     for (const b of this.el.modeButtons) b.addEventListener('click', () => this.#setMode(b.dataset.mode));
     this.onKey = (e) => {
@@ -160,6 +179,7 @@ export class LivePage {
 
   unmount() {
     this.socket?.stop();
+    this.courseFeed?.stop();
     this.world?.destroy();
     clearInterval(this.pairingTimer);
     clearInterval(this.tickTimer);
@@ -247,6 +267,10 @@ export class LivePage {
     this.ctx.setEstop(engaged);
 
     this.world.update({ pose: st.pose, v, mode, estop: engaged });
+    if ('course' in s) {
+      this.courseFeed.noteSummary(st.course);
+      this.courseCard.setSummary(st.course);
+    }
   }
 
   #gesture(msg) {

@@ -9,6 +9,7 @@
 // and shows the saved result at once.
 
 import { api } from './api.js';
+import { openReplay } from './replay.js';
 import {
   h, fill, showError, busy, crumbs, errorBox, paths, clock, secs, title, INSTRUMENT_TITLES,
 } from './study_util.js';
@@ -506,6 +507,10 @@ export class RunSheetView {
         onclick: () => this.move(i, +1) }, '▼'));
     } else if (t.state !== 'running') {
       actions.push(h('button', { type: 'button', className: 'quiet sr-redo', onclick: (e) => this.redo(t, e.currentTarget) }, 'Redo'));
+    }
+    if (['completed', 'aborted', 'interrupted'].includes(t.state) && t.source !== 'import') {
+      actions.push(h('button', { type: 'button', className: 'quiet sr-replay', 'aria-label': `Replay trial ${t.number}`,
+        onclick: () => openReplay(t, { notify: this.ctx.notify }) }, 'Replay'));
     }
     return h('tr', { className: ['sr-row', `state-${t.state}`, isNext ? 'sr-next' : ''].join(' '),
       dataset: { trialId: String(t.id), state: t.state } },

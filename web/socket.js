@@ -1,6 +1,8 @@
 // WristPilot console: the live socket to /ws/console/{rig}. Sends the admin hello,
-// hands "state" and "gesture" frames to callbacks, reconnects with exponential backoff
-// (0.5 s to 8 s, jittered) and reports its status: connecting | live | reconnecting.
+// hands "state" and "gesture" frames to callbacks (and any other frame, e.g. the remote
+// control's {"type": "remote", "claimed": ...}, to onMessage), sends frames of its own
+// (send), reconnects with exponential backoff (0.5 s to 8 s, jittered) and reports its
+// status: connecting | live | reconnecting.
 
 import { socketUrl } from './api.js';
 
@@ -13,7 +15,9 @@ export class LiveSocket {
    * @param {string} rig
    * @param {string} token admin token
    * @param {{onState?: Function, onGesture?: Function, onStatus?: Function,
-   *          onUnauthorized?: Function, onError?: Function}} handlers
+   *          onUnauthorized?: Function, onError?: Function, onMessage?: Function,
+   *          onClose?: Function}} handlers
+   *   onMessage: frames of other types; onClose: the socket closed (a reconnect may follow)
    */
   constructor(rig, token, handlers = {}) {
     this.url = socketUrl(`/ws/console/${encodeURIComponent(rig)}`);
@@ -38,6 +42,23 @@ export class LiveSocket {
     clearTimeout(this.timer);
     this.timer = null;
     this.#drop();
+  }
+
+  /** Sends a frame on the open socket (after the hello); false when it is not open. */
+  send(frame) {
+    const ws = this.ws;
+    if (!ws || ws.readyState !== WebSocket.OPEN) return false;
+    try {
+      ws.send(JSON.stringify(frame));
+      return true;
+    } catch {
+      return false;
+    }
+  }
+
+  /** True while the socket is open (frames can be sent). */
+  get open() {
+    return Boolean(this.ws && this.ws.readyState === WebSocket.OPEN);
   }
 
   #setStatus(status, detail = '') {
@@ -84,6 +105,7 @@ export class LiveSocket {
     ws.onclose = (ev) => {
       if (this.ws !== ws) return;
       this.ws = null;
+      this.handlers.onClose?.(ev);
       if (ev.code === CLOSE_UNAUTHORIZED || this.refused) {
         this.stopped = true;
         this.handlers.onUnauthorized?.();
@@ -121,6 +143,7 @@ export class LiveSocket {
         this.handlers.onError?.(msg);
         break;
       default:
+        this.handlers.onMessage?.(msg);
         break;
     }
   }

@@ -1,8 +1,15 @@
 // WristPilot console: top-down view of a rig on a <canvas> — metric grid with labels,
-// the robot's trail and the robot as an oriented 0.63 x 0.51 m rectangle with a heading
-// mark. World frame: x forward (drawn to the right), y left (drawn up), theta
+// the course when the rig has one (area edge and walls, start and goal zones, gates:
+// the next one highlighted, passed ones dimmed; pins: standing, touched in amber,
+// knocked down in grey, lying), the robot's trail and the robot as its real footprint
+// (a P3-AT: 0.508 x 0.497 m, or the size the course API gives) with a heading mark.
+// World frame: x forward (drawn to the right), y left (drawn up), theta
 // counter-clockwise. HiDPI-aware, resizes with its box, follows the robot; drag to pan,
 // wheel or pinch to zoom, double-click to centre.
+//
+// For tests (never pixels): the canvas carries data-course, data-pins,
+// data-pins-standing, data-pins-touched, data-pins-knocked, data-walls, data-gates,
+// data-next-gate, data-robot-x, data-robot-y, data-robot-theta and data-trail-points.
 
 const TRAIL_MAX = 2000;
 const MIN_SCALE = 3;          // px per metre
@@ -11,6 +18,8 @@ const DEFAULT_SPAN_M = 8;     // metres across the smaller side of the view at s
 const FOLLOW_MARGIN = 0.2;    // fraction of the view kept between the robot and the edges
 const GAP_M = 3;              // a jump longer than this starts a new trail segment
 const GRID_STEPS = [1, 2, 5, 10, 20, 50, 100, 200];
+const COURSE_FOLLOW_MARGIN = 0.04; // with a course in view: follow only at the very edge
+const P3AT = { length: 0.508, width: 0.497 };
 
 const COLORS = {
   bg: '#0b1220',
@@ -23,17 +32,31 @@ const COLORS = {
   teleoperated: '#fb923c',
   estop: '#ef4444',
   outline: '#f8fafc',
+  area: 'rgba(148, 163, 184, 0.06)',
+  wall: '#e2e8f0',
+  start: [56, 189, 248],
+  goal: [34, 197, 94],
+  gateNext: '#4ade80',
+  gatePassed: 'rgba(74, 222, 128, 0.28)',
+  gateLater: 'rgba(250, 204, 21, 0.6)',
+  pin: '#f8fafc',
+  pinBand: '#ef4444',
+  pinTouched: '#f59e0b',
+  pinKnocked: '#64748b',
 };
 
 export class WorldView {
   /**
    * @param {HTMLCanvasElement} canvas
    * @param {{length?: number, width?: number, onFollowChange?: (follow: boolean) => void}} options
+   *   length, width: the robot's footprint in metres (default a P3-AT's)
    */
-  constructor(canvas, { length = 0.63, width = 0.51, onFollowChange = null } = {}) {
+  constructor(canvas, { length = P3AT.length, width = P3AT.width, onFollowChange = null } = {}) {
     this.canvas = canvas;
     this.ctx = canvas.getContext('2d');
     this.size = { length, width };
+    this.course = null;         // the course's geometry (GET /api/courses entry), or null
+    this.courseState = { touched: new Set(), knocked: new Set(), nextGate: 0 };
     this.onFollowChange = onFollowChange;
     this.pose = null;
     this.v = 0;
@@ -74,18 +97,107 @@ export class WorldView {
     cancelAnimationFrame(this.frame);
   }
 
-  /** New robot state: pose {x, y, theta} in m / rad, plus what colours it. */
-  update({ pose, v = 0, mode = 'autonomous', estop = false }) {
+  /** New robot state: pose {x, y, theta} in m / rad, plus what colours it. With
+   *  record false the pose is shown but not added to the trail (a replay sets its own). */
+  update({ pose, v = 0, mode = 'autonomous', estop = false, record = true }) {
     this.mode = mode;
     this.estop = estop;
     this.v = Number.isFinite(v) ? v : 0;
     if (pose && [pose.x, pose.y, pose.theta].every(Number.isFinite)) {
       const first = !this.pose;
       this.pose = { x: pose.x, y: pose.y, theta: pose.theta };
-      this.#record(this.pose);
-      if (first) { this.cx = pose.x; this.cy = pose.y; }
+      if (record) this.#record(this.pose);
+      if (first && !this.course) { this.cx = pose.x; this.cy = pose.y; }
       if (this.follow) this.#keepInView();
+      this.canvas.dataset.robotX = pose.x.toFixed(3);
+      this.canvas.dataset.robotY = pose.y.toFixed(3);
+      this.canvas.dataset.robotTheta = pose.theta.toFixed(4);
+      this.canvas.dataset.trailPoints = String(this.trail.length);
     }
+    this.requestDraw();
+  }
+
+  /**
+   * The course to draw (an entry of GET /api/courses, or the `course` of
+   * GET /api/rigs/{rig}/course), or null for none; `robot` {length, width} in metres
+   * when the API gives the footprint. A new course is fitted into the view.
+   */
+  setCourse(course, robot = null) {
+    const before = this.course ? this.course.name : null;
+    this.course = course && course.area ? course : null;
+    if (robot && robot.length > 0 && robot.width > 0) this.size = { length: robot.length, width: robot.width };
+    const d = this.canvas.dataset;
+    const c = this.course;
+    d.course = c ? String(c.name ?? '') : '';
+    d.pins = String(c ? (c.pins || []).length : 0);
+    d.walls = String(c ? (c.walls || []).length : 0);
+    d.gates = String(c ? (c.gates || []).length : 0);
+    if ((c ? c.name : null) !== before) {
+      // Another course: its own state, and the old trail meant nothing on it.
+      this.courseState = { touched: new Set(), knocked: new Set(), nextGate: 0 };
+      if (before !== null) { this.trail = []; this.canvas.dataset.trailPoints = '0'; }
+      if (c) this.fitCourse();
+    }
+    this.#exposeCourseState();
+    this.requestDraw();
+  }
+
+  /** The course's live state: {touched: [pin indices], knocked: [...], nextGate: n}
+   *  (the API's touched_pins, knocked_pins, next_gate). */
+  setCourseState({ touched = [], knocked = [], nextGate = 0 } = {}) {
+    this.courseState = {
+      touched: new Set(touched), knocked: new Set(knocked),
+      nextGate: Number.isInteger(nextGate) ? nextGate : 0,
+    };
+    this.#exposeCourseState();
+    this.requestDraw();
+  }
+
+  #exposeCourseState() {
+    const d = this.canvas.dataset;
+    const n = this.course ? (this.course.pins || []).length : 0;
+    const { touched, knocked, nextGate } = this.courseState;
+    let t = 0, k = 0;
+    for (let i = 0; i < n; i++) {
+      if (knocked.has(i)) k++;
+      else if (touched.has(i)) t++;
+    }
+    d.pinsStanding = String(n - k);
+    d.pinsTouched = String(t);
+    d.pinsKnocked = String(k);
+    d.nextGate = String(nextGate);
+  }
+
+  /** Replace the trail by these points ({x, y}, in order): a replay's path so far. */
+  setTrail(points) {
+    this.trail = [];
+    let last = null;
+    for (const p of points) {
+      if (!Number.isFinite(p.x) || !Number.isFinite(p.y)) continue;
+      const d = last ? Math.hypot(p.x - last.x, p.y - last.y) : Infinity;
+      if (last && d < 0.005) continue;
+      this.trail.push({ x: p.x, y: p.y, gap: !last || d > GAP_M });
+      last = p;
+    }
+    this.canvas.dataset.trailPoints = String(this.trail.length);
+    this.requestDraw();
+  }
+
+  /** Show the whole course (and the trail), then follow the robot at the edges only. */
+  fitCourse() {
+    const c = this.course;
+    if (!c) { this.fit(); return; }
+    if (!this.w || !this.h) { this.pendingFit = true; return; }
+    const [x0, y0] = c.area.min;
+    const [x1, y1] = c.area.max;
+    const spanX = (x1 - x0) * 1.06 + 0.4;
+    const spanY = (y1 - y0) * 1.06 + 0.4;
+    this.scale = clamp(Math.min(this.w / spanX, this.h / spanY), MIN_SCALE, MAX_SCALE);
+    this.cx = (x0 + x1) / 2;
+    this.cy = (y0 + y1) / 2;
+    this.autoFit = true; // refitted when the view changes size, until panned or zoomed
+    this.#setFollow(true);
+    this.#keepInView();
     this.requestDraw();
   }
 
@@ -97,13 +209,15 @@ export class WorldView {
 
   /** Centre on the robot and follow it again. */
   centre() {
+    this.autoFit = false;
     if (this.pose) { this.cx = this.pose.x; this.cy = this.pose.y; }
     this.#setFollow(true);
     this.requestDraw();
   }
 
-  /** Zoom to show the whole trail and the robot, then follow. */
+  /** Zoom to show the whole trail and the robot (the course, when there is one), then follow. */
   fit() {
+    if (this.course) { this.fitCourse(); return; }
     const pts = this.trail.length ? this.trail : (this.pose ? [this.pose] : []);
     if (!pts.length || !this.w) { this.centre(); return; }
     let x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity;
@@ -124,6 +238,7 @@ export class WorldView {
   /** Zoom by `factor` about a screen point (CSS px; default: the view's centre). */
   zoom(factor, sx = this.w / 2, sy = this.h / 2) {
     if (!this.scale) return;
+    this.autoFit = false;
     const wx = this.cx + (sx - this.w / 2) / this.scale;
     const wy = this.cy - (sy - this.h / 2) / this.scale;
     this.scale = clamp(this.scale * factor, MIN_SCALE, MAX_SCALE);
@@ -149,6 +264,7 @@ export class WorldView {
       this.trail.push({ x: p.x, y: p.y, gap: true });
     }
     if (this.trail.length > TRAIL_MAX) this.trail.splice(0, this.trail.length - TRAIL_MAX);
+    this.canvas.dataset.trailPoints = String(this.trail.length);
   }
 
   #setFollow(on) {
@@ -159,7 +275,7 @@ export class WorldView {
 
   #keepInView() {
     if (!this.pose || !this.scale) return;
-    const m = FOLLOW_MARGIN * Math.min(this.w, this.h);
+    const m = (this.course ? COURSE_FOLLOW_MARGIN : FOLLOW_MARGIN) * Math.min(this.w, this.h);
     const [sx, sy] = this.#toScreen(this.pose.x, this.pose.y);
     if (sx < m) this.cx -= (m - sx) / this.scale;
     else if (sx > this.w - m) this.cx += (sx - (this.w - m)) / this.scale;
@@ -183,6 +299,7 @@ export class WorldView {
     this.canvas.width = Math.max(1, Math.round(w * dpr));
     this.canvas.height = Math.max(1, Math.round(h * dpr));
     if (!this.scale && w && h) this.scale = Math.min(w, h) / DEFAULT_SPAN_M;
+    if ((this.pendingFit || (this.autoFit && this.course)) && w && h) { this.pendingFit = false; this.fitCourse(); }
     if (this.follow) this.#keepInView();
     this.requestDraw();
   }
@@ -207,6 +324,7 @@ export class WorldView {
       }
       this.gesture.moved += Math.abs(dx) + Math.abs(dy);
       if (this.gesture.moved > 4) {
+        this.autoFit = false;
         this.#setFollow(false);
         this.cx -= dx / this.scale;
         this.cy += dy / this.scale;
@@ -244,6 +362,7 @@ export class WorldView {
     ctx.fillStyle = COLORS.bg;
     ctx.fillRect(0, 0, w, h);
     this.#drawGrid();
+    this.#drawCourse();
     this.#drawTrail();
     this.#drawRobot();
     this.#drawLegend();
@@ -308,6 +427,116 @@ export class WorldView {
       if (sy < 64 || sy > h - 24) continue; // keep clear of the toolbar and the x labels
       ctx.fillText(`${v} m`, 5, sy);
     }
+  }
+
+  #drawCourse() {
+    const c = this.course;
+    if (!c) return;
+    const { ctx, scale } = this;
+    const S = (x, y) => this.#toScreen(x, y);
+    const rectPath = (r) => {
+      const [ax, ay] = S(r.min[0], r.max[1]);
+      const [bx, by] = S(r.max[0], r.min[1]);
+      ctx.beginPath();
+      ctx.rect(ax, ay, bx - ax, by - ay);
+      return [ax, ay, bx, by];
+    };
+    ctx.save();
+    // the area's floor
+    rectPath(c.area);
+    ctx.fillStyle = COLORS.area;
+    ctx.fill();
+
+    // start and goal zones
+    ctx.font = '600 12px system-ui, sans-serif';
+    ctx.textAlign = 'left';
+    ctx.textBaseline = 'top';
+    for (const [zone, rgb, label] of [[c.start && c.start.zone, COLORS.start, 'START'], [c.goal, COLORS.goal, 'GOAL']]) {
+      if (!zone) continue;
+      const [ax, ay] = rectPath(zone);
+      ctx.fillStyle = `rgba(${rgb.join(', ')}, 0.13)`;
+      ctx.fill();
+      ctx.setLineDash([6, 5]);
+      ctx.lineWidth = 1.5;
+      ctx.strokeStyle = `rgba(${rgb.join(', ')}, 0.7)`;
+      ctx.stroke();
+      ctx.setLineDash([]);
+      ctx.fillStyle = `rgba(${rgb.join(', ')}, 0.95)`;
+      ctx.fillText(label, ax + 5, ay + 5);
+    }
+
+    // gates: passed dimmed, the next one highlighted, later ones dashed
+    const { touched, knocked, nextGate } = this.courseState;
+    (c.gates || []).forEach((g, i) => {
+      const [ax, ay] = S(g[0], g[1]);
+      const [bx, by] = S(g[2], g[3]);
+      const next = i === nextGate;
+      ctx.strokeStyle = i < nextGate ? COLORS.gatePassed : next ? COLORS.gateNext : COLORS.gateLater;
+      ctx.lineWidth = next ? 5 : 2.5;
+      ctx.setLineDash(i < nextGate ? [] : next ? [10, 6] : [6, 6]);
+      ctx.lineCap = 'butt';
+      ctx.beginPath();
+      ctx.moveTo(ax, ay);
+      ctx.lineTo(bx, by);
+      ctx.stroke();
+      ctx.setLineDash([]);
+      // its number in a disc at the middle
+      const mx = (ax + bx) / 2;
+      const my = (ay + by) / 2;
+      ctx.beginPath();
+      ctx.arc(mx, my, 10, 0, 2 * Math.PI);
+      ctx.fillStyle = i < nextGate ? '#14532d' : next ? COLORS.gateNext : '#422006';
+      ctx.fill();
+      ctx.fillStyle = next ? '#052e16' : '#e2e8f0';
+      ctx.textAlign = 'center';
+      ctx.textBaseline = 'middle';
+      ctx.fillText(String(i + 1), mx, my + 0.5);
+    });
+
+    // walls and the area's edges
+    ctx.strokeStyle = COLORS.wall;
+    ctx.lineWidth = Math.max(3, 0.05 * scale);
+    ctx.lineCap = 'square';
+    ctx.beginPath();
+    const [ax0, ay0, bx0, by0] = [...S(c.area.min[0], c.area.max[1]), ...S(c.area.max[0], c.area.min[1])];
+    ctx.rect(ax0, ay0, bx0 - ax0, by0 - ay0);
+    for (const wall of c.walls || []) {
+      const [ax, ay] = S(wall[0], wall[1]);
+      const [bx, by] = S(wall[2], wall[3]);
+      ctx.moveTo(ax, ay);
+      ctx.lineTo(bx, by);
+    }
+    ctx.stroke();
+
+    // pins: standing (white, a red band), touched (amber), knocked (grey, lying)
+    const r = Math.max(3.5, (c.pin_radius || 0.05) * scale);
+    (c.pins || []).forEach((pin, i) => {
+      const [px, py] = S(pin[0], pin[1]);
+      if (knocked.has(i)) {
+        const a = 0.6 + i * 2.1; // each lies its own way
+        const len = Math.max(12, 0.3 * scale);
+        ctx.save();
+        ctx.translate(px, py);
+        ctx.rotate(a);
+        ctx.strokeStyle = COLORS.pinKnocked;
+        ctx.lineWidth = 2 * r;
+        ctx.lineCap = 'round';
+        ctx.beginPath();
+        ctx.moveTo(0, 0);
+        ctx.lineTo(len, 0);
+        ctx.stroke();
+        ctx.restore();
+        return;
+      }
+      ctx.beginPath();
+      ctx.arc(px, py, r, 0, 2 * Math.PI);
+      ctx.fillStyle = touched.has(i) ? COLORS.pinTouched : COLORS.pin;
+      ctx.fill();
+      ctx.lineWidth = Math.max(1.5, r * 0.35);
+      ctx.strokeStyle = touched.has(i) ? '#78350f' : COLORS.pinBand;
+      ctx.stroke();
+    });
+    ctx.restore();
   }
 
   #drawTrail() {

@@ -8,8 +8,14 @@ robot on its start pose when it is standing still: a moving robot is never made 
 
 AutoScorer follows a running trial on such a rig: every touched pin goes into the trial
 as it happens (store.update_trial), and at the goal, or when the last target falls, the
-trial is stopped with the course's travel time. Part of the async shell; the scoring
-itself is server/sim/scoring.py.
+trial is stopped with the course's travel time. Given the trial's event recorder
+(TrialRecorder.record_event), it also puts the course's events into the trial's
+telemetry as they happen, stamped with the trial's clock, so that a replay can mark
+them: {"course_event": "left_start" | "pin_touched" | "pin_knocked" | "gate_passed" |
+"gate_out_of_order" | "reached_goal", "index": pin or gate (when there is one),
+"world_t": s of course time}, and at the finish {"course_event": "finished",
+"travel_time_s": s, "pins_touched": n}. Part of the async shell; the scoring itself is
+server/sim/scoring.py.
 """
 
 from __future__ import annotations
@@ -69,19 +75,42 @@ def reset_course(rig: Rig) -> bool:
 
 PinsWriter = Callable[[int], Awaitable[object]]
 Finisher = Callable[[int | None, float], Awaitable[object]]
+EventRecorder = Callable[[dict], object]  # TrialRecorder.record_event
 
 
 class AutoScorer:
     """Writes a course's score into a running trial; ends it at the finish."""
 
     def __init__(self, run: CourseRun, trial_id: int, write_pins: PinsWriter,
-                 finish: Finisher, poll: float = POLL_S) -> None:
+                 finish: Finisher, poll: float = POLL_S,
+                 record_event: EventRecorder | None = None) -> None:
         self.run = run
         self.trial_id = trial_id
         self.write_pins = write_pins
         self.finish = finish
         self.poll = poll
+        self.record_event = record_event
         self._task: asyncio.Task | None = None
+        self._events: list | None = None  # the world's event list last read
+        self._reported = 0  # how many of its events went into the trial
+
+    def _report_events(self) -> None:
+        """The world's new events into the trial's telemetry (once each)."""
+        world = self.run.world
+        if self.record_event is None or world is None:
+            return
+        events = world.events
+        if events is not self._events:  # a reset gives the world a new list
+            self._events, self._reported = events, 0
+        for event in events[self._reported:]:
+            entry: dict = {"course_event": event.kind, "world_t": round(event.t, 4)}
+            if event.index is not None:
+                entry["index"] = event.index
+            try:
+                self.record_event(entry)
+            except Exception:  # telemetry is best effort; the scoring goes on
+                log.exception("trial %s: could not record a course event", self.trial_id)
+        self._reported = len(events)
 
     def start(self) -> None:
         self._task = asyncio.create_task(self._follow(), name=f"auto-score-{self.trial_id}")
@@ -92,6 +121,7 @@ class AutoScorer:
             current = self.run.score()
             if current is None:
                 return
+            self._report_events()
             pins = current.pins_touched
             if pins is not None and pins != written:
                 try:
@@ -100,6 +130,11 @@ class AutoScorer:
                 except Exception:  # retried at the next poll; the trial goes on
                     log.exception("trial %s: could not save the pin count", self.trial_id)
             if current.finished:
+                if self.record_event is not None:
+                    with contextlib.suppress(Exception):
+                        self.record_event({"course_event": "finished",
+                                           "travel_time_s": round(current.travel_time_s, 4),
+                                           "pins_touched": pins})
                 try:
                     await self.finish(pins, current.travel_time_s)
                 except Exception:  # e.g. the experimenter stopped it a moment before
@@ -113,16 +148,20 @@ class AutoScorer:
         task, self._task = self._task, None
         if task is None or task is asyncio.current_task():
             return
+        self._report_events()  # what happened since the last poll (state.py stops the
+        # scorer before the recorder, so these still go into the trial's last chunk)
         task.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await task
 
 
 def start_auto_scoring(rig: Rig, trial: dict, write_pins: PinsWriter,
-                       finish: Finisher) -> AutoScorer | None:
+                       finish: Finisher,
+                       record_event: EventRecorder | None = None) -> AutoScorer | None:
     """For a trial that just started on the rig: reset the course and follow it, when the
     rig scores automatically (simulated, with the trial's course set up). None otherwise:
-    the trial is scored by hand."""
+    the trial is scored by hand. `record_event` (the trial's TrialRecorder.record_event)
+    receives the course's events for the trial's telemetry."""
     run = rig.course
     if run is None or not run.automatic:
         return None
@@ -131,6 +170,6 @@ def start_auto_scoring(rig: Rig, trial: dict, write_pins: PinsWriter,
                     trial.get("id"), trial.get("course"), rig.name, run.course.name)
         return None
     reset_course(rig)
-    scorer = AutoScorer(run, trial["id"], write_pins, finish)
+    scorer = AutoScorer(run, trial["id"], write_pins, finish, record_event=record_event)
     scorer.start()
     return scorer

@@ -46,7 +46,8 @@ def test_pair_circle_and_roll_drive_the_sim_robot_forward_then_stream_stop_stops
 
 def test_pitch_turns_the_robot_left(server):
     token = server.pair()
-    samples, _ = drive_stream(roll_angle=0.0, pitch_angle=math.radians(30.0), hold=1.5)
+    # Held for 1 s: about 1.5 rad of turn, well short of the wrap of theta at pi.
+    samples, _ = drive_stream(roll_angle=0.0, pitch_angle=math.radians(30.0), hold=1.0)
 
     async def scenario() -> dict:
         async with WatchClient(server.ws_url, token) as watch:

@@ -1,0 +1,108 @@
+// WristPilot console: the Devices page. The paired watches (revoke a token: its watch is
+// disconnected at once and must pair again) and, per rig, who controls it: take control
+// from the watch (it is disconnected and kept out; the robot stops) and give it back.
+
+import { api, rigPath } from './api.js';
+import { busy, dateTime, fill, h } from './study_util.js';
+
+export class DevicesPage {
+  constructor(ctx) {
+    this.ctx = ctx;
+    this.alive = false;
+  }
+
+  mount(el) {
+    this.alive = true;
+    this.root = h('section', { className: 'devices-page', id: 'devices-page' });
+    el.replaceChildren(this.root);
+    this.ctx.setLive('live');
+    this.load();
+  }
+
+  unmount() { this.alive = false; }
+
+  async load() {
+    let devices, rigs;
+    try {
+      [devices, rigs] = await Promise.all([api('/api/devices'), api('/api/rigs')]);
+    } catch (err) {
+      if (!this.alive) return;
+      fill(this.root, h('p', { className: 'sx-error' }, `Could not load the devices: ${err.message}`));
+      return;
+    }
+    if (!this.alive) return;
+    fill(this.root,
+      h('h1', {}, 'Devices and control'),
+      this.controlCard(rigs.rigs || []),
+      this.devicesCard(devices.devices || []));
+  }
+
+  controlCard(rigs) {
+    const rows = rigs.map((rig) => {
+      const watch = rig.watch || {};
+      const take = h('button', { type: 'button', className: 'danger', dataset: { rig: rig.rig, action: 'take' } },
+        'Take control');
+      const give = h('button', { type: 'button', dataset: { rig: rig.rig, action: 'give' } }, 'Give back');
+      take.addEventListener('click', () => busy(take, () => this.control(rig.rig, 'POST')));
+      give.addEventListener('click', () => busy(give, () => this.control(rig.rig, 'DELETE')));
+      return h('tr', { dataset: { rig: rig.rig } },
+        h('th', { scope: 'row' }, rig.rig),
+        h('td', {}, watch.connected ? `watch ${watch.device || ''} (${watch.hand})` : 'no watch'),
+        h('td', {}, rig.input === 'remote' ? 'remote control' : rig.mode),
+        h('td', { className: 'actions' }, take, give));
+    });
+    return h('div', { className: 'card sx-card' },
+      h('h2', {}, 'Who controls each rig'),
+      h('p', { className: 'fine' }, 'Taking control disconnects the watch and stops the robot; that watch ' +
+        'cannot reconnect until you give control back. Another paired watch may connect meanwhile.'),
+      h('table', { className: 'sx-table' },
+        h('thead', {}, h('tr', {}, ['Rig', 'Watch', 'Mode', ''].map((x) => h('th', { scope: 'col' }, x)))),
+        h('tbody', {}, rows)));
+  }
+
+  devicesCard(devices) {
+    const rows = devices.map((d) => {
+      const revoke = h('button', { type: 'button', className: 'danger', disabled: d.revoked,
+        dataset: { device: String(d.id) } }, d.revoked ? 'Revoked' : 'Revoke');
+      revoke.addEventListener('click', () => busy(revoke, () => this.revoke(d)));
+      return h('tr', { dataset: { device: String(d.id) }, className: d.revoked ? 'revoked' : '' },
+        h('td', { className: 'num' }, String(d.id)),
+        h('td', {}, d.rig),
+        h('td', {}, d.description || '—'),
+        h('td', {}, dateTime(d.created_at)),
+        h('td', {}, d.last_seen_at ? dateTime(d.last_seen_at) : 'never'),
+        h('td', {}, d.revoked ? 'revoked' : d.connected ? 'connected' : 'paired'),
+        h('td', { className: 'actions' }, revoke));
+    });
+    return h('div', { className: 'card sx-card' },
+      h('h2', {}, 'Paired watches'),
+      devices.length
+        ? h('table', { className: 'sx-table', id: 'devices-table' },
+          h('thead', {}, h('tr', {}, ['#', 'Rig', 'Device', 'Paired', 'Last seen', 'State', '']
+            .map((x) => h('th', { scope: 'col' }, x)))),
+          h('tbody', {}, rows))
+        : h('p', { className: 'fine' }, 'No watch has paired yet.'));
+  }
+
+  async control(rig, method) {
+    try {
+      await api(rigPath(rig, '/control'), { method });
+      this.ctx.notify(method === 'POST' ? `You control rig ${rig}: its watch was disconnected.`
+        : `Rig ${rig}: its watch may connect again.`);
+    } catch (err) {
+      this.ctx.notify(`Rig ${rig}: ${err.message}`, 'error');
+    }
+    await this.load();
+  }
+
+  async revoke(device) {
+    if (!window.confirm(`Revoke watch #${device.id} (${device.description || device.rig})? It will have to pair again.`)) return;
+    try {
+      await api(`/api/devices/${device.id}/revoke`, { method: 'POST' });
+      this.ctx.notify(`Watch #${device.id} revoked.`);
+    } catch (err) {
+      this.ctx.notify(`Watch #${device.id}: ${err.message}`, 'error');
+    }
+    await this.load();
+  }
+}
