@@ -149,7 +149,6 @@ def serve(args: argparse.Namespace) -> int:
     from server.sim.course import CourseError, load_courses
     from server.study.db import upgrade
 
-    configure(args.log_format)
     try:
         robots = rig_specs(args.robot)
         for _, spec in robots:
@@ -184,6 +183,9 @@ def serve(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"wristpilot: {exc}", file=sys.stderr)
         return 2
+    # Logging is set up once the arguments are known to be good (a refusal above is a
+    # plain message, and leaves the caller's logging alone).
+    configure(args.log_format)
     upgrade(config.database_url)
 
     loopback = args.host in ("127.0.0.1", "localhost", "::1")
