@@ -349,18 +349,33 @@ def _print_report(report: dict) -> None:
         f"{iface} {_fmt(share, '.0f', 100)} %" for iface, share in overall.items()))
 
 
-def study_command(args: argparse.Namespace) -> int:
-    import json
-
-    from server.study.csv_format import CsvImportError
+@contextlib.contextmanager
+def _migrated_sessions(args: argparse.Namespace):  # noqa: ANN202
+    """Sessions of the --data-dir / --database-url database, migrated first."""
     from server.study.db import make_engine, session_factory, upgrade
-    from server.study.study_store import StudyError, StudyStore
 
     args.data_dir.mkdir(parents=True, exist_ok=True)
     url = _database_url(args)
     upgrade(url)
     engine = make_engine(url)
-    store = StudyStore(session_factory(engine))
+    try:
+        yield session_factory(engine)
+    finally:
+        engine.dispose()
+
+
+def study_command(args: argparse.Namespace) -> int:
+    with _migrated_sessions(args) as sessions:
+        return _study_command(args, sessions)
+
+
+def _study_command(args: argparse.Namespace, sessions) -> int:  # noqa: ANN001
+    import json
+
+    from server.study.csv_format import CsvImportError
+    from server.study.study_store import StudyError, StudyStore
+
+    store = StudyStore(sessions)
     try:
         if args.study_command == "import":
             try:
@@ -393,8 +408,6 @@ def study_command(args: argparse.Namespace) -> int:
     except (StudyError, CsvImportError, ValueError) as exc:
         print(f"wristpilot: {exc}", file=sys.stderr)
         return 2
-    finally:
-        engine.dispose()
 
 
 def _read_password(from_stdin: bool) -> str:
@@ -409,14 +422,14 @@ def _read_password(from_stdin: bool) -> str:
 
 
 def user_command(args: argparse.Namespace) -> int:
-    from server.study.accounts import AccountError, AccountStore
-    from server.study.db import make_engine, session_factory, upgrade
+    with _migrated_sessions(args) as sessions:
+        return _user_command(args, sessions)
 
-    args.data_dir.mkdir(parents=True, exist_ok=True)
-    url = _database_url(args)
-    upgrade(url)
-    engine = make_engine(url)
-    store = AccountStore(session_factory(engine))
+
+def _user_command(args: argparse.Namespace, sessions) -> int:  # noqa: ANN001
+    from server.study.accounts import AccountError, AccountStore
+
+    store = AccountStore(sessions)
     try:
         if args.user_command == "list":
             for user in store.list_users():
@@ -435,8 +448,6 @@ def user_command(args: argparse.Namespace) -> int:
     except (AccountError, ValueError) as exc:
         print(f"wristpilot: {exc}", file=sys.stderr)
         return 2
-    finally:
-        engine.dispose()
 
 
 def main(argv: list[str] | None = None) -> int:

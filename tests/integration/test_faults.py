@@ -6,6 +6,7 @@ firmware watchdog, which stops it; batches repeated or out of order are never ac
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import math
 import time
@@ -18,18 +19,9 @@ from tests.support.watch import WatchClient
 RIG = "robot"
 
 
-def wait_state(server: ServerProcess, predicate, timeout: float = 10.0) -> dict:
-    deadline = time.monotonic() + timeout
-    state = server.rig(RIG)
-    while time.monotonic() < deadline and not predicate(state):
-        time.sleep(0.05)
-        state = server.rig(RIG)
-    return state
-
-
 def pioneer_server(tmp_path, emu: ArcosEmulator) -> ServerProcess:
     server = ServerProcess(tmp_path / "data", extra_args=["--robot", f"p2os:{emu.url}"]).start()
-    state = wait_state(server, lambda s: s["driver"]["status"] == "connected")
+    state = server.wait_for(lambda s: s["driver"]["status"] == "connected", 10.0, rig=RIG)
     assert state["driver"]["status"] == "connected", state
     return server
 
@@ -73,10 +65,8 @@ def test_a_server_killed_while_driving_leaves_the_robot_stopped_by_its_watchdog(
                         server.kill()  # mid-drive, no chance to send anything
                 await watch.stream(samples[: len(samples) - 8], on_batch=on_batch)
 
-        try:
+        with contextlib.suppress(Exception):  # the socket dies with the server
             asyncio.run(drive())
-        except Exception:  # the socket dies with the server
-            pass
         killed_at = time.monotonic()
         assert emu.vel_sp > 0  # the last command was to drive
         # The firmware's watchdog (ARCOS: 2 s without a packet) stops the robot.

@@ -19,12 +19,7 @@ RIG = "robot"
 
 
 def wait_state(server: ServerProcess, predicate, timeout: float = 10.0) -> dict:
-    deadline = time.monotonic() + timeout
-    state = server.rig(RIG)
-    while time.monotonic() < deadline and not predicate(state):
-        time.sleep(0.05)
-        state = server.rig(RIG)
-    return state
+    return server.wait_for(predicate, timeout, rig=RIG)
 
 
 def test_watch_drives_the_pioneer_then_dead_man_link_fault_reconnect_and_shutdown(tmp_path):

@@ -118,12 +118,13 @@ class ServerProcess:
         with self.client(admin=True) as c:
             return c.post(path, json=body)
 
-    def wait_for(self, predicate, timeout: float = 5.0, interval: float = 0.05) -> dict:
+    def wait_for(self, predicate, timeout: float = 5.0, interval: float = 0.05,
+                 rig: str = "sim") -> dict:
         """Poll the rig's state until predicate(state) holds; the last state otherwise."""
         deadline = time.monotonic() + timeout
-        state = self.rig()
+        state = self.rig(rig)
         while time.monotonic() < deadline:
-            state = self.rig()
+            state = self.rig(rig)
             if predicate(state):
                 return state
             time.sleep(interval)
