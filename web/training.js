@@ -1,8 +1,10 @@
 // WristPilot console, "Training" page: prompted gesture recordings on a rig, the
 // recordings list, one recording's stream with its epochs (drag the boundaries, accept,
 // reject, save), CSV export / import, and building a template set with its quality
-// report, activating it and choosing whose set the rig uses. Page interface (see
-// console.js): new TrainingPage(ctx), mount(el), unmount().
+// report, activating it and choosing whose set the rig uses. A set is built with the
+// original method ("paper") or the verified one; a verified set's report shows both
+// methods side by side, and each method's confusion matrix downloads as SVG. Page
+// interface (see console.js): new TrainingPage(ctx), mount(el), unmount().
 
 import { api, rigPath, getToken, ApiError, describeDetail } from './api.js';
 
@@ -15,6 +17,10 @@ const STATUS_COLOURS = {
   proposed: [250, 204, 21], accepted: [34, 197, 94], rejected: [148, 163, 184],
 };
 const PAD = { left: 52, right: 12, top: 34, bottom: 26, gap: 14 };
+const METHODS = {
+  paper: 'original (one template per gesture)',
+  verified: 'verified (clustered templates + DTW check)',
+};
 
 const esc = (s) => String(s ?? '').replace(/[&<>"']/g, (c) => ({
   '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;', "'": '&#39;' }[c]));
@@ -65,6 +71,9 @@ const TEMPLATE = `
         <span class="fine" data-role="dirty"></span>
         <span class="spacer"></span>
         <button id="tr-export" type="button" class="quiet">Export CSV</button>
+        <label class="tr-method">Method
+          <select id="tr-method">${Object.entries(METHODS).map(([k, v]) =>
+            `<option value="${k}">${v}</option>`).join('')}</select></label>
         <button id="tr-build" type="button" class="primary">Build templates</button>
       </div>
       <p class="tr-error" data-role="view-error" role="alert" hidden></p>
@@ -118,7 +127,7 @@ export class TrainingPage {
       view: q('[data-role="view"]'), viewTitle: q('[data-role="view-title"]'),
       plot: q('#tr-plot'), epochs: q('#tr-epochs'), acceptAll: q('#tr-accept-all'),
       save: q('#tr-save'), dirty: q('[data-role="dirty"]'), exportBtn: q('#tr-export'),
-      build: q('#tr-build'), viewError: q('[data-role="view-error"]'),
+      build: q('#tr-build'), method: q('#tr-method'), viewError: q('[data-role="view-error"]'),
       reportCard: q('[data-role="report-card"]'), report: q('#tr-report'),
       activate: q('#tr-activate'), use: q('#tr-use'), setState: q('[data-role="set-state"]'),
       reportError: q('[data-role="report-error"]'),
@@ -151,6 +160,10 @@ export class TrainingPage {
     this.el.build.addEventListener('click', () => this.buildSet());
     this.el.activate.addEventListener('click', () => this.activateSet());
     this.el.use.addEventListener('click', () => this.useForRig());
+    this.el.report.addEventListener('click', (e) => {
+      const btn = e.target.closest('button[data-svg-method]');
+      if (btn) this.downloadConfusion(btn.dataset.svgMethod, btn);
+    });
     const p = this.el.plot;
     p.addEventListener('pointerdown', (e) => this.pointerDown(e));
     p.addEventListener('pointermove', (e) => this.pointerMove(e));
@@ -307,7 +320,8 @@ export class TrainingPage {
         headers: { Authorization: `Bearer ${getToken()}`, 'Content-Type': 'text/csv', Accept: 'application/json' },
       });
       const data = await readJson(res);
-      this.ctx.notify(`Imported recording ${data.id} (${data.epochs} epochs).`);
+      const epochs = Array.isArray(data.epochs) ? data.epochs.length : data.epochs;
+      this.ctx.notify(`Imported recording ${data.id} (${epochs} epochs).`);
       await this.loadList();
       this.open(data.id);
     } catch (err) {
@@ -619,7 +633,9 @@ export class TrainingPage {
     await this.busy(this.el.build, async () => {
       try {
         const set = await api('/api/template-sets', {
-          method: 'POST', body: { recordings: [rec.id], participant: rec.participant ?? null, hand: rec.hand || 'right' } });
+          method: 'POST',
+          body: { recordings: [rec.id], participant: rec.participant ?? null, hand: rec.hand || 'right',
+            method: this.el.method.value || 'paper' } });
         if (!this.alive) return;
         this.set = set;
         this.renderReport();
@@ -634,24 +650,14 @@ export class TrainingPage {
     const r = set.report || {};
     this.el.reportCard.hidden = false;
     this.showError(this.el.reportError, null);
-    this.el.setState.textContent = `set #${set.id} · ${set.participant || 'shared'} · ${set.hand} · ${set.active ? 'active' : 'not active'}`;
-    const labels = r.labels || [];
-    const conf = r.confusion || [];
-    const max = Math.max(1, ...conf.flat());
-    const acc = typeof r.loo_accuracy === 'number' ? `${(r.loo_accuracy * 100).toFixed(1)} %` : '—';
-    let grid = `<div class="tr-conf" style="grid-template-columns: auto repeat(${labels.length}, 44px)">` +
-      '<span class="tr-conf-corner">true \\ got</span>' +
-      labels.map((l) => `<span class="tr-conf-head">${esc(l)}</span>`).join('');
-    labels.forEach((l, i) => {
-      grid += `<span class="tr-conf-row">${esc(l)}</span>`;
-      labels.forEach((_, j) => {
-        const n = (conf[i] && conf[i][j]) || 0;
-        const a = n ? 0.15 + 0.85 * (n / max) : 0;
-        const hue = i === j ? '34,197,94' : '248,113,113';
-        grid += `<span class="tr-conf-cell" style="background: rgba(${hue},${a.toFixed(2)})" title="${esc(l)} → ${esc(labels[j])}: ${n}">${n}</span>`;
-      });
-    });
-    grid += '</div>';
+    this.el.reportCard.dataset.method = set.method || 'paper';
+    this.el.setState.textContent = `set #${set.id} · ${set.method || 'paper'} method · ${set.participant || 'shared'} · ${set.hand} · ${set.active ? 'active' : 'not active'}`;
+    // Every method the report has figures for, the original (the baseline) first.
+    const methods = r.methods || { [set.method || 'paper']: r };
+    const order = Object.keys(methods).sort((a, b) => (a === 'paper' ? -1 : b === 'paper' ? 1 : 0));
+    const own = methods[set.method] || methods[order[0]];
+    const acc = typeof own.loo_accuracy === 'number' ? `${(own.loo_accuracy * 100).toFixed(1)} %` : '—';
+    const columns = order.map((m) => this.methodColumn(m, methods[m], m === set.method)).join('');
     const gestures = Object.entries(r.gestures || {}).map(([name, info]) => {
       const W = 300;
       const H = 38;
@@ -663,20 +669,84 @@ export class TrainingPage {
         : `<line x1="${X(info.null_p99)}" x2="${X(info.null_p99)}" y1="4" y2="28" stroke="#94a3b8" stroke-width="1.5" stroke-dasharray="3 2"/>`;
       const axis = `<line x1="8" x2="${W - 8}" y1="28" y2="28" stroke="#475569"/>` +
         [0, 0.5, 1].map((v) => `<text x="${X(v)}" y="37" font-size="9" fill="#94a3b8" text-anchor="middle">${v}</text>`).join('');
+      const v = (r.verified || {})[name];
+      const verified = v ? `<div class="fine tr-verified-line">verified: ${esc((v.clusters || []).length)} template${(v.clusters || []).length === 1 ? '' : 's'}
+          · DTW limit ${Number(v.limit).toFixed(3)}${v.own_beyond_limit ? ` · <span class="tr-warn">${esc(v.own_beyond_limit)} beyond</span>` : ''}
+          ${v.wait_s ? ` · waits ${Number(v.wait_s).toFixed(2)} s` : ''}</div>` : '';
       return `<div class="tr-gesture" data-gesture="${esc(name)}">
         <div><b>${esc(name)}</b> <span class="fine">${esc(info.epochs)} epochs · threshold
           <b class="tr-thr">${Number(info.threshold).toFixed(3)}</b>${info.null_p99 == null ? '' : ` · null p99 ${Number(info.null_p99).toFixed(3)}`}
           ${info.own_below_threshold ? ` · <span class="tr-warn">${esc(info.own_below_threshold)} below</span>` : ''}</span></div>
         <svg width="${W}" height="${H}" viewBox="0 0 ${W} ${H}" role="img" aria-label="${esc(name)} correlations">${axis}${p99}${thr}${dots}</svg>
+        ${verified}
       </div>`;
     }).join('');
     this.el.report.innerHTML = `
-      <p class="tr-acc">Leave-one-out accuracy: <b id="tr-accuracy">${acc}</b></p>
-      <div class="tr-report-body">
-        <div><h3>Confusion</h3>${grid}</div>
-        <div><h3>Correlation with its template <span class="fine">(yellow: threshold, grey dashed: null p99)</span></h3>${gestures}</div>
-      </div>`;
+      <p class="tr-acc">Leave-one-out accuracy (${esc(set.method || 'paper')}): <b id="tr-accuracy">${acc}</b></p>
+      <div class="tr-methods">${columns}</div>
+      <div><h3>Correlation with the original template <span class="fine">(yellow: threshold, grey dashed: null p99)</span></h3>${gestures}</div>`;
     this.el.use.textContent = `Use for rig (${set.participant || 'shared'})`;
+  }
+
+  methodColumn(method, m, own) {
+    const labels = m.labels || [];
+    const conf = m.confusion || [];
+    const rejected = m.rejected || [];
+    const anyRejected = rejected.some((n) => n > 0);
+    const max = Math.max(1, ...conf.flat());
+    const acc = typeof m.loo_accuracy === 'number' ? `${(m.loo_accuracy * 100).toFixed(1)} %` : '—';
+    const cols = labels.length + (anyRejected ? 1 : 0);
+    let grid = `<div class="tr-conf" style="grid-template-columns: auto repeat(${cols}, 44px)">` +
+      '<span class="tr-conf-corner">true \\ got</span>' +
+      labels.map((l) => `<span class="tr-conf-head">${esc(l)}</span>`).join('') +
+      (anyRejected ? '<span class="tr-conf-head" title="rejected by the verification">none</span>' : '');
+    labels.forEach((l, i) => {
+      grid += `<span class="tr-conf-row">${esc(l)}</span>`;
+      labels.forEach((_, j) => {
+        const n = (conf[i] && conf[i][j]) || 0;
+        const a = n ? 0.15 + 0.85 * (n / max) : 0;
+        const hue = i === j ? '34,197,94' : '248,113,113';
+        grid += `<span class="tr-conf-cell" style="background: rgba(${hue},${a.toFixed(2)})" title="${esc(l)} → ${esc(labels[j])}: ${n}">${n}</span>`;
+      });
+      if (anyRejected) grid += `<span class="tr-conf-rejected" title="${esc(l)} rejected: ${rejected[i] || 0}">${rejected[i] || 0}</span>`;
+    });
+    grid += '</div>';
+    const rp = m.replay;
+    const pct = (x) => (typeof x === 'number' ? `${(x * 100).toFixed(0)} %` : '—');
+    const replay = rp ? `<p class="fine tr-replay" data-role="replay">On the recording: found ${esc(rp.found)} of ${esc(rp.gestures)}
+        (recall ${pct(rp.recall)}), precision ${pct(rp.precision)}, ${esc(rp.false)} false
+        ${rp.false_per_10_min == null ? '' : `(${esc(rp.false_per_10_min)} per 10 min of non-gesture motion)`}</p>` : '';
+    return `<section class="tr-method-col${own ? ' own' : ''}" data-method="${esc(method)}">
+      <h3>${esc(METHODS[method] || method)}${method === 'paper' ? ' <span class="fine">baseline</span>' : ''}</h3>
+      <p class="tr-method-acc">Leave-one-out: <b data-role="method-accuracy">${acc}</b></p>
+      ${grid}
+      ${replay}
+      <button type="button" class="quiet tr-svg" data-svg-method="${esc(method)}">Download confusion (SVG)</button>
+    </section>`;
+  }
+
+  async downloadConfusion(method, button) {
+    if (!this.set) return;
+    const id = this.set.id;
+    this.showError(this.el.reportError, null);
+    await this.busy(button, async () => {
+      try {
+        const res = await fetch(`/api/template-sets/${id}/confusion.svg?method=${encodeURIComponent(method)}`, {
+          cache: 'no-store', headers: { Authorization: `Bearer ${getToken()}` } });
+        if (!res.ok) await readJson(res);
+        const blob = await res.blob();
+        const url = URL.createObjectURL(blob);
+        const a = document.createElement('a');
+        a.href = url;
+        a.download = `template-set-${id}-${method}-confusion.svg`;
+        document.body.append(a);
+        a.click();
+        a.remove();
+        setTimeout(() => URL.revokeObjectURL(url), 10000);
+      } catch (err) {
+        this.showError(this.el.reportError, err);
+      }
+    });
   }
 
   async activateSet() {

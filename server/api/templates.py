@@ -1,18 +1,21 @@
-"""Template sets: build from recordings (with the quality report), list, activate, and
-choose the participant whose set a rig uses."""
+"""Template sets: build from recordings with a recognition method (with the quality
+report, both methods' figures for the verified one), list, fetch, draw the confusion
+matrix as SVG, activate, and choose the participant whose set a rig uses."""
 
 from __future__ import annotations
 
 import asyncio
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends
+from fastapi import APIRouter, Depends, HTTPException, Query
+from fastapi.responses import Response
 from pydantic import BaseModel, Field
 
 from server.api.auth import require_admin
 from server.api.rest import app_state, get_rig
 from server.api.state import AppState
 from server.control.rig import Rig
+from server.recognition.figures import confusion_svg
 
 router = APIRouter(prefix="/api", dependencies=[Depends(require_admin)])
 
@@ -21,6 +24,7 @@ class BuildRequest(BaseModel):
     recordings: list[int] = Field(min_length=1, max_length=50)
     participant: str | None = Field(default=None, max_length=64)
     hand: Literal["right", "left"] = "right"
+    method: Literal["paper", "verified"] = "paper"
 
 
 class ParticipantRequest(BaseModel):
@@ -30,12 +34,44 @@ class ParticipantRequest(BaseModel):
 @router.post("/template-sets", status_code=201)
 async def build_set(body: BuildRequest, state: Annotated[AppState, Depends(app_state)]) -> dict:
     return await asyncio.to_thread(state.template_sets.build, body.recordings,
-                                   body.participant, body.hand)
+                                   body.participant, body.hand, body.method)
 
 
 @router.get("/template-sets")
 async def list_sets(state: Annotated[AppState, Depends(app_state)]) -> dict:
     return {"template_sets": await asyncio.to_thread(state.template_sets.list)}
+
+
+@router.get("/template-sets/{set_id}")
+async def get_set(set_id: int, state: Annotated[AppState, Depends(app_state)]) -> dict:
+    return await asyncio.to_thread(state.template_sets.get, set_id)
+
+
+@router.get("/template-sets/{set_id}/confusion.svg", response_class=Response,
+            responses={200: {"content": {"image/svg+xml": {}}}})
+async def confusion_picture(set_id: int, state: Annotated[AppState, Depends(app_state)],
+                            method: str | None = Query(default=None, max_length=16)
+                            ) -> Response:
+    """The leave-one-out confusion matrix of one method in the set's report (default:
+    the set's own), as an SVG file."""
+    described = await asyncio.to_thread(state.template_sets.get, set_id)
+    report = described["report"]
+    methods = report.get("methods") or {described["method"]: report}
+    chosen = method or described["method"]
+    if chosen not in methods:
+        raise HTTPException(422, detail=f"method: set {set_id} has figures for "
+                                        f"{', '.join(methods)}, not {chosen!r}")
+    figures = methods[chosen]
+    accuracy = figures.get("loo_accuracy")
+    who = described["participant"] or "shared"
+    subtitle = (f"leave-one-out accuracy {accuracy * 100:.1f} % · {who} · {described['hand']} hand"
+                if accuracy is not None else f"{who} · {described['hand']} hand")
+    svg = confusion_svg(figures["labels"], figures["confusion"],
+                        f"Template set #{set_id}: {chosen} method", figures.get("rejected"),
+                        subtitle)
+    name = f"template-set-{set_id}-{chosen}-confusion.svg"
+    return Response(svg, media_type="image/svg+xml",
+                    headers={"Content-Disposition": f'attachment; filename="{name}"'})
 
 
 @router.post("/template-sets/{set_id}/activate")

@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from server.recognition.spotter import GestureEvent, Spotter, SpotterSettings
+from server.recognition.methods import make_spotter
+from server.recognition.spotter import GestureEvent, SpotterSettings
 from server.recognition.template import Template
 from server.sensing.attitude import TiltFilter
 from server.sensing.resample import FixedRateResampler
@@ -23,7 +24,8 @@ class SamplePipeline:
         self.rate_hz = rate_hz
         self.tilt = TiltFilter(filter_time_constant)
         self.resampler = FixedRateResampler(rate_hz, 6)
-        self.spotter = Spotter(list(templates), rate_hz, spotter_settings)
+        # The set's method decides the recognizer (templates carry it in their meta).
+        self.spotter = make_spotter(list(templates), rate_hz, spotter_settings)
         self.angular_rate = 0.0
 
     def reset(self) -> None:

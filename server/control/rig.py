@@ -24,7 +24,8 @@ from server.control.modes import Mode, Transition
 from server.control.pipeline import SamplePipeline
 from server.control.recording import RecordingPlan, RecordingSession
 from server.metrics import Metrics
-from server.recognition.spotter import Spotter, SpotterSettings
+from server.recognition.methods import make_spotter
+from server.recognition.spotter import SpotterSettings
 from server.recognition.starters import load_starters
 from server.recognition.template import Template
 from server.robots.base import DriverStatus, RobotDriver
@@ -131,8 +132,8 @@ class Rig:
         self.template_source = source
         watch = self.watch
         if watch is not None and watch.hand == hand:
-            watch.pipeline.spotter = Spotter(self.templates_for(hand), watch.pipeline.rate_hz,
-                                             self.spotter_settings)
+            watch.pipeline.spotter = make_spotter(self.templates_for(hand),
+                                                  watch.pipeline.rate_hz, self.spotter_settings)
 
     # Life cycle ---------------------------------------------------------------------
 

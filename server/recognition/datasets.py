@@ -6,7 +6,8 @@ and what is wrong; nothing is returned half-read.
 
 - UCR TSV: one example per line, the label first, then one axis's values, NaN padding
   at the end. A multi-axis dataset is one file per axis with aligned rows (same labels
-  in the same order), given together: each example becomes (length, axes).
+  in the same order), given together: each example becomes (length, axes). Files whose
+  rows mostly differ in length are refused: they share labels, not recordings.
 - WristPilot CSV (recording export): header `example,label,t_ms,ax,ay,az,gx,gy,gz`,
   one row per sample; an example's samples are resampled to a fixed rate.
 """
@@ -92,6 +93,14 @@ def read_ucr(paths: list[Path]) -> LabelledExamples:
             if a != b:
                 raise DatasetError(f"{path}:{row}: label {b} where {paths[0]} has {a}: "
                                    "axis files must have aligned rows")
+    # The axes of one recording have one length; files whose rows mostly differ in length
+    # hold different recordings row by row, even with the same labels.
+    for path, (_, series) in zip(paths[1:], axes[1:], strict=True):
+        differ = sum(len(a) != len(b) for a, b in zip(axes[0][1], series, strict=True))
+        if differ > len(labels) / 2:
+            raise DatasetError(f"{path}: {differ} of {len(labels)} rows differ in length from "
+                               f"{paths[0]}'s: axis files must have aligned rows (the "
+                               "archive's AllGestureWiimoteX/Y/Z files, for one, do not)")
     examples = []
     for row in range(len(labels)):
         parts = [series[row] for _, series in axes]

@@ -5,13 +5,16 @@ correlation of each of its epochs with it; a threshold suggested from the data i
 spirit of GRT's null rejection, mean - k sd of those correlations, raised above what
 the non-gesture stretches of the recordings reach (their 99th percentile plus a small
 margin) when that is higher; and leave-one-out accuracy with its confusion matrix, each
-epoch classified by templates built without it.
+epoch classified by templates built without it. Epochs performed at speeds so different
+that, once aligned, they share no common span are resampled to their median length first
+(build_gesture_template), as the offline classifier does, rather than refused.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from server.recognition.classifiers import resample_length
 from server.recognition.template import Template, best_lag, build_template
 
 MIN_EPOCHS = 3
@@ -37,10 +40,27 @@ def _null_scores(template: np.ndarray, stretches: list[np.ndarray], step: int = 
     return scores
 
 
+def build_gesture_template(gesture: str, epochs: list[np.ndarray], rate_hz: float,
+                           **options) -> tuple[Template, bool]:
+    """The original method's template of one gesture, and whether the epochs had to be
+    resampled first. Epochs performed at very different speeds have no common span once
+    aligned; then each is resampled to the median length before aligning and averaging
+    (as the offline classifier does), so that the build does not fail."""
+    try:
+        return build_template(gesture, epochs, rate_hz, **options), False
+    except ValueError:
+        median = int(np.median([len(e) for e in epochs]))
+        resampled = [resample_length(e, median) for e in epochs]
+        # Lags within +-15 % keep 70 % of every resampled epoch in the common span.
+        options["max_lag_fraction"] = min(options.get("max_lag_fraction", 0.15), 0.15)
+        return build_template(gesture, resampled, rate_hz, **options), True
+
+
 def build_template_set(epochs: dict[str, list[np.ndarray]], rate_hz: float,
                        null_stretches: list[np.ndarray] | None = None,
-                       k: float = 2.0) -> tuple[list[Template], dict]:
-    """Templates and report from {gesture: [(samples, channels) epochs]} at rate_hz."""
+                       k: float = 2.0, loo: bool = True) -> tuple[list[Template], dict]:
+    """Templates and report from {gesture: [(samples, channels) epochs]} at rate_hz
+    (loo=False: without the leave-one-out confusion, which costs the most)."""
     if len(epochs) < 1:
         raise ValueError("no accepted epochs")
     for gesture, items in epochs.items():
@@ -50,7 +70,7 @@ def build_template_set(epochs: dict[str, list[np.ndarray]], rate_hz: float,
     null_stretches = null_stretches or []
     templates, per_gesture = [], {}
     for gesture, items in epochs.items():
-        built = build_template(gesture, items, rate_hz)
+        built, resampled = build_gesture_template(gesture, items, rate_hz)
         own = [_score(e, built.signal) for e in items]
         null = _null_scores(built.signal, null_stretches)
         null_p99 = float(np.percentile(null, 99)) if null else None
@@ -66,23 +86,24 @@ def build_template_set(epochs: dict[str, list[np.ndarray]], rate_hz: float,
             "own_below_threshold": int(sum(s < threshold for s in own)),
             "null_p99": None if null_p99 is None else round(null_p99, 4),
             "null_windows": len(null),
+            "resampled": resampled,
         }
     labels = list(epochs)
     confusion = np.zeros((len(labels), len(labels)), dtype=int)
     signals = {t.name: t.signal for t in templates}
-    for i, gesture in enumerate(labels):
+    for i, gesture in enumerate(labels if loo else []):
         for held_out in range(len(epochs[gesture])):
             rest = [e for j, e in enumerate(epochs[gesture]) if j != held_out]
             candidates = dict(signals)
-            candidates[gesture] = build_template(gesture, rest, rate_hz, iterations=2,
-                                                 threshold=0.0).signal
+            candidates[gesture] = build_gesture_template(gesture, rest, rate_hz, iterations=2,
+                                                         threshold=0.0)[0].signal
             scores = {g: _score(epochs[gesture][held_out], s) for g, s in candidates.items()}
             confusion[i, labels.index(max(scores, key=scores.__getitem__))] += 1
     report = {
         "method": "paper",
         "labels": labels,
         "confusion": confusion.tolist(),
-        "loo_accuracy": float(np.trace(confusion) / confusion.sum()),
+        "loo_accuracy": float(np.trace(confusion) / confusion.sum()) if loo else None,
         "gestures": per_gesture,
         "k": k,
     }

@@ -1,5 +1,7 @@
-"""Template sets in the database: built from recordings' accepted epochs, listed,
-activated, and looked up for a rig (participant's active set, else the shared one).
+"""Template sets in the database: built from recordings' accepted epochs with a
+recognition method (server/recognition/methods.py), listed, activated, and looked up
+for a rig (participant's active set, else the shared one). The `method` column names
+the method; whatever else it needs travels in the templates' JSON (their meta).
 Synchronous; callers run it in a worker thread. A build that fails saves nothing."""
 
 from __future__ import annotations
@@ -11,7 +13,8 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.recognition.datasets import resample_rows
-from server.recognition.quality import build_template_set
+from server.recognition.methods import PAPER, build_set, check_method, with_method
+from server.recognition.replay import Labelled
 from server.recognition.template import Template
 from server.study.models import Recording, TemplateSet
 from server.study.recordings import RecordingError, RecordingNotFound, unpack
@@ -47,9 +50,14 @@ class TemplateSetStore:
     sessions: sessionmaker[Session]
 
     def build(self, recording_ids: list[int], participant: str | None,
-              hand: str = "right") -> dict:
+              hand: str = "right", method: str = PAPER) -> dict:
+        try:
+            check_method(method)
+        except ValueError as exc:
+            raise RecordingError(str(exc)) from None
         epochs: dict[str, list[np.ndarray]] = {}
         null: list[np.ndarray] = []
+        streams: list = []
         with self.sessions.begin() as session:
             for recording_id in recording_ids:
                 recording = session.get(Recording, recording_id)
@@ -66,15 +74,19 @@ class TemplateSetStore:
                             resample_rows(inside.tolist(), RATE_HZ))
                 null += _null_stretches(samples, [(e.start_ms, e.end_ms)
                                                   for e in recording.epochs])
+                if len(samples) >= 3:
+                    streams.append((samples[:, 0] / 1000.0, samples[:, 1:7],
+                                    [Labelled(e.gesture, e.start_ms / 1000.0, e.end_ms / 1000.0)
+                                     for e in recording.epochs if e.status == "accepted"]))
         if len(epochs) < 2:
             raise RecordingError("recordings: accepted epochs of at least two gestures are "
                                  f"needed, found {len(epochs)}")
         try:
-            templates, report = build_template_set(epochs, RATE_HZ, null)
+            templates, report = build_set(method, epochs, RATE_HZ, null, streams)
         except ValueError as exc:
             raise RecordingError(str(exc)) from None
         with self.sessions.begin() as session:
-            row = TemplateSet(participant=participant, hand=hand, method="paper",
+            row = TemplateSet(participant=participant, hand=hand, method=method,
                               active=False, recordings=list(recording_ids),
                               templates=[t.to_json() for t in templates], report=report)
             session.add(row)
@@ -86,7 +98,15 @@ class TemplateSetStore:
         return {"id": row.id, "created_at": row.created_at.isoformat(),
                 "participant": row.participant, "hand": row.hand, "method": row.method,
                 "active": row.active, "recordings": row.recordings,
-                "gestures": [t["name"] for t in row.templates], "report": row.report}
+                "gestures": list(dict.fromkeys(t["name"] for t in row.templates)),
+                "templates": len(row.templates), "report": row.report}
+
+    def get(self, set_id: int) -> dict:
+        with self.sessions.begin() as session:
+            row = session.get(TemplateSet, set_id)
+            if row is None:
+                raise RecordingNotFound(f"template set {set_id}: not found")
+            return self._describe(row)
 
     def list(self) -> list[dict]:
         with self.sessions.begin() as session:
@@ -119,6 +139,8 @@ class TemplateSetStore:
                     else TemplateSet.participant == who)
                 row = session.scalars(query).first()
                 if row is not None:
-                    return ([Template.from_json(t) for t in row.templates],
-                            "shared" if who is None else "participant")
+                    # Marked with the set's method: the rig's make_spotter reads it there.
+                    templates = with_method([Template.from_json(t) for t in row.templates],
+                                            row.method)
+                    return templates, "shared" if who is None else "participant"
         return None

@@ -79,3 +79,75 @@ def test_record_build_activate_and_the_rig_uses_the_new_set(server):
     acks = asyncio.run(perform_up())
     assert [a["gesture"] for a in acks] == ["up"]
     assert server.rig()["templates"]["source"] == "participant"
+
+
+def _csv_of_performances(seed: int) -> str:
+    """A recordings CSV of synthetic performances: up, down and circle, six each."""
+    rng = np.random.default_rng(seed)
+    lines = ["example,label,t_ms,ax,ay,az,gx,gy,gz"]
+    for n in range(18):
+        name = ("up", "down", "circle")[n % 3]
+        epoch = synth_gesture(name, 50.0, "right", rng, amplitude=rng.uniform(0.85, 1.15),
+                              speed=rng.uniform(0.9, 1.1), margin=0.1)
+        for i, row in enumerate(epoch):
+            lines.append(",".join([f"e{n}", name, f"{i * 20.0:.1f}",
+                                   *(f"{v:.5f}" for v in row)]))
+    return "\n".join(lines) + "\n"
+
+
+def test_build_with_the_verified_method_activate_and_the_rig_recognises(server):
+    with server.client(admin=True) as c:
+        imported = c.post("/api/recordings/import", params={"participant": "P08"},
+                          content=_csv_of_performances(31),
+                          headers={"Content-Type": "text/csv"})
+        assert imported.status_code == 201, imported.text
+        recording_id = imported.json()["id"]
+        unknown = c.post("/api/template-sets", json={"recordings": [recording_id],
+                                                     "method": "magic"})
+        assert unknown.status_code == 422 and "method" in unknown.text
+        built = c.post("/api/template-sets", json={"recordings": [recording_id],
+                                                   "participant": "P08",
+                                                   "method": "verified"})
+        assert built.status_code == 201, built.text
+        template_set = built.json()
+        assert template_set["method"] == "verified"
+        assert template_set["gestures"] == ["up", "down", "circle"]
+        assert template_set["templates"] >= 3
+        report = template_set["report"]
+        assert list(report["methods"]) == ["paper", "verified"]  # the baseline first
+        for figures in report["methods"].values():
+            assert figures["labels"] == ["up", "down", "circle"]
+            assert sum(map(sum, figures["confusion"])) + sum(figures["rejected"]) == 18
+            assert figures["replay"]["gestures"] == 18
+        fetched = c.get(f"/api/template-sets/{template_set['id']}").json()
+        assert fetched["report"] == report and fetched["method"] == "verified"
+
+        picture = c.get(f"/api/template-sets/{template_set['id']}/confusion.svg",
+                        params={"method": "paper"})
+        assert picture.status_code == 200
+        assert picture.headers["content-type"].startswith("image/svg+xml")
+        assert "attachment" in picture.headers["content-disposition"]
+        assert picture.text.lstrip().startswith("<svg") and "paper method" in picture.text
+        own = c.get(f"/api/template-sets/{template_set['id']}/confusion.svg")
+        assert "verified method" in own.text
+        assert c.get(f"/api/template-sets/{template_set['id']}/confusion.svg",
+                     params={"method": "best"}).status_code == 422
+        assert c.get("/api/template-sets/4242/confusion.svg").status_code == 404
+
+        assert c.post(f"/api/template-sets/{template_set['id']}/activate").json()["active"]
+        state = c.put("/api/rigs/sim/participant", json={"participant": "P08"}).json()
+        assert state["templates"] == {"source": "participant", "participant": "P08"}
+
+    token = server.pair()
+
+    async def perform() -> list[dict]:
+        async with WatchClient(server.ws_url, token) as watch:
+            await watch.stream(rest_stream(0.5))
+            for name, seed in (("circle", 41), ("up", 42)):
+                await watch.stream(synth_gesture(name, 50.0, "right",
+                                                 np.random.default_rng(seed), margin=0.3))
+                await watch.stream(rest_stream(1.2))
+            return watch.of_type("ack")
+
+    acks = asyncio.run(perform())
+    assert [a["gesture"] for a in acks] == ["circle", "up"]

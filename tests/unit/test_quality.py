@@ -38,3 +38,16 @@ def test_a_gesture_with_fewer_than_three_epochs_is_refused():
     epochs["down"] = epochs["down"][:2]
     with pytest.raises(ValueError, match="gesture down: 2 accepted epoch"):
         build_template_set(epochs, 50.0)
+
+
+def test_epochs_at_very_different_speeds_are_resampled_rather_than_refused():
+    rng = np.random.default_rng(4)
+    slow = [synth_gesture("circle", 50.0, "right", rng, speed=0.5, margin=0.1) for _ in range(3)]
+    fast = [synth_gesture("circle", 50.0, "right", rng, speed=1.6, margin=0.1) for _ in range(3)]
+    epochs = {"circle": slow + fast, "up": epochs_of(("up",), 4, seed=5)["up"]}
+    templates, report = build_template_set(epochs, 50.0)
+    assert report["gestures"]["circle"]["resampled"] is True
+    assert report["gestures"]["up"]["resampled"] is False
+    lengths = sorted(len(e) for e in epochs["circle"])
+    circle = next(t for t in templates if t.name == "circle")
+    assert lengths[0] < circle.length < lengths[-1]

@@ -315,3 +315,86 @@ def test_flat_template_raises_naming_it():
     flat = Template("still", np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], (30, 1)), RATE, 0.7)
     with pytest.raises(ValueError, match="still"):
         Spotter([smooth_template("a", 20, 6, rng), flat], RATE)
+
+
+# Many templates, several per gesture ----------------------------------------------------
+
+
+@pytest.mark.parametrize("arrays", [True, False])
+def test_many_templates_score_as_a_naive_recomputation_on_either_path(arrays):
+    rng = np.random.default_rng(12)
+    # Names repeat (variants of one gesture), in no particular order.
+    templates = [smooth_template(f"g{k % 4}", n, 6, rng)
+                 for k, n in enumerate((12, 40, 25, 33, 60, 18, 47, 29, 52, 21, 36, 44))]
+    stream = synth_stream(30.0, "walking+tilting", gestures=gesture_schedule(GESTURES, 2),
+                          rng=np.random.default_rng(13))
+    spotter = Spotter(templates, RATE, arrays=arrays)
+    for i, sample in enumerate(stream):
+        spotter.push(sample, i / RATE)
+        if i < 70 or i % 37 == 0:
+            np.testing.assert_allclose(spotter.scores, naive_scores(templates, stream, i),
+                                       atol=1e-9, rtol=0)
+
+
+@pytest.mark.parametrize("arrays", [True, False])
+def test_a_second_template_of_the_same_gesture_is_no_runner_up(arrays):
+    """Two near-identical variants of one gesture score alike; the margin is over other
+    gestures, so the gesture is still declared (and under its own name)."""
+    circle = next(t for t in load_starters("right") if t.name == "circle")
+    twin = Template("circle", circle.signal * 1.01 + 0.001, RATE, circle.threshold)
+    others = [t for t in load_starters("right") if t.name != "circle"]
+    stream = synth_stream(6.0, "rest", gestures=[("circle", 1.0)], rng=np.random.default_rng(2))
+    events = spot_with(Spotter([circle, twin, *others], RATE, arrays=arrays), stream)
+    assert [e.gesture for e in events] == ["circle"]
+    assert events[0].score - events[0].runner_up >= SpotterSettings().margin
+    # Under different names the twin is a runner-up as close as can be: nothing fires.
+    rival = Template("rival", twin.signal, RATE, circle.threshold)
+    assert spot_with(Spotter([circle, rival, *others], RATE, arrays=arrays), stream) == []
+
+
+def spot_with(spotter, stream):
+    events = []
+    for i, sample in enumerate(stream):
+        event = spotter.push(sample, i / RATE)
+        if event is not None:
+            events.append(event)
+    return events
+
+
+@pytest.mark.parametrize("arrays", [True, False])
+def test_update_scores_without_deciding(arrays):
+    templates = list(load_starters("right"))
+    stream = synth_stream(4.0, "rest", gestures=[("circle", 1.0)], rng=np.random.default_rng(2))
+    scorer = Spotter(templates, RATE, arrays=arrays)
+    deciding = Spotter(templates, RATE)
+    for i, sample in enumerate(stream):
+        scores, energies = scorer.update(sample)
+        deciding.push(sample, i / RATE)
+        assert len(energies) == len(templates)
+        rows = scorer.row_templates
+        np.testing.assert_allclose([scores[r] for r in np.argsort(rows)], deciding.scores,
+                                   atol=1e-12)
+
+
+@pytest.mark.parametrize("arrays", [True, False])
+def test_the_cheap_nearness_test_never_hides_a_score_above_threshold(arrays):
+    templates = list(load_starters("right"))
+    thresholds = [0.35, 0.5, 0.6, 0.45, 0.55]  # lower than the starters': more to catch
+    inverse = [1.0 / x for x in thresholds]
+    stream = synth_stream(40.0, "walking+tilting", gestures=gesture_schedule(GESTURES, 2),
+                          rng=np.random.default_rng(14))
+    cheap = Spotter(templates, RATE, arrays=arrays)
+    full = Spotter(templates, RATE)
+    skipped = 0
+    for sample in stream:
+        near = cheap.update_if_near(sample, inverse)
+        full.push(sample, 0.0)
+        above = any(s >= x for s, x in zip(full.scores, thresholds, strict=True))
+        if near is None:
+            skipped += 1
+            assert not above
+        else:
+            rows = cheap.row_templates
+            np.testing.assert_allclose([near[0][r] for r in np.argsort(rows)], full.scores,
+                                       atol=1e-12)
+    assert skipped > len(stream) // 2  # and it does skip most samples

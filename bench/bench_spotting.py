@@ -1,0 +1,394 @@
+"""Streaming gesture spotting on the shared public gesture sets: the original method and
+the verified one, side by side, on streams of test examples embedded in non-gesture
+motion.
+
+Data (read from ../shared/data/ucr, never copied):
+
+- GesturePebbleZ1, GesturePebbleZ2: one channel, a Pebble watch's z accelerometer axis.
+  Units: m/s^2 by their range (|z| rarely above 9.8 when still, clipped at +-40, the
+  sensor's +-4 g).
+- Wiimote (3 axes): the archive's AllGestureWiimoteX/Y/Z files are NOT row-aligned (each
+  axis was split into train and test and shuffled on its own: only 1 % of rows have the
+  same length on the three axes). The three axes of one recording have the same length,
+  and over train + test the multisets of (label, length) agree exactly, so a recording
+  whose (label, length) is unique is paired without doubt: 542 of the 1000, about 54 per
+  class. They are split as their X row is (train: 30 %). Units: g.
+- Examples shorter than a quarter of their set's median length (recording glitches of 2
+  to 8 samples) are left out; the table says how many remain.
+- The archive gives no sampling rate; 100 Hz is assumed for both (the Wiimote's report
+  rate; a Pebble gesture is then 2 s at the median). It sets the time scale of the
+  non-gesture motion and the seconds below; the recognizers only see samples.
+
+Non-gesture motion, in each set's channels and units: the rigid-body wrist model of
+server/recognition/synthetic.py (rest, slow driving tilts up to about 45 degrees,
+walking with its step bob and sway, walking while tilting), each stretch from a random
+resting posture of the forearm, its accelerometer projected onto the set's axes (Pebble:
+z; Wiimote: x, y, z), converted to the set's units and quantised to its resolution (taken
+from the data). Stretches of different kinds are joined by 1 s cross-fades.
+
+Streams: the test examples in random order, 2 to 5 s of non-gesture motion between them
+(one kind per run of 20 examples, cycling through the four). The wrist moves from the
+non-gesture posture to the example's first sample and back from its last over 0.3 s
+(minimum-jerk), and the non-gesture motion's fast part (steps, sensor noise) goes on
+underneath the example. Plus 12 minutes of pure non-gesture motion (3 of each kind) for
+the false-detection rate.
+
+Training: the train split's examples are the epochs, and 2 minutes of rest and tilting
+(other seeds) stand for a recording's non-gesture stretches. Walking is never shown to
+the recognizers. One code path, the same defaults, for every set.
+
+Scoring, event level: a detection is true when its label is the gesture's and it is
+declared between the gesture's start and 0.5 s after its end; each gesture takes at
+most one detection; every other detection is false (wrong label, duplicate, or in
+non-gesture motion). Latency: from the gesture's last sample to the declaration.
+Cost: the recognizer's push per sample, microseconds (median and 99th percentile). The
+last lines put it in the watch's terms: the rig's whole per-sample path (bench_pipeline's
+measurement) with the synthetic starters (original method) and with a verified set built
+from the wrist model (20 performances per gesture), on the same stream.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import bench_pipeline
+import numpy as np
+
+from server.recognition.datasets import LabelledExamples, read_ucr, read_ucr_axis
+from server.recognition.methods import METHODS, build_recognizer, make_spotter
+from server.recognition.starters import load_starters
+from server.recognition.synthetic import (
+    GESTURES,
+    SIM_RATE_HZ,
+    distractor_motion,
+    imu_from_motion,
+    min_jerk,
+    synth_gesture,
+    synth_stream,
+)
+from server.sensing.attitude import STANDARD_GRAVITY
+
+UCR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ucr"
+RATE_HZ = 100.0
+KINDS = ("rest", "tilting", "walking", "walking+tilting")
+TRAIN_NULL_KINDS = ("rest", "tilting")
+TOLERANCE_S = 0.5
+RAMP_S = (0.5, 1.0)  # s, the move into and out of a gesture
+GAP_S = (2.0, 5.0)
+RUN = 20  # examples per run of one non-gesture kind
+NULL_MINUTES_PER_KIND = 3.0
+TRAIN_NULL_S = 120.0
+
+
+@dataclass(frozen=True)
+class ChannelSpace:
+    """How the wrist model's accelerometer maps onto a set's channels."""
+
+    axes: tuple[int, ...]  # model accelerometer axes (0 x, 1 y, 2 z), one per channel
+    unit: float  # the set's units per m/s^2
+    resolution: np.ndarray  # quantisation step per channel, in the set's units
+    low: float  # the sensor's range (it clips), in the set's units
+    high: float
+
+
+@dataclass
+class Dataset:
+    name: str
+    train: LabelledExamples
+    test: LabelledExamples
+    space: ChannelSpace
+    dropped: int
+
+
+def _resolution(examples: list[np.ndarray]) -> np.ndarray:
+    stacked = np.concatenate(examples)
+    out = []
+    for channel in stacked.T:
+        steps = np.diff(np.unique(channel))
+        out.append(float(np.median(steps[steps > 1e-9])))
+    return np.array(out)
+
+
+def _drop_glitches(data: LabelledExamples, median: float) -> tuple[LabelledExamples, int]:
+    keep = [i for i, e in enumerate(data.examples) if len(e) >= median / 4]
+    return (LabelledExamples([data.examples[i] for i in keep], [data.labels[i] for i in keep],
+                             data.source), len(data) - len(keep))
+
+
+def _finish(name: str, train: LabelledExamples, test: LabelledExamples, axes: tuple[int, ...],
+            unit: float) -> Dataset:
+    median = float(np.median([len(e) for e in train.examples + test.examples]))
+    train, dropped_train = _drop_glitches(train, median)
+    test, dropped_test = _drop_glitches(test, median)
+    values = np.concatenate(train.examples)
+    space = ChannelSpace(axes, unit, _resolution(train.examples), float(values.min()),
+                         float(values.max()))
+    return Dataset(name, train, test, space, dropped_train + dropped_test)
+
+
+def load_pebble(name: str) -> Dataset:
+    train = read_ucr([UCR / name / f"{name}_TRAIN.tsv"])
+    test = read_ucr([UCR / name / f"{name}_TEST.tsv"])
+    return _finish(name, train, test, (2,), 1.0)
+
+
+def load_wiimote() -> Dataset:
+    """The 3-axis recordings that can be paired without doubt (see the module notes)."""
+    axes = []
+    for axis in "XYZ":
+        folder = UCR / f"AllGestureWiimote{axis}"
+        rows = []
+        for split in ("TRAIN", "TEST"):
+            labels, series = read_ucr_axis(folder / f"AllGestureWiimote{axis}_{split}.tsv")
+            rows += [(label, s, split) for label, s in zip(labels, series, strict=True)]
+        axes.append(rows)
+    keys = [Counter((label, len(s)) for label, s, _ in rows) for rows in axes]
+    if not keys[0] == keys[1] == keys[2]:
+        raise SystemExit("the Wiimote axis files do not hold the same recordings")
+    by_key = [{(label, len(s)): (s, split) for label, s, split in rows} for rows in axes]
+    train_x, train_y, test_x, test_y = [], [], [], []
+    for key in sorted((k for k, n in keys[0].items() if n == 1),
+                      key=lambda k: (int(k[0]), k[1])):
+        parts = [d[key] for d in by_key]
+        example = np.column_stack([p[0] for p in parts])
+        if parts[0][1] == "TRAIN":
+            train_x.append(example)
+            train_y.append(key[0])
+        else:
+            test_x.append(example)
+            test_y.append(key[0])
+    source = "AllGestureWiimoteX/Y/Z (paired)"
+    return _finish("Wiimote (3 axes)", LabelledExamples(train_x, train_y, source),
+                   LabelledExamples(test_x, test_y, source), (0, 1, 2), 1.0 / STANDARD_GRAVITY)
+
+
+def datasets() -> list[Dataset]:
+    return [load_pebble("GesturePebbleZ1"), load_pebble("GesturePebbleZ2"), load_wiimote()]
+
+
+# Non-gesture motion ----------------------------------------------------------------------
+
+
+def _motion(kind: str, seconds: float, space: ChannelSpace,
+            rng: np.random.Generator) -> np.ndarray:
+    """(n, channels) of one kind of non-gesture motion from a random resting posture,
+    in the set's units, before quantisation."""
+    t = np.arange(0.0, seconds, 1.0 / SIM_RATE_HZ)
+    azimuth, elevation, roll, body = distractor_motion(kind, t, rng)
+    posture = (rng.normal(0.0, 0.2), rng.normal(0.0, 0.35), rng.normal(0.0, 0.5))
+    imu = imu_from_motion(t, azimuth + posture[0], elevation + posture[1],
+                          roll + posture[2], body=body)
+    every = int(round(SIM_RATE_HZ / RATE_HZ))
+    accel = imu[::every, :3] + rng.normal(0.0, 0.05, (len(imu[::every]), 3))
+    return accel[:, list(space.axes)] * space.unit
+
+
+def _crossfade(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
+    """a then b, the last n samples of a blended into the first n of b."""
+    n = min(n, len(a), len(b))
+    weight = min_jerk(np.linspace(0.0, 1.0, n))[:, None]
+    return np.concatenate([a[:-n], (1 - weight) * a[-n:] + weight * b[:n], b[n:]])
+
+
+def non_gesture(kinds: list[tuple[str, float]], space: ChannelSpace,
+                rng: np.random.Generator) -> np.ndarray:
+    """Stretches of the given (kind, seconds), cross-faded, before quantisation."""
+    out = None
+    for kind, seconds in kinds:
+        part = _motion(kind, seconds + 1.0, space, rng)
+        out = part if out is None else _crossfade(out, part, int(RATE_HZ))
+    return out
+
+
+def quantise(stream: np.ndarray, space: ChannelSpace) -> np.ndarray:
+    """As the sensor delivers it: clipped to its range, on its resolution."""
+    clipped = np.clip(stream, space.low, space.high)
+    return np.round(clipped / space.resolution) * space.resolution
+
+
+def _fast_part(stream: np.ndarray) -> np.ndarray:
+    """What a 0.5 s moving average leaves: steps, sway and sensor noise."""
+    width = int(0.5 * RATE_HZ)
+    kernel = np.ones(width) / width
+    pad = np.pad(stream, ((width, width), (0, 0)), mode="edge")
+    slow = np.column_stack([np.convolve(pad[:, c], kernel, "same")[width:-width]
+                            for c in range(stream.shape[1])])
+    return stream - slow
+
+
+@dataclass(frozen=True)
+class Truth:
+    label: str
+    start: int  # first sample of the example
+    end: int  # one past its last sample
+
+
+def embedded_stream(data: LabelledExamples, space: ChannelSpace,
+                    rng: np.random.Generator) -> tuple[np.ndarray, list[Truth]]:
+    order = rng.permutation(len(data))
+    pieces, truths, position = [], [], 0
+    for run_index, first in enumerate(range(0, len(order), RUN)):
+        members = order[first: first + RUN]
+        kind = KINDS[run_index % len(KINDS)]
+        gaps = [int(rng.uniform(*GAP_S) * RATE_HZ) for _ in members]
+        ramps = [[int(rng.uniform(*RAMP_S) * RATE_HZ) for _ in range(2)] for _ in members]
+        total = sum(gaps) + sum(len(data.examples[i]) + sum(r) for i, r in
+                                zip(members, ramps, strict=True)) + int(GAP_S[0] * RATE_HZ)
+        base = _motion(kind, total / RATE_HZ + 0.1, space, rng)[:total]
+        fast = _fast_part(base)
+        stream = base.copy()
+        cursor = 0
+        for i, gap, (ramp_in, ramp_out) in zip(members, gaps, ramps, strict=True):
+            example = data.examples[i]
+            start = cursor + gap + ramp_in
+            end = start + len(example)
+            into = min_jerk(np.linspace(0.0, 1.0, ramp_in))[:, None]
+            out = min_jerk(np.linspace(0.0, 1.0, ramp_out))[:, None]
+            before = slice(start - ramp_in, start)
+            after = slice(end, end + ramp_out)
+            stream[before] = (1 - into) * base[before] + into * (example[0] + fast[before])
+            stream[start:end] = example + fast[start:end]
+            stream[after] = (1 - out) * (example[-1] + fast[after]) + out * base[after]
+            truths.append(Truth(data.labels[i], position + start, position + end))
+            cursor = end + ramp_out
+        pieces.append(stream)
+        position += len(stream)
+    return quantise(np.concatenate(pieces), space), truths
+
+
+def null_stream(space: ChannelSpace, rng: np.random.Generator) -> np.ndarray:
+    kinds = [(kind, 60.0) for _ in range(int(NULL_MINUTES_PER_KIND)) for kind in KINDS]
+    rng.shuffle(kinds)
+    stream = non_gesture(kinds, space, rng)
+    return quantise(stream[: int(NULL_MINUTES_PER_KIND * len(KINDS) * 60 * RATE_HZ)], space)
+
+
+def training_null(space: ChannelSpace, rng: np.random.Generator) -> list[np.ndarray]:
+    share = TRAIN_NULL_S / 4
+    kinds = [(TRAIN_NULL_KINDS[i % 2], share) for i in range(4)]
+    return [quantise(_motion(kind, seconds, space, rng), space) for kind, seconds in kinds]
+
+
+# Running and scoring ---------------------------------------------------------------------
+
+
+def run(spotter, stream: np.ndarray) -> tuple[list[tuple[str, int]], list[int]]:
+    """Detections (label, sample index of the declaration) and the cost of each push."""
+    detections, costs = [], []
+    clock = time.perf_counter_ns
+    rows = stream.tolist()
+    for i, row in enumerate(rows):
+        start = clock()
+        event = spotter.push(row, i / RATE_HZ)
+        costs.append(clock() - start)
+        if event is not None:
+            detections.append((event.gesture, i))
+    return detections, costs
+
+
+def score(detections: list[tuple[str, int]], truths: list[Truth]) -> dict:
+    tolerance = int(TOLERANCE_S * RATE_HZ)
+    taken = [False] * len(truths)
+    latencies, true_positive = [], 0
+    starts = np.array([t.start for t in truths])
+    for label, at in detections:
+        # The gestures whose window holds this declaration (at most two when close).
+        index = int(np.searchsorted(starts, at, side="right")) - 1
+        for j in (index, index - 1):
+            if j < 0 or taken[j]:
+                continue
+            truth = truths[j]
+            if truth.start <= at < truth.end + tolerance and truth.label == label:
+                taken[j] = True
+                true_positive += 1
+                latencies.append((at - (truth.end - 1)) / RATE_HZ)
+                break
+    return {"tp": true_positive, "detections": len(detections), "gestures": len(truths),
+            "latencies": latencies}
+
+
+def summary_us(costs: list[int]) -> tuple[float, float]:
+    us = np.array(costs[500:]) / 1000.0
+    return statistics.median(us), float(np.percentile(us, 99))
+
+
+def evaluate(dataset: Dataset, method: str, seed: int = 0) -> dict:
+    rng = np.random.default_rng(seed)
+    train_null = training_null(dataset.space, rng)
+    epochs: dict[str, list[np.ndarray]] = {}
+    for example, label in zip(dataset.train.examples, dataset.train.labels, strict=True):
+        epochs.setdefault(label, []).append(example)
+    started = time.perf_counter()
+    recognizer = build_recognizer(method, epochs, RATE_HZ, train_null)
+    build_s = time.perf_counter() - started
+    stream, truths = embedded_stream(dataset.test, dataset.space, rng)
+    null = null_stream(dataset.space, rng)
+    detections, costs = run(make_spotter(recognizer, RATE_HZ), stream)
+    result = score(detections, truths)
+    null_detections, null_costs = run(make_spotter(recognizer, RATE_HZ), null)
+    gesture_samples = sum(t.end - t.start for t in truths)
+    result.update({
+        "null_fp": len(null_detections), "null_minutes": len(null) / RATE_HZ / 60,
+        "gap_fp_minutes": (len(stream) - gesture_samples) / RATE_HZ / 60,
+        "cost": summary_us(costs + null_costs), "build_s": build_s,
+        "stream_minutes": len(stream) / RATE_HZ / 60,
+    })
+    return result
+
+
+def watch_pipeline_costs(seconds: float = 120.0) -> dict[str, tuple[float, float]]:
+    """Median and p99 microseconds per raw sample of the rig's path, per method."""
+    rng = np.random.default_rng(21)
+    epochs = {name: [synth_gesture(name, bench_pipeline.RATE, "right", rng,
+                                   amplitude=rng.uniform(0.8, 1.2), speed=rng.uniform(0.85, 1.15),
+                                   margin=rng.uniform(0.08, 0.2),
+                                   posture=tuple(rng.normal(0.0, 0.1, 3)))
+                     for _ in range(20)] for name in GESTURES}
+    null = [synth_stream(60.0, "tilting", rng=np.random.default_rng(22))]
+    verified = build_recognizer("verified", epochs, bench_pipeline.RATE, null).templates
+    rng = np.random.default_rng(12)
+    schedule = [(GESTURES[i % 5], 2.0 + 3.0 * i) for i in range(int(seconds / 3) - 1)]
+    samples = synth_stream(seconds, "walking+tilting", schedule, bench_pipeline.RATE, rng=rng)
+    times = np.cumsum(rng.uniform(0.016, 0.024, len(samples))).tolist()
+    rows = samples.tolist()
+    sets = {"paper": list(load_starters("right")), "verified": verified}
+    return {f"{method} ({len(templates)} templates)":
+            bench_pipeline.summary(bench_pipeline.run_fast(templates, times, rows))
+            for method, templates in sets.items()}
+
+
+def main() -> None:
+    if not UCR.exists():
+        raise SystemExit(f"no shared data at {UCR}")
+    print("streaming spotting: test examples embedded in non-gesture motion "
+          f"(assumed {RATE_HZ:.0f} Hz), event level")
+    print(f"{'dataset':<18}{'method':<10}{'gest':>5}{'prec':>7}{'recall':>7}{'FP/10m':>8}"
+          f"{'lat p50':>8}{'lat p90':>8}{'us p50':>8}{'us p99':>8}{'build s':>8}")
+    for dataset in datasets():
+        for method in METHODS:
+            r = evaluate(dataset, method)
+            precision = r["tp"] / r["detections"] if r["detections"] else 0.0
+            recall = r["tp"] / r["gestures"]
+            fp10 = r["null_fp"] / r["null_minutes"] * 10
+            lat = np.array(r["latencies"]) if r["latencies"] else np.array([np.nan])
+            p50, p99 = r["cost"]
+            print(f"{dataset.name:<18}{method:<10}{r['gestures']:>5}{precision:>7.3f}"
+                  f"{recall:>7.3f}{fp10:>8.1f}{np.median(lat):>8.2f}"
+                  f"{np.percentile(lat, 90):>8.2f}{p50:>8.1f}{p99:>8.1f}{r['build_s']:>8.1f}")
+    print(f"targets: precision and recall >= 0.95, at most 1 false detection per 10 min of "
+          f"non-gesture motion ({NULL_MINUTES_PER_KIND * len(KINDS):.0f} min per set); "
+          "latency in s after the gesture's last sample")
+    print()
+    print("the watch's per-sample path (sensing + recognition + control, 6 channels, 50 Hz, "
+          "walking + tilting + gestures), microseconds")
+    for label, (p50, p99) in watch_pipeline_costs().items():
+        print(f"{label:<28}{'median':>8}{p50:>8.1f}{'p99':>6}{p99:>8.1f}")
+    print("target: median <= 50 us")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,169 @@
+"""The recognition methods a template set can use, side by side: building a set from
+accepted epochs (templates and quality report) and making the streaming recognizer a
+rig runs with it.
+
+- `paper`: the original method (quality.build_template_set, spotter.Spotter): one
+  aligned-average template per gesture, correlation threshold, margin, energy gate.
+- `verified`: several templates per gesture propose candidates, banded DTW against the
+  gesture's epochs confirms them (verified.py).
+
+A set built with `verified` carries the original method's figures beside its own: the
+original is the baseline every report compares with. The method travels with the
+templates (their meta names it, and the template set's `method` column), so that
+make_spotter() needs nothing else.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from server.recognition import dtw
+from server.recognition.quality import build_template_set
+from server.recognition.replay import Labelled, replay
+from server.recognition.spotter import Spotter, SpotterSettings
+from server.recognition.template import Template
+from server.recognition.verified import METHOD as VERIFIED
+from server.recognition.verified import RADIUS, VerifiedModel, VerifiedSpotter, build_verified
+
+PAPER = "paper"
+METHODS = (PAPER, VERIFIED)
+
+
+class Recognizer(Protocol):
+    """What the rig and the benchmarks push samples into."""
+
+    def push(self, sample: Sequence[float], t: float): ...  # -> GestureEvent | None
+
+    def reset(self) -> None: ...
+
+
+@dataclass
+class TemplateSetLike:
+    """A method and its templates (what a stored template set holds)."""
+
+    method: str
+    templates: list[Template]
+
+
+def check_method(method: str) -> str:
+    if method not in METHODS:
+        raise ValueError(f"method {method!r}: known methods are {', '.join(METHODS)}")
+    return method
+
+
+def method_of(templates: Sequence[Template]) -> str:
+    """The method a list of templates was built for, from their meta (paper when it
+    says nothing: the original method's templates and the starters)."""
+    named = {str(t.meta.get("method", PAPER)) for t in templates}
+    if len(named) > 1:
+        raise ValueError(f"templates of several methods in one set: {sorted(named)}")
+    return check_method(named.pop() if named else PAPER)
+
+
+def with_method(templates: Sequence[Template], method: str) -> list[Template]:
+    """The templates, each marked with the method (as make_spotter reads it)."""
+    check_method(method)
+    for t in templates:
+        if method == PAPER:
+            t.meta.pop("method", None)
+        else:
+            t.meta["method"] = method
+    return list(templates)
+
+
+def make_spotter(template_set: TemplateSetLike | Sequence[Template], rate_hz: float,
+                 settings: SpotterSettings | None = None) -> Recognizer:
+    """The streaming recognizer of a template set (or a plain list of templates, whose
+    meta names the method)."""
+    if isinstance(template_set, TemplateSetLike):
+        method, templates = check_method(template_set.method), list(template_set.templates)
+    else:
+        templates = list(template_set)
+        method = method_of(templates)
+    if method == VERIFIED:
+        return VerifiedSpotter(VerifiedModel.from_templates(templates), rate_hz, settings)
+    return Spotter(templates, rate_hz, settings)
+
+
+# Building --------------------------------------------------------------------------------
+
+
+def _method_figures(labels: list[str], confusion: np.ndarray, rejected: list[int]) -> dict:
+    total = int(confusion.sum()) + sum(rejected)
+    return {"labels": labels, "confusion": confusion.tolist(), "rejected": rejected,
+            "loo_accuracy": float(np.trace(confusion) / total) if total else 0.0}
+
+
+def verified_loo(model: VerifiedModel) -> dict:
+    """Leave-one-out figures of the verification stage: each epoch to the gesture of its
+    nearest other epoch (banded DTW), rejected when beyond that gesture's limit."""
+    labels = [g.name for g in model.gestures]
+    exemplars = np.concatenate([g.exemplars for g in model.gestures])
+    owner = np.concatenate([np.full(len(g.exemplars), i) for i, g in enumerate(model.gestures)])
+    pair = dtw.pairwise(exemplars, RADIUS)
+    np.fill_diagonal(pair, np.inf)
+    confusion = np.zeros((len(labels), len(labels)), dtype=int)
+    rejected = [0] * len(labels)
+    for i, row in enumerate(pair):
+        nearest = int(np.argmin(row))
+        got = int(owner[nearest])
+        if row[nearest] > model.gestures[got].limit:
+            rejected[int(owner[i])] += 1
+        else:
+            confusion[int(owner[i]), got] += 1
+    return _method_figures(labels, confusion, rejected)
+
+
+Stream = tuple[Sequence[float], np.ndarray, list[Labelled]]
+
+
+def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
+              null_stretches: list[np.ndarray] | None = None,
+              streams: list[Stream] | None = None) -> tuple[list[Template], dict]:
+    """(templates ready to store, quality report) of a template set built with method.
+
+    The report's top level has the set's own method's figures (labels, confusion,
+    loo_accuracy, gestures) and "methods": {method: figures} for every method compared,
+    the original first. With streams (the recordings: times in s, raw samples, the
+    labelled epochs), each method's figures include "replay": the recordings run
+    through its recognizer (replay.py); optimistic, the epochs being its own.
+    """
+    check_method(method)
+    templates, report = build_template_set(epochs, rate_hz, null_stretches)
+    templates = with_method(templates, PAPER)
+    paper_figures = _method_figures(report["labels"], np.array(report["confusion"]),
+                                    [0] * len(report["labels"]))
+    report["methods"] = {PAPER: paper_figures}
+    if streams:
+        paper_figures["replay"] = replay(lambda: make_spotter(templates, rate_hz), streams,
+                                         rate_hz)
+    if method == PAPER:
+        return templates, report
+    model, details = build_verified(epochs, rate_hz, null_stretches)
+    figures = verified_loo(model)
+    report.update({
+        "method": VERIFIED, "baseline": PAPER,
+        "labels": figures["labels"], "confusion": figures["confusion"],
+        "loo_accuracy": figures["loo_accuracy"], "rejected": figures["rejected"],
+        "verified": details,
+    })
+    report["methods"][VERIFIED] = figures
+    verified_templates = with_method(model.to_templates(), VERIFIED)
+    if streams:
+        figures["replay"] = replay(lambda: make_spotter(verified_templates, rate_hz), streams,
+                                   rate_hz)
+    return verified_templates, report
+
+
+def build_recognizer(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
+                     null_stretches: list[np.ndarray] | None = None) -> TemplateSetLike:
+    """A template set of method from epochs, without the quality report."""
+    if check_method(method) == VERIFIED:
+        model, _ = build_verified(epochs, rate_hz, null_stretches)
+        return TemplateSetLike(VERIFIED, with_method(model.to_templates(), VERIFIED))
+    templates, _ = build_template_set(epochs, rate_hz, null_stretches, loo=False)
+    return TemplateSetLike(PAPER, with_method(templates, PAPER))

@@ -1,0 +1,82 @@
+"""A recorded stream replayed through a recognizer, scored against its labelled epochs
+at the event level: a detection is true when its gesture is the epoch's and it is
+declared between the epoch's start and TOLERANCE_S after its end (each epoch takes one);
+every other detection is false. Raw samples go through the fixed-rate resampler first,
+as the rig's pipeline does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from server.sensing.resample import FixedRateResampler
+
+TOLERANCE_S = 0.5
+
+
+@dataclass(frozen=True)
+class Labelled:
+    gesture: str
+    start: float  # s
+    end: float  # s
+
+
+def detections(make: Callable[[], object], times: Sequence[float], samples: np.ndarray,
+               rate_hz: float) -> list[tuple[str, float]]:
+    """(gesture, time of the declaration in s) of a new recognizer over the stream."""
+    recognizer = make()
+    resampler = FixedRateResampler(rate_hz, samples.shape[1], max_gap=float("inf"))
+    out = []
+    for t, row in zip(times, np.asarray(samples, dtype=float).tolist(), strict=True):
+        for grid_t, values in resampler.push(float(t), row):
+            event = recognizer.push(values, grid_t)
+            if event is not None:
+                out.append((event.gesture, grid_t))
+    return out
+
+
+def score(found: list[tuple[str, float]], truths: list[Labelled], duration_s: float) -> dict:
+    truths = sorted(truths, key=lambda x: x.start)
+    taken = [False] * len(truths)
+    latencies = []
+    for gesture, at in found:
+        for i, truth in enumerate(truths):
+            if not taken[i] and truth.gesture == gesture \
+                    and truth.start <= at <= truth.end + TOLERANCE_S:
+                taken[i] = True
+                latencies.append(at - truth.end)
+                break
+    true = sum(taken)
+    quiet = max(0.0, duration_s - sum(t.end - t.start for t in truths))
+    false = len(found) - true
+    return {
+        "gestures": len(truths), "detections": len(found), "found": true, "false": false,
+        "precision": round(true / len(found), 4) if found else None,
+        "recall": round(true / len(truths), 4) if truths else None,
+        "non_gesture_minutes": round(quiet / 60.0, 3),
+        "false_per_10_min": round(false / (quiet / 600.0), 2) if quiet > 0 else None,
+        "latency_median_s": round(float(np.median(latencies)), 3) if latencies else None,
+    }
+
+
+def replay(make: Callable[[], object],
+           streams: list[tuple[Sequence[float], np.ndarray, list[Labelled]]],
+           rate_hz: float) -> dict:
+    """Scores of one recognizer over several (times s, samples, labelled epochs) streams,
+    pooled."""
+    found, truths, duration, offset = [], [], 0.0, 0.0
+    for times, samples, labelled in streams:
+        if len(times) < 2:
+            continue
+        t0 = float(times[0])
+        # Streams laid end to end on one clock, an hour apart, so that nothing pairs up
+        # across them.
+        shift = offset - t0
+        found += [(g, t + shift) for g, t in detections(make, times, samples, rate_hz)]
+        truths += [Labelled(x.gesture, x.start + shift, x.end + shift) for x in labelled]
+        duration += float(times[-1]) - t0
+        offset += float(times[-1]) - t0 + 3600.0
+    return score(found, truths, duration)

@@ -1,0 +1,446 @@
+"""The verified method: several templates per gesture propose candidates, and banded
+DTW against the gesture's own epochs confirms or rejects each before it is declared.
+
+Building, from each gesture's accepted epochs and the recordings' non-gesture stretches:
+
+1. Clusters. A gesture's epochs are clustered by k-medoids on the correlation distance
+   (1 - the best correlation over lags, as the quality report scores epochs); k from 1
+   to K_MAX, clusters of at least MIN_CLUSTER epochs, by the silhouette
+   (clustering.py). People perform a gesture in a few distinct ways (speeds, sizes,
+   styles): one averaged template blurs them, one per cluster keeps each.
+2. Templates. Each cluster is aligned and averaged by the original method; its
+   threshold is loose (mean - 3 sd of its members' correlations, within
+   THRESHOLD_BOUNDS), since the spotter is now asked for candidates only; its energy
+   gate spans its members' window energies (10th to 90th percentile), widened by
+   ENERGY_SLACK either way.
+3. Exemplars. Every epoch, whole, as a DTW shape (dtw.shape: resampled to POINTS,
+   demeaned, unit RMS). A candidate is compared over the gesture's 20th, 50th and 80th
+   percentile epoch durations, each ending where the firing template's members
+   typically end (their median tail after the template's window: the check waits for
+   it) or a tenth of the median duration earlier.
+4. Limits. Per gesture, the DTW distance a candidate must stay within: between the
+   leave-one-out distances of its own epochs and those of negatives (the candidate
+   stage run over the non-gesture stretches, and partial gestures: each epoch's span
+   shifted by 40 and 60 % of its length), the threshold that passes the most of the
+   first and the fewest of the second (Youden's J), never beyond LIMIT_CAP.
+
+Recognising, per sample: the spotter scores every template (its array path); each
+gesture keeps its own candidate at the peak of its best qualifying template (threshold
+and energy gate) for peak_hold samples, then is checked once the tail has passed:
+confirmed when its nearest exemplar over the durations is within its limit and no other
+gesture's exemplar is nearer. A gesture is checked once per half of its shortest
+template. When several are confirmed at once the nearest (distance over limit) is
+declared; then every candidate is dropped and the spotter holds off for the refractory
+period.
+
+What it does not do: wait for a longer gesture that starts like a shorter one (a "hand
+up" inside "hand up and down" is declared as soon as it is confirmed). Holding each
+confirmation for such a longer explanation was tried and cost more in latency than it
+gave (bench/bench_spotting.py).
+
+The model travels as templates (Template.to_json); the verification data is in each
+template's meta: its members' exemplars, tail and energy gate, the gesture's limit and
+durations.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from server.recognition import dtw
+from server.recognition.channels import channel_scale
+from server.recognition.clustering import choose_clusters
+from server.recognition.quality import MIN_EPOCHS, build_gesture_template
+from server.recognition.spotter import GestureEvent, Spotter, SpotterSettings
+from server.recognition.template import Template, best_lag
+
+METHOD = "verified"
+POINTS = 32  # DTW shapes: points per segment
+RADIUS = 3  # Sakoe-Chiba band, points (10 %)
+K_MAX = 4
+MIN_CLUSTER = MIN_EPOCHS
+LOOSE_SD = 3.0
+THRESHOLD_BOUNDS = (0.5, 0.85)
+ENERGY_SLACK = 2.0
+ENERGY_QUANTILES = (0.1, 0.9)  # of the members' energies: an odd epoch does not set the gate
+EXTENT_QUANTILES = (0.2, 0.5, 0.8)
+END_STEP = 0.1  # the earlier end, as a fraction of the median duration
+SHIFTS = (-0.6, -0.4, 0.4, 0.6)  # partial-gesture negatives, fractions of the epoch
+# Unit-RMS shapes d apart correlate about 1 - d / 2 once warped: at most 1.3 keeps
+# matches of a warped correlation of 0.35 and better.
+LIMIT_CAP = 1.3
+
+
+@dataclass
+class GestureModel:
+    name: str
+    templates: list[Template]  # one per cluster
+    exemplars: np.ndarray  # (n, POINTS, channels): every epoch's shape, cluster by cluster
+    extents: list[int]  # candidate durations, samples
+    limit: float = math.inf
+    own: list[float] = field(default_factory=list)  # leave-one-out distances (report)
+    negatives: int = 0  # how many negatives set the limit (report)
+
+    @property
+    def end_step(self) -> int:
+        return max(1, int(round(END_STEP * self.extents[len(self.extents) // 2])))
+
+
+@dataclass
+class VerifiedModel:
+    rate_hz: float
+    gestures: list[GestureModel]
+
+    @property
+    def templates(self) -> list[Template]:
+        return [t for g in self.gestures for t in g.templates]
+
+    def to_templates(self) -> list[Template]:
+        """The templates with the verification data in their meta (module notes)."""
+        out = []
+        for g in self.gestures:
+            start = 0
+            for template in g.templates:
+                size = int(template.meta["members"])
+                meta = {**template.meta, "method": METHOD, "limit": round(g.limit, 6),
+                        "extents": list(g.extents), "points": POINTS,
+                        "exemplars": np.round(g.exemplars[start: start + size], 4).tolist()}
+                out.append(Template(template.name, template.signal, template.rate_hz,
+                                    template.threshold, template.n_epochs, meta))
+                start += size
+        return out
+
+    @classmethod
+    def from_templates(cls, templates: list[Template]) -> VerifiedModel:
+        if not templates:
+            raise ValueError("a verified template set needs at least one template")
+        by_name: dict[str, list[Template]] = {}
+        for t in templates:
+            missing = [k for k in ("exemplars", "limit", "extents", "tail", "energy")
+                       if k not in t.meta]
+            if missing:
+                raise ValueError(f"template {t.name!r}: no {', '.join(missing)} in its meta; "
+                                 "not a verified template set")
+            if int(t.meta.get("points", POINTS)) != POINTS:
+                raise ValueError(f"template {t.name!r}: exemplars of {t.meta['points']} "
+                                 f"points, this version compares {POINTS}")
+            by_name.setdefault(t.name, []).append(t)
+        gestures = []
+        for name, group in by_name.items():
+            parts = [np.asarray(t.meta["exemplars"], dtype=float).reshape(-1, POINTS,
+                                                                         t.channels)
+                     for t in group]
+            exemplars = np.concatenate(parts)
+            if not len(exemplars):
+                raise ValueError(f"gesture {name!r}: no exemplars")
+            first = group[0].meta
+            gestures.append(GestureModel(name, group, exemplars,
+                                         [int(e) for e in first["extents"]],
+                                         float(first["limit"])))
+        return cls(templates[0].rate_hz, gestures)
+
+
+# Building --------------------------------------------------------------------------------
+
+
+def correlation_distance(epochs: list[np.ndarray]) -> np.ndarray:
+    """1 - best correlation over lags (most of the shorter epoch overlapping)."""
+    n = len(epochs)
+    out = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1, n):
+            out[i, j] = out[j, i] = 1.0 - _score(epochs[i], epochs[j])
+    return out
+
+
+def _score(epoch: np.ndarray, reference: np.ndarray) -> float:
+    shorter = min(len(epoch), len(reference))
+    return best_lag(epoch, reference, max(len(epoch), len(reference)),
+                    max(2, int(0.8 * shorter)))[1]
+
+
+def _start_in(epoch: np.ndarray, template: np.ndarray) -> int:
+    """Where the template's window lies in the epoch (0 when the epoch is shorter)."""
+    if len(epoch) < len(template):
+        return 0
+    lag, _ = best_lag(epoch, template, len(epoch), len(template))
+    return int(np.clip(-lag, 0, len(epoch) - len(template)))
+
+
+def _energy_per_sample(window: np.ndarray) -> float:
+    """Demeaned energy per sample in the spotter's scaled units."""
+    x = (window - window.mean(axis=0)) * channel_scale(window.shape[1])
+    return float((x * x).sum() / len(x))
+
+
+def _shifted(epoch: np.ndarray, shift: float) -> np.ndarray:
+    """The epoch's span moved by shift x its length, its first and last samples held
+    beyond its ends."""
+    n = len(epoch)
+    padded = np.vstack([np.repeat(epoch[:1], n, axis=0), epoch, np.repeat(epoch[-1:], n, axis=0)])
+    start = n + int(round(shift * n))
+    return padded[start: start + n]
+
+
+def _youden_limit(own: np.ndarray, negatives: np.ndarray) -> float:
+    """The distance limit that passes the most own and the fewest negative distances."""
+    # Few or easy negatives would leave the door wide open: no further than LIMIT_CAP.
+    ceiling = LIMIT_CAP
+    if len(negatives) == 0:
+        return min(float(np.quantile(own, 0.95)), ceiling)
+    candidates = np.unique(np.concatenate([own, negatives]))
+    own_pass = np.searchsorted(np.sort(own), candidates, side="right") / len(own)
+    neg_pass = np.searchsorted(np.sort(negatives), candidates, side="right") / len(negatives)
+    best = int(np.argmax(own_pass - neg_pass))
+    # Room for performances not seen: half-way to the next distance.
+    above = candidates[best + 1] if best + 1 < len(candidates) else candidates[best]
+    return float(min(0.5 * (candidates[best] + above), ceiling))
+
+
+def build_verified(epochs: dict[str, list[np.ndarray]], rate_hz: float,
+                   null_stretches: list[np.ndarray] | None = None
+                   ) -> tuple[VerifiedModel, dict]:
+    """The verified model and its build report from {gesture: [(samples, channels)]}."""
+    gestures, report, ordered = [], {}, {}
+    for name, raw in epochs.items():
+        if len(raw) < MIN_EPOCHS:
+            raise ValueError(f"gesture {name}: {len(raw)} accepted epoch(s); at least "
+                             f"{MIN_EPOCHS} are needed")
+        items = [np.asarray(e, dtype=float).reshape(len(e), -1) for e in raw]
+        medoids, assignment, width = choose_clusters(correlation_distance(items), K_MAX,
+                                                     MIN_CLUSTER)
+        templates, members_all, clusters = [], [], []
+        for j in range(len(medoids)):
+            members = [items[i] for i in np.nonzero(assignment == j)[0]]
+            template, _ = build_gesture_template(name, members, rate_hz)
+            own = [_score(m, template.signal) for m in members]
+            threshold = float(np.clip(np.mean(own) - LOOSE_SD * np.std(own),
+                                      *THRESHOLD_BOUNDS))
+            starts = [_start_in(m, template.signal) for m in members]
+            windows = [m[s: s + template.length] for m, s in zip(members, starts, strict=True)]
+            energy = [_energy_per_sample(w) for w in windows]
+            tail = int(np.median([max(0, len(m) - s - template.length)
+                                  for m, s in zip(members, starts, strict=True)]))
+            template.threshold = threshold
+            template.meta = {"cluster": j, "clusters": len(medoids), "members": len(members),
+                             "tail": tail,
+                             "energy": [round(float(np.quantile(energy, ENERGY_QUANTILES[0]))
+                                              / ENERGY_SLACK, 6),
+                                        round(float(np.quantile(energy, ENERGY_QUANTILES[1]))
+                                              * ENERGY_SLACK, 6)]}
+            templates.append(template)
+            members_all += members
+            clusters.append({"epochs": len(members), "length": template.length,
+                             "threshold": round(threshold, 4)})
+        extents = sorted({max(4, int(round(q))) for q in
+                          np.quantile([len(e) for e in items], EXTENT_QUANTILES)})
+        exemplars = np.stack([dtw.shape(m, POINTS) for m in members_all])
+        gestures.append(GestureModel(name, templates, exemplars, extents))
+        ordered[name] = members_all
+        report[name] = {"clusters": clusters, "silhouette": round(width, 3)}
+    model = VerifiedModel(rate_hz, gestures)
+    _set_limits(model, ordered, null_stretches or [])
+    for g in model.gestures:
+        report[g.name].update({
+            "limit": round(g.limit, 4),
+            "own_distances": [round(d, 4) for d in g.own],
+            "own_beyond_limit": int(sum(d > g.limit for d in g.own)),
+            "negatives": g.negatives})
+    return model, report
+
+
+def _set_limits(model: VerifiedModel, members: dict[str, list[np.ndarray]],
+                null_stretches: list[np.ndarray]) -> None:
+    negatives: dict[str, list[float]] = {g.name: [] for g in model.gestures}
+    probe = VerifiedSpotter(model, model.rate_hz, verify=False)
+    for stretch in null_stretches:
+        probe.reset()
+        for i, row in enumerate(np.asarray(stretch, dtype=float).tolist()):
+            probe.push(row, i / model.rate_hz)
+        for name, distance in probe.unverified:
+            negatives[name].append(distance)
+    for g in model.gestures:
+        pair = dtw.pairwise(g.exemplars, RADIUS)
+        np.fill_diagonal(pair, np.inf)
+        own = pair.min(axis=1)
+        for i, epoch in enumerate(members[g.name]):
+            others = np.delete(g.exemplars, i, axis=0)
+            shapes = np.stack([dtw.shape(_shifted(epoch, s), POINTS) for s in SHIFTS])
+            negatives[g.name] += dtw.distances(shapes, others, RADIUS).min(axis=1).tolist()
+        g.own = own.tolist()
+        g.negatives = len(negatives[g.name])
+        g.limit = _youden_limit(own, np.array(negatives[g.name]))
+
+
+# Recognising -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Confirmation:
+    gesture: str
+    ratio: float  # nearest distance / the gesture's limit (<= 1)
+    score: float  # the candidate's correlation
+    t: float  # stream time of the candidate's peak
+
+
+class VerifiedSpotter:
+    """Streaming recogniser of a VerifiedModel, pushed like Spotter."""
+
+    def __init__(self, model: VerifiedModel, rate_hz: float,
+                 settings: SpotterSettings | None = None, verify: bool = True) -> None:
+        """Of settings, refractory and peak_hold apply; the margin and the energy ratio
+        give way to the DTW check and the clusters' own energy gates. verify=False: a
+        probe for building, which declares nothing but keeps (gesture, nearest
+        distance) of every candidate in `unverified`."""
+        if abs(model.rate_hz - rate_hz) > 1e-9:
+            raise ValueError(f"the model is at {model.rate_hz} Hz, the spotter at {rate_hz}")
+        self.model = model
+        self.settings = settings or SpotterSettings()
+        self.rate_hz = rate_hz
+        self._verify = verify
+        templates = model.templates
+        # Templates come grouped by gesture, so the rows of either path are too.
+        self.spotter = Spotter(templates, rate_hz, self.settings)
+        self.names = [g.name for g in model.gestures]
+        rows = self.spotter.row_templates
+        self._row_tail = [int(templates[k].meta["tail"]) for k in rows]
+        self._thresholds, _, _ = self.spotter.row_limits
+        # The cheap test needs positive thresholds (THRESHOLD_BOUNDS; a hand-edited set
+        # without them is scored in full on every sample).
+        self._skippable = bool((self._thresholds > 0).all())
+        self._inverse_thresholds = [1.0 / x if x > 0 else 0.0 for x in self._thresholds.tolist()]
+        self._low = np.array([templates[k].meta["energy"][0] * templates[k].length
+                              for k in rows])
+        self._high = np.array([templates[k].meta["energy"][1] * templates[k].length
+                               for k in rows])
+        self._row_gesture = [self.names.index(templates[k].name) for k in rows]
+        self._threshold_list = self._thresholds.tolist()
+        self._low_list, self._high_list = self._low.tolist(), self._high.tolist()
+        # Every gesture's exemplars in one array, for the nearest-gesture check.
+        self._all_exemplars = np.concatenate([g.exemplars for g in model.gestures])
+        self._exemplar_gesture = np.concatenate([np.full(len(g.exemplars), i)
+                                                 for i, g in enumerate(model.gestures)])
+        self._quiet_gap = [min(t.length for t in g.templates) // 2 for g in model.gestures]
+        self._refractory = int(round(self.settings.refractory * rate_hz))
+        longest = max(max(g.extents) + 2 * g.end_step for g in model.gestures)
+        self._history: deque = deque(maxlen=longest + 2)
+        self.reset()
+
+    def reset(self) -> None:
+        self.spotter.reset()
+        self._history.clear()
+        n = len(self.names)
+        self._open: list[list | None] = [None] * n  # row, score, peak count, t, age
+        self._open_count = 0
+        self._due: list[tuple[int, int, list]] = []  # (count to check at, gesture, open)
+        self._quiet = [-1] * n  # per gesture: no new candidate until this count
+        self._block_until = -1
+        self.candidates = 0
+        self.unverified: list[tuple[str, float]] = []
+
+    @property
+    def count(self) -> int:
+        return self.spotter.count
+
+    def push(self, sample, t: float) -> GestureEvent | None:  # noqa: ANN001
+        """One fixed-rate sample; returns a gesture when one is declared."""
+        self._history.append(sample)
+        if self._open_count or not self._skippable:
+            scored = self.spotter.update(sample)
+        else:  # mostly nothing is near a gesture, and that is cheap to tell
+            scored = self.spotter.update_if_near(sample, self._inverse_thresholds)
+        count = self.spotter.count
+        if scored is not None and count > self._block_until:
+            scores, energies = scored
+            if not isinstance(scores, list):
+                scores, energies = scores.tolist(), energies.tolist()
+            if self._open_count or any(s >= threshold for s, threshold
+                                       in zip(scores, self._threshold_list, strict=True)):
+                self._track(scores, energies, t)
+        return self._check_due() if self._due else None
+
+    def _track(self, scores: list[float], energies: list[float], t: float) -> None:
+        # Plain floats: a few dozen rows at most, and numpy's per-call cost would dominate.
+        best = [-math.inf] * len(self.names)
+        best_row = [0] * len(self.names)
+        low, high, thresholds, gesture = self._low_list, self._high_list, \
+            self._threshold_list, self._row_gesture
+        for row, (score, energy) in enumerate(zip(scores, energies, strict=True)):
+            g = gesture[row]
+            if score > best[g] and score >= thresholds[row] and low[row] <= energy <= high[row]:
+                best[g], best_row[g] = score, row
+        count = self.spotter.count
+        for g, open_ in enumerate(self._open):
+            if open_ is None and count <= self._quiet[g]:
+                continue
+            if best[g] > -math.inf and (open_ is None or best[g] > open_[1]):
+                if open_ is None:
+                    self._open_count += 1
+                self._open[g] = [best_row[g], best[g], count, t, 0]
+                continue
+            if open_ is None:
+                continue
+            open_[4] += 1
+            if open_[4] < self.settings.peak_hold:
+                continue
+            self._open[g] = None
+            self._open_count -= 1
+            # One check per motion: this gesture's next candidate only once half of
+            # its shortest template has passed.
+            self._quiet[g] = open_[2] + self._quiet_gap[g]
+            check_at = open_[2] + self._row_tail[open_[0]] + self.model.gestures[g].end_step
+            self._due.append((check_at, g, open_))
+
+    def _check_due(self) -> GestureEvent | None:
+        count = self.spotter.count
+        ripe = [d for d in self._due if d[0] <= count]
+        if not ripe:
+            return None
+        self._due = [d for d in self._due if d[0] > count]
+        confirmed = [c for c in (self._check(g, open_) for _, g, open_ in ripe) if c is not None]
+        if not confirmed:
+            return None
+        return self._declare(min(confirmed, key=lambda c: c.ratio))
+
+    def _check(self, g: int, open_: list) -> Confirmation | None:
+        _, score, _, t_peak, _ = open_
+        self.candidates += 1
+        model = self.model.gestures[g]
+        history = list(self._history)
+        step = model.end_step
+        shapes = []
+        for back in (0, step):
+            for length in model.extents:
+                if length + back > len(history):
+                    continue
+                end = len(history) - back
+                shapes.append(dtw.shape(np.asarray(history[end - length: end]), POINTS))
+        if not shapes:
+            return None
+        queries = np.stack(shapes)
+        nearest = dtw.distances(queries, model.exemplars, RADIUS).min(axis=1)
+        best = int(np.argmin(nearest))
+        if not self._verify:
+            self.unverified.append((model.name, float(nearest[best])))
+            return None
+        ratio = float(nearest[best]) / model.limit if model.limit > 0 else math.inf
+        if ratio > 1.0:
+            return None  # most candidates end here, after the cheaper comparison
+        # Close enough to its own gesture; confirmed if no other gesture's epoch is nearer.
+        others = self._exemplar_gesture != g
+        if others.any() and dtw.distances(queries[best], self._all_exemplars[others],
+                                          RADIUS).min() < nearest[best]:
+            return None
+        return Confirmation(model.name, ratio, score, t_peak)
+
+    def _declare(self, confirmation: Confirmation) -> GestureEvent:
+        self._block_until = self.spotter.count + self._refractory
+        self._open = [None] * len(self.names)
+        self._open_count = 0
+        self._due = []
+        # runner_up: the method's second opinion is the DTW check, not another score.
+        return GestureEvent(confirmation.gesture, confirmation.score, 0.0, confirmation.t)

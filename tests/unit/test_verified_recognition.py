@@ -1,0 +1,221 @@
+"""The verified method's parts: k-medoids and the choice of k, banded DTW, building
+clustered templates with data-derived limits, and the verification stage turning away
+candidates that are not gestures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from server.recognition import dtw
+from server.recognition.clustering import choose_clusters, k_medoids, silhouette
+from server.recognition.synthetic import synth_gesture, synth_stream
+from server.recognition.verified import VerifiedModel, VerifiedSpotter, build_verified
+
+RATE = 50.0
+
+
+def performances(name, n, rng, speed=(0.9, 1.1), margin=0.1):
+    return [synth_gesture(name, RATE, "right", rng, amplitude=rng.uniform(0.85, 1.15),
+                          speed=rng.uniform(*speed), margin=margin) for _ in range(n)]
+
+
+def spot(spotter, stream):
+    events = []
+    for i, row in enumerate(np.asarray(stream).tolist()):
+        event = spotter.push(row, i / RATE)
+        if event is not None:
+            events.append((event.gesture, event.t))
+    return events
+
+
+def found(events, schedule, within=1.6):
+    """For each scheduled (name, start), the names of the events within `within` s."""
+    return [[g for g, t in events if t0 <= t <= t0 + within] for _, t0 in schedule]
+
+
+@pytest.fixture(scope="module")
+def model():
+    rng = np.random.default_rng(5)
+    epochs = {name: performances(name, 8, rng) for name in ("up", "left", "circle")}
+    null = [synth_stream(20.0, "tilting", rng=np.random.default_rng(6))]
+    return build_verified(epochs, RATE, null)
+
+
+# Clustering -----------------------------------------------------------------------------
+
+
+def two_groups(rng, n=6):
+    points = np.concatenate([rng.normal(0.0, 0.1, (n, 2)), rng.normal(3.0, 0.1, (n, 2))])
+    return np.linalg.norm(points[:, None] - points[None], axis=2)
+
+
+def test_k_medoids_finds_two_separate_groups_and_a_medoid_in_each():
+    distance = two_groups(np.random.default_rng(0))
+    medoids, assignment = k_medoids(distance, 2)
+    assert sorted(assignment[medoids].tolist()) == [0, 1]
+    assert len(set(assignment[:6].tolist())) == 1 and len(set(assignment[6:].tolist())) == 1
+    assert assignment[0] != assignment[6]
+    assert silhouette(distance, assignment) > 0.8
+
+
+def test_k_is_chosen_from_the_data():
+    rng = np.random.default_rng(1)
+    medoids, _, width = choose_clusters(two_groups(rng), k_max=4, min_size=3)
+    assert len(medoids) == 2 and width > 0.8
+    blob = rng.normal(0.0, 1.0, (12, 2))
+    one, assignment, _ = choose_clusters(np.linalg.norm(blob[:, None] - blob[None], axis=2),
+                                         k_max=4, min_size=3)
+    assert len(one) == 1 and set(assignment.tolist()) == {0}
+    # Clusters below the minimum size are never chosen.
+    medoids, assignment, _ = choose_clusters(two_groups(rng, n=2), k_max=4, min_size=3)
+    assert len(medoids) == 1
+
+
+def test_k_medoids_refuses_an_impossible_k():
+    with pytest.raises(ValueError, match="k must be"):
+        k_medoids(np.zeros((3, 3)), 4)
+
+
+# DTW ------------------------------------------------------------------------------------
+
+
+def naive_dtw(a, b, radius):
+    n = len(a)
+    table = np.full((n + 1, n + 1), np.inf)
+    table[0, 0] = 0.0
+    for i in range(1, n + 1):
+        for j in range(max(1, i - radius), min(n, i + radius) + 1):
+            cost = ((a[i - 1] - b[j - 1]) ** 2).sum()
+            table[i, j] = cost + min(table[i - 1, j - 1], table[i - 1, j], table[i, j - 1])
+    return table[n, n] / n
+
+
+@pytest.mark.parametrize("channels", [1, 3, 6])
+def test_banded_dtw_equals_the_textbook_recurrence(channels):
+    rng = np.random.default_rng(channels)
+    queries = rng.normal(size=(3, 20, channels))
+    exemplars = rng.normal(size=(5, 20, channels))
+    expected = np.array([[naive_dtw(q, e, 2) for e in exemplars] for q in queries])
+    np.testing.assert_allclose(dtw.distances(queries, exemplars, 2), expected, atol=1e-6)
+    np.testing.assert_allclose(dtw.distances(queries[1], exemplars, 2), expected[1], atol=1e-6)
+
+
+def test_shapes_ignore_posture_and_size_and_dtw_absorbs_a_change_of_speed():
+    rng = np.random.default_rng(2)
+    gesture = synth_gesture("circle", RATE, rng=rng, margin=0.05)
+    shifted = 2.5 * gesture + np.array([0.0, 3.0, -1.0, 0.2, 0.0, 0.0])
+    np.testing.assert_allclose(dtw.shape(shifted, 32), dtw.shape(gesture, 32), atol=1e-9)
+    faster = synth_gesture("circle", RATE, rng=rng, speed=1.25, margin=0.05)
+    other = synth_gesture("up", RATE, rng=rng, margin=0.05)
+    shapes = np.stack([dtw.shape(faster, 32), dtw.shape(other, 32)])
+    near, far = dtw.distances(dtw.shape(gesture, 32), shapes, 3)
+    assert near < far / 3
+
+
+# Building -------------------------------------------------------------------------------
+
+
+def test_a_gesture_performed_two_ways_gets_a_template_for_each(model):
+    rng = np.random.default_rng(7)
+    two_ways = performances("up", 6, rng, speed=(0.55, 0.6)) + \
+        performances("up", 6, rng, speed=(1.4, 1.5))
+    built, report = build_verified({"up": two_ways, "circle": performances("circle", 6, rng)},
+                                   RATE)
+    up = next(g for g in built.gestures if g.name == "up")
+    assert len(up.templates) == 2
+    lengths = sorted(t.length for t in up.templates)
+    assert lengths[1] > 1.8 * lengths[0]  # one slow, one fast template
+    assert sorted(c["epochs"] for c in report["up"]["clusters"]) == [6, 6]
+    circle = next(g for g in built.gestures if g.name == "circle")
+    assert len(circle.templates) == 1  # consistent performances: one template
+
+
+def test_limits_pass_own_epochs_and_the_report_says_so(model):
+    built, report = model
+    for g in built.gestures:
+        assert np.isfinite(g.limit) and g.limit > 0
+        assert report[g.name]["negatives"] > 0
+        beyond = report[g.name]["own_beyond_limit"]
+        assert beyond == sum(d > g.limit for d in report[g.name]["own_distances"])
+        assert beyond <= len(g.exemplars) // 4
+        for t in g.templates:
+            low, high = t.meta["energy"]
+            assert 0 < low < high and 0.5 <= t.threshold <= 0.85
+
+
+def test_too_few_epochs_are_refused():
+    rng = np.random.default_rng(8)
+    with pytest.raises(ValueError, match="gesture up: 2 accepted epoch"):
+        build_verified({"up": performances("up", 2, rng),
+                        "circle": performances("circle", 4, rng)}, RATE)
+
+
+# Recognising ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["rest", "walking"])
+def test_gestures_in_a_stream_are_found_once_each(model, kind):
+    built, _ = model
+    schedule = [(name, 1.5 + 2.5 * i) for i, name in enumerate(["up", "circle", "left"] * 3)]
+    stream = synth_stream(schedule[-1][1] + 2.5, kind, schedule, rng=np.random.default_rng(9))
+    events = spot(VerifiedSpotter(built, RATE), stream)
+    hits = found(events, schedule)
+    assert sum(h == [name] for h, (name, _) in zip(hits, schedule, strict=True)) >= 8
+    assert len(events) == sum(len(h) for h in hits)  # nothing outside the gestures
+
+
+def test_verification_turns_away_candidates_that_are_not_gestures(model):
+    built, _ = model
+    # With the candidate thresholds and energy gates opened wide, non-gesture motion
+    # proposes many candidates; the DTW check confirms none of them...
+    loose = VerifiedModel.from_templates(built.to_templates())
+    for g in loose.gestures:
+        for t in g.templates:
+            t.threshold = 0.3
+            t.meta["energy"] = [0.0, 1e9]
+    stream = synth_stream(60.0, "walking+tilting", rng=np.random.default_rng(10))
+    probe = VerifiedSpotter(loose, RATE, verify=False)
+    spot(probe, stream)
+    assert len(probe.unverified) >= 10
+    checked = VerifiedSpotter(loose, RATE)
+    assert spot(checked, stream) == []
+    assert checked.candidates >= 10
+    # ...while a real gesture, through the same loose candidate stage, still is.
+    schedule = [("circle", 2.0), ("up", 5.0)]
+    with_gestures = synth_stream(8.0, "rest", schedule, rng=np.random.default_rng(11))
+    assert [g for g, _ in spot(VerifiedSpotter(loose, RATE), with_gestures)] == ["circle", "up"]
+
+
+def test_a_candidate_nearer_another_gestures_epochs_is_not_declared_as_its_own(model):
+    """With every gate opened, each gesture's templates propose on every performance;
+    only the performed gesture is declared."""
+    built, _ = model
+    loose = VerifiedModel.from_templates(built.to_templates())
+    for g in loose.gestures:
+        for t in g.templates:
+            t.threshold = 0.2
+            t.meta["energy"] = [0.0, 1e9]
+    schedule = [(name, 1.5 + 2.5 * i) for i, name in enumerate(["left", "up", "circle"] * 2)]
+    stream = synth_stream(schedule[-1][1] + 2.5, "rest", schedule, rng=np.random.default_rng(12))
+    probe = VerifiedSpotter(loose, RATE, verify=False)
+    spot(probe, stream)
+    assert len({name for name, _ in probe.unverified}) == 3  # every gesture proposed
+    events = spot(VerifiedSpotter(loose, RATE), stream)
+    assert [g for g, _ in events] == [name for name, _ in schedule]
+
+
+def test_reset_forgets_a_half_seen_gesture(model):
+    built, _ = model
+    spotter = VerifiedSpotter(built, RATE)
+    stream = synth_stream(4.0, "rest", [("circle", 1.0)], rng=np.random.default_rng(14))
+    half = int(1.5 * RATE)
+    spot(spotter, stream[:half])
+    spotter.reset()
+    assert spot(spotter, stream[half:]) == []
+    assert [g for g, _ in spot(VerifiedSpotter(built, RATE), stream)] == ["circle"]
+
+
+def test_rate_mismatch_is_refused(model):
+    with pytest.raises(ValueError, match="Hz"):
+        VerifiedSpotter(model[0], 25.0)
