@@ -1,8 +1,19 @@
-"""`make bench`: every benchmark, one after the other, printing its figures."""
+"""`make bench`: every benchmark, one after the other, printing its figures.
+
+The load sweep and the soak take a while: WRISTPILOT_BENCH_LOAD_SIZES (default
+10,25,50,75,100; empty skips it) and WRISTPILOT_BENCH_SOAK_MINUTES (default 2; 0 skips
+it; the full soak is `make bench WRISTPILOT_BENCH_SOAK_MINUTES=30`, or
+`python bench/bench_soak.py --minutes 30`) choose how much of them runs.
+"""
+
+import os
 
 import bench_gestures
 import bench_latency
+import bench_load
 import bench_pipeline
+import bench_soak
+import bench_spotting
 
 if __name__ == "__main__":
     bench_pipeline.main()
@@ -10,3 +21,13 @@ if __name__ == "__main__":
     bench_latency.main()
     print()
     bench_gestures.main()
+    print()
+    bench_spotting.main()
+    sizes = os.environ.get("WRISTPILOT_BENCH_LOAD_SIZES", "10,25,50,75,100").strip()
+    if sizes:
+        print()
+        bench_load.main(tuple(int(n) for n in sizes.split(",")))
+    minutes = float(os.environ.get("WRISTPILOT_BENCH_SOAK_MINUTES", "2"))
+    if minutes > 0:
+        print()
+        bench_soak.main(minutes)

@@ -7,8 +7,10 @@ from __future__ import annotations
 
 from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, generate_latest
 
-# Sample-to-driver latency buckets, seconds: the budget is milliseconds.
-LATENCY_BUCKETS = (0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.25)
+# Sample-to-driver latency buckets, seconds: the budget is milliseconds. Dense around
+# the 20 ms target, so that a p99 near it can be read off (bench/bench_load.py).
+LATENCY_BUCKETS = (0.0005, 0.001, 0.002, 0.005, 0.0075, 0.01, 0.015, 0.02, 0.025, 0.03,
+                   0.04, 0.05, 0.1, 0.25)
 
 
 class Metrics:

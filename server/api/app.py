@@ -144,6 +144,15 @@ def create_app(config: ServerConfig) -> FastAPI:
         return JSONResponse(status_code=503, headers={"Retry-After": "2"}, content={
             "detail": f"database: unavailable ({exc.orig}); nothing was changed, try again"})
 
+    @app.exception_handler(OverflowError)
+    async def number_too_large(request: Request, exc: OverflowError) -> JSONResponse:
+        # An id or count in the request beyond what the database can bind (SQLite's
+        # integers are 64-bit) reaches the driver as OverflowError: the client's error.
+        log.warning("%s %s: number out of range: %s", request.method, request.url.path, exc)
+        return JSONResponse(status_code=422, content={
+            "detail": "a number in the request is too large (ids and counts are 64-bit "
+                      "integers)"})
+
     @app.exception_handler(QuestionnaireError)
     async def questionnaire_error(_request: Request, exc: QuestionnaireError) -> JSONResponse:
         return JSONResponse(status_code=422, content={"detail": str(exc),

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,13 @@ MAX_SAMPLES = 50
 MAX_ACCEL = 16 * 9.80665  # m/s^2: beyond any watch accelerometer's range
 MAX_RATE = 35.0  # rad/s: about 2000 deg/s, a gyroscope's widest range
 MAX_DEVICE_TEXT = 200
+# t_ms is a monotonic clock (performance.now(): ms since the page loaded; epoch ms pass
+# too). Far larger times (near 1e17 ms a float's spacing reaches the 20 ms sample period)
+# would stall the resampler's grid, which could then no longer advance.
+MAX_T_MS = 1e13
+# A \uD800-\uDFFF escape: JSON can spell a lone surrogate, which is no Unicode text (it
+# cannot be encoded, logged or sent back); frames that have one are checked.
+_SURROGATE_ESCAPE = re.compile(r"\\u[dD][89a-fA-F]")
 
 # Close codes for errors that end the connection.
 CLOSE_PROTOCOL = 4400
@@ -79,12 +87,24 @@ def parse_frame(text: str | bytes) -> dict:
     except (ValueError, RecursionError) as exc:
         # ValueError covers JSONDecodeError and integers too long for int().
         raise ProtocolError("invalid_message", f"not valid JSON: {exc}") from None
+    if _SURROGATE_ESCAPE.search(text) and not _is_unicode(message):
+        raise ProtocolError("invalid_message", "not valid Unicode: a string holds a lone "
+                                               "surrogate (\\ud800-\\udfff)")
     if not isinstance(message, dict):
         raise ProtocolError("invalid_message", "a frame must be a JSON object")
     kind = message.get("type")
     if not isinstance(kind, str):
         raise ProtocolError("invalid_message", "type: missing or not a string")
     return message
+
+
+def _is_unicode(message: object) -> bool:
+    """Whether every string (keys too) of a parsed frame is encodable text."""
+    try:
+        json.dumps(message, ensure_ascii=False).encode()
+    except (UnicodeEncodeError, RecursionError):
+        return False
+    return True
 
 
 def _is_number(value: object) -> bool:
@@ -150,6 +170,10 @@ def parse_imu(message: dict, last_seq: int, last_t_ms: float) -> Imu:
     first = samples[0][0]
     if first < 0:
         raise ProtocolError("invalid_message", "samples[0][0]: time must not be negative")
+    if samples[-1][0] > MAX_T_MS:
+        raise ProtocolError("invalid_message", f"samples[{len(samples) - 1}][0]: time "
+                                               f"beyond {MAX_T_MS:.0e} ms is no monotonic "
+                                               "clock")
     if first < last_t_ms:
         raise ProtocolError("invalid_message",
                             f"samples[0][0]: time {first} ms is before the previous batch")

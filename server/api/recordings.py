@@ -94,7 +94,8 @@ async def update_epochs(recording_id: int, body: EpochChanges,
     return await asyncio.to_thread(state.recordings.update_epochs, recording_id, changes)
 
 
-@router.get("/recordings/{recording_id}/export", response_class=PlainTextResponse)
+@router.get("/recordings/{recording_id}/export", response_class=PlainTextResponse,
+            responses={200: {"content": {"text/csv": {}}}})
 async def export_recording(recording_id: int,
                            state: Annotated[AppState, Depends(app_state)]) -> PlainTextResponse:
     text = await asyncio.to_thread(state.recordings.export_csv, recording_id)

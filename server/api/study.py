@@ -133,7 +133,8 @@ async def study_report(study_id: int, state: State) -> dict:
     return await asyncio.to_thread(state.study.report, study_id)
 
 
-@router.get("/studies/{study_id}/export", response_class=PlainTextResponse)
+@router.get("/studies/{study_id}/export", response_class=PlainTextResponse,
+            responses={200: {"content": {"text/csv": {}}}})
 async def export_study(study_id: int, state: State,
                        format: Literal["long", "wide"] = "long",
                        identities: bool = False) -> PlainTextResponse:
