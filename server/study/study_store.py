@@ -66,6 +66,20 @@ def _iso(at: datetime | None) -> str | None:
     return None if at is None else at.isoformat()
 
 
+def _get(session: Session, model: type, row_id: int):  # noqa: ANN202
+    """The row of that id, or StudyNotFound naming it ("trial 12 not found")."""
+    row = session.get(model, row_id)
+    if row is None:
+        raise StudyNotFound(f"{model.__name__.lower()} {row_id} not found")
+    return row
+
+
+def check_penalty(penalty_per_pin_s: float) -> float:
+    if not 0 <= penalty_per_pin_s <= 600:  # also refuses NaN
+        raise StudyError(f"penalty_per_pin_s: {penalty_per_pin_s} is outside 0..600 s")
+    return float(penalty_per_pin_s)
+
+
 def check_conditions(kind: str, names: Sequence[str]) -> list[str]:
     """Interfaces or courses: at least one (two interfaces), lower-case identifiers, no
     repeats."""
@@ -107,8 +121,7 @@ class StudyStore:
                              "space, - _ and ., up to 100 characters)")
         interfaces = check_conditions("interfaces", interfaces)
         courses = check_conditions("courses", courses)
-        if not 0 <= penalty_per_pin_s <= 600:  # also refuses NaN
-            raise StudyError(f"penalty_per_pin_s: {penalty_per_pin_s} is outside 0..600 s")
+        penalty_per_pin_s = check_penalty(penalty_per_pin_s)
         try:
             plan_trials(1, interfaces, courses, counterbalancing)
         except ValueError as exc:
@@ -151,18 +164,12 @@ class StudyStore:
                 if scored:
                     raise StudyConflict("penalty_per_pin_s: the study already has scored "
                                         "trials; create a new study to change the penalty")
-                if not 0 <= penalty_per_pin_s <= 600:
-                    raise StudyError(f"penalty_per_pin_s: {penalty_per_pin_s} is outside "
-                                     "0..600 s")
-                study.penalty_per_pin_s = float(penalty_per_pin_s)
+                study.penalty_per_pin_s = check_penalty(penalty_per_pin_s)
             return self._describe_study(session, study)
 
     @staticmethod
     def _study(session: Session, study_id: int) -> Study:
-        study = session.get(Study, study_id)
-        if study is None:
-            raise StudyNotFound(f"study {study_id} not found")
-        return study
+        return _get(session, Study, study_id)
 
     @staticmethod
     def _describe_study(session: Session, study: Study) -> dict:
@@ -281,10 +288,7 @@ class StudyStore:
 
     @staticmethod
     def _participant(session: Session, participant_id: int) -> Participant:
-        participant = session.get(Participant, participant_id)
-        if participant is None:
-            raise StudyNotFound(f"participant {participant_id} not found")
-        return participant
+        return _get(session, Participant, participant_id)
 
     @staticmethod
     def _describe_participant(session: Session, participant: Participant) -> dict:
@@ -555,10 +559,7 @@ class StudyStore:
 
     @staticmethod
     def _trial(session: Session, trial_id: int) -> Trial:
-        trial = session.get(Trial, trial_id)
-        if trial is None:
-            raise StudyNotFound(f"trial {trial_id} not found")
-        return trial
+        return _get(session, Trial, trial_id)
 
     @staticmethod
     def _describe_trial(trial: Trial, participant_code: str) -> dict:
