@@ -1,13 +1,22 @@
 """The database locked during a running trial (another program holding SQLite's write
-lock, as a backup tool might): requests that change the study get 503 and change
-nothing, the robot keeps being controlled, and once the lock goes the telemetry that
-could not be written is written, with no gap."""
+lock, as a backup tool might) or the disk filling up (a real small filesystem filled to
+ENOSPC): requests that change the study get 503 and change nothing, the robot keeps
+being controlled, and once the lock goes or space is freed the telemetry that could not
+be written is written, with no gap."""
 
 from __future__ import annotations
 
+import errno
+import shutil
 import sqlite3
+import subprocess
 import time
+from collections.abc import Iterator
+from pathlib import Path
 
+import pytest
+
+from tests.conftest import in_ci
 from tests.support.server import ServerProcess
 
 
@@ -48,3 +57,81 @@ def test_a_locked_database_mid_trial_loses_nothing(tmp_path):
         assert "Traceback" not in server.log()
     finally:
         server.stop()
+
+
+@pytest.fixture
+def small_disk(tmp_path) -> Iterator[Path]:
+    """A real 16 MiB filesystem (tmpfs) for the data directory, so that it can be filled
+    to ENOSPC. Mounting needs root, which CI has."""
+    mount_point = tmp_path / "small-disk"
+    mount_point.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m", "tmpfs",
+                              str(mount_point)], capture_output=True, text=True)
+    if mounted.returncode != 0:
+        problem = f"cannot mount a tmpfs ({mounted.stderr.strip() or 'not root?'})"
+        if in_ci():
+            pytest.fail(f"the disk-full test needs a small filesystem in CI: {problem}",
+                        pytrace=False)
+        pytest.skip(f"disk-full test skipped: {problem}")
+    try:
+        yield mount_point
+    finally:
+        subprocess.run(["umount", "-l", str(mount_point)], check=False)
+
+
+def fill_disk(directory: Path) -> Path:
+    """Write a file until the filesystem has no byte left."""
+    filler = directory / "filler"
+    with filler.open("wb", buffering=0) as out:
+        for block in (1 << 20, 1 << 12, 1):
+            while True:
+                try:
+                    out.write(b"\0" * block)
+                except OSError as exc:
+                    assert exc.errno == errno.ENOSPC, exc
+                    break
+    assert shutil.disk_usage(directory).free < 4096
+    return filler
+
+
+def test_a_full_disk_mid_trial_loses_nothing(tmp_path, small_disk):
+    data_dir = small_disk / "data"
+    server = ServerProcess(data_dir, log_dir=tmp_path).start()
+    try:
+        with server.client(admin=True) as api:
+            study = api.post("/api/study/studies", json={"name": "Full disk"}).json()
+            participant = api.post(f"/api/study/studies/{study['id']}/participants",
+                                   json={"consent": True}).json()
+            trial = api.get(f"/api/study/participants/{participant['id']}/run-sheet"
+                            ).json()["trials"][0]
+            api.post(f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"})
+            time.sleep(1.5)
+            filler = fill_disk(small_disk)
+            try:
+                refused = api.patch(f"/api/study/trials/{trial['id']}", json={"pins": 3})
+                assert refused.status_code == 503, refused.text
+                assert "full" in refused.json()["detail"]
+                assert "nothing was changed" in refused.json()["detail"]
+                assert server.rig()["driver"]["status"] == "connected"  # the loop runs on
+                time.sleep(2.5)  # flushes fail and keep their rows
+                assert api.get(f"/api/study/trials/{trial['id']}").json()["pins"] == 0
+            finally:
+                filler.unlink()
+            assert api.patch(f"/api/study/trials/{trial['id']}", json={"pins": 3}
+                             ).status_code == 200
+            time.sleep(1.5)  # the next flush writes what was kept
+            done = api.post(f"/api/study/trials/{trial['id']}/stop", json={}).json()
+            assert done["state"] == "completed" and done["pins"] == 3
+            data = api.get(f"/api/study/trials/{trial['id']}/telemetry").json()
+            t = data["data"]["t"]
+            gaps = [b - a for a, b in zip(t, t[1:], strict=False)]
+            assert data["rows"] >= 0.7 * 50 * done["travel_time_s"]
+            assert max(gaps) < 0.5, max(gaps)  # sampled throughout, written later
+        log = server.log()
+        assert "telemetry not written yet" in log and "full" in log
+        assert "Traceback" not in log
+    finally:
+        server.stop()
+    # The database is whole after a full disk: SQLite's own check, on the file.
+    with sqlite3.connect(data_dir / "wristpilot.db") as db:
+        assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"

@@ -31,6 +31,7 @@ class ServerProcess:
     port: int = field(default_factory=free_port)
     process: subprocess.Popen | None = None
     log_path: Path | None = None
+    log_dir: Path | None = None  # the data directory unless given
 
     @property
     def scheme(self) -> str:
@@ -52,7 +53,7 @@ class ServerProcess:
                 *self.extra_args]
         if self.http:
             args.append("--http")
-        self.log_path = self.data_dir / f"server-{self.port}.log"
+        self.log_path = (self.log_dir or self.data_dir) / f"server-{self.port}.log"
         self.data_dir.mkdir(parents=True, exist_ok=True)
         log = self.log_path.open("w")
         self.process = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=env,
