@@ -28,8 +28,8 @@ from the data). Stretches of different kinds are joined by 1 s cross-fades.
 
 Streams: the test examples in random order, 2 to 5 s of non-gesture motion between them
 (one kind per run of 20 examples, cycling through the four). The wrist moves from the
-non-gesture posture to the example's first sample and back from its last over 0.3 s
-(minimum-jerk), and the non-gesture motion's fast part (steps, sensor noise) goes on
+non-gesture posture to the example's first sample and back from its last over 0.5 to
+1 s (minimum-jerk), and the non-gesture motion's fast part (steps, sensor noise) goes on
 underneath the example. Plus 12 minutes of pure non-gesture motion (3 of each kind) for
 the false-detection rate.
 
@@ -40,7 +40,9 @@ the recognizers. One code path, the same defaults, for every set.
 Scoring, event level: a detection is true when its label is the gesture's and it is
 declared between the gesture's start and 0.5 s after its end; each gesture takes at
 most one detection; every other detection is false (wrong label, duplicate, or in
-non-gesture motion). Latency: from the gesture's last sample to the declaration.
+non-gesture motion). The 'any' columns score the same detections whatever gesture they
+name: how well gestures are found, apart from how well they are told apart. Latency:
+from the gesture's last sample to the declaration.
 Cost: the recognizer's push per sample, microseconds (median and 99th percentile). The
 last lines put it in the watch's terms: the rig's whole per-sample path (bench_pipeline's
 measurement) with the synthetic starters (original method) and with a verified set built
@@ -290,7 +292,10 @@ def run(spotter, stream: np.ndarray) -> tuple[list[tuple[str, int]], list[int]]:
     return detections, costs
 
 
-def score(detections: list[tuple[str, int]], truths: list[Truth]) -> dict:
+def score(detections: list[tuple[str, int]], truths: list[Truth],
+          any_label: bool = False) -> dict:
+    """Event-level matching (module notes); any_label: a detection of any gesture in a
+    gesture's window counts, which separates finding gestures from naming them."""
     tolerance = int(TOLERANCE_S * RATE_HZ)
     taken = [False] * len(truths)
     latencies, true_positive = [], 0
@@ -302,7 +307,8 @@ def score(detections: list[tuple[str, int]], truths: list[Truth]) -> dict:
             if j < 0 or taken[j]:
                 continue
             truth = truths[j]
-            if truth.start <= at < truth.end + tolerance and truth.label == label:
+            if truth.start <= at < truth.end + tolerance and (any_label
+                                                              or truth.label == label):
                 taken[j] = True
                 true_positive += 1
                 latencies.append((at - (truth.end - 1)) / RATE_HZ)
@@ -329,6 +335,8 @@ def evaluate(dataset: Dataset, method: str, seed: int = 0) -> dict:
     null = null_stream(dataset.space, rng)
     detections, costs = run(make_spotter(recognizer, RATE_HZ), stream)
     result = score(detections, truths)
+    found = score(detections, truths, any_label=True)
+    result["found_tp"] = found["tp"]
     null_detections, null_costs = run(make_spotter(recognizer, RATE_HZ), null)
     gesture_samples = sum(t.end - t.start for t in truths)
     result.update({
@@ -367,21 +375,25 @@ def main() -> None:
     print("streaming spotting: test examples embedded in non-gesture motion "
           f"(assumed {RATE_HZ:.0f} Hz), event level")
     print(f"{'dataset':<18}{'method':<10}{'gest':>5}{'prec':>7}{'recall':>7}{'FP/10m':>8}"
-          f"{'lat p50':>8}{'lat p90':>8}{'us p50':>8}{'us p99':>8}{'build s':>8}")
+          f"{'lat p50':>8}{'lat p90':>8}{'us p50':>8}{'us p99':>8}{'build s':>8}"
+          f"{'any prec':>9}{'any rec':>8}")
     for dataset in datasets():
         for method in METHODS:
             r = evaluate(dataset, method)
             precision = r["tp"] / r["detections"] if r["detections"] else 0.0
             recall = r["tp"] / r["gestures"]
+            found_precision = r["found_tp"] / r["detections"] if r["detections"] else 0.0
             fp10 = r["null_fp"] / r["null_minutes"] * 10
             lat = np.array(r["latencies"]) if r["latencies"] else np.array([np.nan])
             p50, p99 = r["cost"]
             print(f"{dataset.name:<18}{method:<10}{r['gestures']:>5}{precision:>7.3f}"
                   f"{recall:>7.3f}{fp10:>8.1f}{np.median(lat):>8.2f}"
-                  f"{np.percentile(lat, 90):>8.2f}{p50:>8.1f}{p99:>8.1f}{r['build_s']:>8.1f}")
+                  f"{np.percentile(lat, 90):>8.2f}{p50:>8.1f}{p99:>8.1f}{r['build_s']:>8.1f}"
+                  f"{found_precision:>9.3f}{r['found_tp'] / r['gestures']:>8.3f}")
     print(f"targets: precision and recall >= 0.95, at most 1 false detection per 10 min of "
           f"non-gesture motion ({NULL_MINUTES_PER_KIND * len(KINDS):.0f} min per set); "
-          "latency in s after the gesture's last sample")
+          "latency in s after the gesture's last sample; 'any': a detection of any "
+          "gesture in a gesture's window counts (found, whatever it was named)")
     print()
     print("the watch's per-sample path (sensing + recognition + control, 6 channels, 50 Hz, "
           "walking + tilting + gestures), microseconds")
