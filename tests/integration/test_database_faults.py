@@ -20,17 +20,35 @@ from tests.conftest import in_ci
 from tests.support.server import ServerProcess
 
 
+def start_a_trial(api, study_name: str) -> dict:
+    """A new study's first trial, started on the sim rig and running for 1.5 s."""
+    study = api.post("/api/study/studies", json={"name": study_name}).json()
+    participant = api.post(f"/api/study/studies/{study['id']}/participants",
+                           json={"consent": True}).json()
+    trial = api.get(f"/api/study/participants/{participant['id']}/run-sheet"
+                    ).json()["trials"][0]
+    api.post(f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"})
+    time.sleep(1.5)
+    return trial
+
+
+def stop_and_check_telemetry(api, trial: dict) -> None:
+    """After the fault: the pins set since are kept, and the telemetry has no gap."""
+    time.sleep(1.5)  # the next flush writes what was kept
+    done = api.post(f"/api/study/trials/{trial['id']}/stop", json={}).json()
+    assert done["state"] == "completed" and done["pins"] == 3
+    data = api.get(f"/api/study/trials/{trial['id']}/telemetry").json()
+    t = data["data"]["t"]
+    gaps = [b - a for a, b in zip(t, t[1:], strict=False)]
+    assert data["rows"] >= 0.7 * 50 * done["travel_time_s"]
+    assert max(gaps) < 0.5, max(gaps)  # sampled throughout, written later
+
+
 def test_a_locked_database_mid_trial_loses_nothing(tmp_path):
     server = ServerProcess(tmp_path / "data").start()
     try:
         with server.client(admin=True) as api:
-            study = api.post("/api/study/studies", json={"name": "Locked"}).json()
-            participant = api.post(f"/api/study/studies/{study['id']}/participants",
-                                   json={"consent": True}).json()
-            trial = api.get(f"/api/study/participants/{participant['id']}/run-sheet"
-                            ).json()["trials"][0]
-            api.post(f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"})
-            time.sleep(1.5)
+            trial = start_a_trial(api, "Locked")
             locker = sqlite3.connect(tmp_path / "data" / "wristpilot.db", timeout=10)
             locker.execute("BEGIN EXCLUSIVE")
             try:
@@ -46,14 +64,7 @@ def test_a_locked_database_mid_trial_loses_nothing(tmp_path):
             assert api.get(f"/api/study/trials/{trial['id']}").json()["pins"] == 0
             assert api.patch(f"/api/study/trials/{trial['id']}", json={"pins": 3}
                              ).status_code == 200
-            time.sleep(1.5)  # the next flush writes what was kept
-            done = api.post(f"/api/study/trials/{trial['id']}/stop", json={}).json()
-            assert done["state"] == "completed" and done["pins"] == 3
-            data = api.get(f"/api/study/trials/{trial['id']}/telemetry").json()
-            t = data["data"]["t"]
-            gaps = [b - a for a, b in zip(t, t[1:], strict=False)]
-            assert data["rows"] >= 0.7 * 50 * done["travel_time_s"]
-            assert max(gaps) < 0.5, max(gaps)  # sampled throughout, written later
+            stop_and_check_telemetry(api, trial)
         assert "Traceback" not in server.log()
     finally:
         server.stop()
@@ -99,13 +110,7 @@ def test_a_full_disk_mid_trial_loses_nothing(tmp_path, small_disk):
     server = ServerProcess(data_dir, log_dir=tmp_path).start()
     try:
         with server.client(admin=True) as api:
-            study = api.post("/api/study/studies", json={"name": "Full disk"}).json()
-            participant = api.post(f"/api/study/studies/{study['id']}/participants",
-                                   json={"consent": True}).json()
-            trial = api.get(f"/api/study/participants/{participant['id']}/run-sheet"
-                            ).json()["trials"][0]
-            api.post(f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"})
-            time.sleep(1.5)
+            trial = start_a_trial(api, "Full disk")
             filler = fill_disk(small_disk)
             try:
                 refused = api.patch(f"/api/study/trials/{trial['id']}", json={"pins": 3})
@@ -119,14 +124,7 @@ def test_a_full_disk_mid_trial_loses_nothing(tmp_path, small_disk):
                 filler.unlink()
             assert api.patch(f"/api/study/trials/{trial['id']}", json={"pins": 3}
                              ).status_code == 200
-            time.sleep(1.5)  # the next flush writes what was kept
-            done = api.post(f"/api/study/trials/{trial['id']}/stop", json={}).json()
-            assert done["state"] == "completed" and done["pins"] == 3
-            data = api.get(f"/api/study/trials/{trial['id']}/telemetry").json()
-            t = data["data"]["t"]
-            gaps = [b - a for a, b in zip(t, t[1:], strict=False)]
-            assert data["rows"] >= 0.7 * 50 * done["travel_time_s"]
-            assert max(gaps) < 0.5, max(gaps)  # sampled throughout, written later
+            stop_and_check_telemetry(api, trial)
         log = server.log()
         assert "telemetry not written yet" in log and "full" in log
         assert "Traceback" not in log
