@@ -6,6 +6,7 @@
 
 import { api, rigPath } from './api.js';
 import { LiveSocket } from './socket.js';
+import { gaugesMarkup, VelocityGauges, finite, fmt } from './gauges.js';
 import { WorldView } from './world.js';
 import { CourseFeed, CourseCard, viewState } from './course_view.js';
 
@@ -42,24 +43,7 @@ const TEMPLATE = `
           </div>
         </section>
 
-        <section class="card gauges">
-          <div class="gauge" data-role="v-gauge">
-            <div class="gauge-head">
-              <h2>Linear velocity</h2>
-              <span class="reading"><b id="v">0.00</b> m/s</span>
-            </div>
-            <div class="bar"><span class="fill"></span><span class="zero"></span></div>
-            <div class="bar-ends"><span>back</span><span data-role="v-max"></span><span>forward</span></div>
-          </div>
-          <div class="gauge" data-role="omega-gauge">
-            <div class="gauge-head">
-              <h2>Angular velocity</h2>
-              <span class="reading"><b id="omega">0.00</b> rad/s <span class="sub">(<span id="omega-deg">0.0</span>&nbsp;°/s)</span></span>
-            </div>
-            <div class="bar"><span class="fill"></span><span class="zero"></span></div>
-            <div class="bar-ends"><span>◀ left</span><span data-role="omega-max"></span><span>right ▶</span></div>
-          </div>
-        </section>
+${gaugesMarkup()}
 
         <div data-role="course-slot" class="course-slot"></div>
 
@@ -111,13 +95,11 @@ export class LivePage {
     el.innerHTML = TEMPLATE;
     this.root = el;
     const q = (sel) => el.querySelector(sel);
+    this.gauges = new VelocityGauges(el);
     this.el = {
       world: q('#world'), estop: q('#estop'),
       mode: q('#mode'), armed: q('[data-role="armed"]'),
       modeButtons: [...el.querySelectorAll('.segmented button')],
-      v: q('#v'), omega: q('#omega'), omegaDeg: q('#omega-deg'),
-      vGauge: q('[data-role="v-gauge"]'), omegaGauge: q('[data-role="omega-gauge"]'),
-      vMax: q('[data-role="v-max"]'), omegaMax: q('[data-role="omega-max"]'),
       watch: q('#watch'), watchText: q('[data-role="watch-text"]'), watchDevice: q('[data-role="watch-device"]'),
       pairingCode: q('#pairing-code'), pairingExpiry: q('[data-role="pairing-expiry"]'),
       driver: q('#driver'), driverText: q('[data-role="driver-text"]'), driverDetail: q('[data-role="driver-detail"]'),
@@ -205,18 +187,8 @@ export class LivePage {
     this.el.armed.hidden = !st.armed;
 
     // gauges
-    const limits = st.limits || {};
-    const vMax = positive(limits.v_max, 0.7);
-    const wMax = positive(limits.omega_max, 3.5);
+    this.gauges.show(st);
     const v = finite(st.v);
-    const w = finite(st.omega);
-    this.el.v.textContent = fmt(v, 2);
-    this.el.omega.textContent = fmt(w, 2);
-    this.el.omegaDeg.textContent = fmt(w * RAD2DEG, 1);
-    this.el.vMax.textContent = `±${fmt(vMax, 2)} m/s`;
-    this.el.omegaMax.textContent = `±${fmt(wMax, 2)} rad/s`;
-    setBar(this.el.vGauge, v / vMax);
-    setBar(this.el.omegaGauge, -w / wMax); // positive omega turns left: draw it to the left
 
     // watch
     const watch = st.watch || {};
@@ -397,28 +369,6 @@ function driverDetail(d) {
     parts.push(`last ${last.name ?? 'command'} ${fmt(last.v, 2)} m/s ${fmt(finite(last.omega), 2)} rad/s`);
   }
   return parts.join(' · ');
-}
-
-function finite(x) {
-  return typeof x === 'number' && Number.isFinite(x) ? x : 0;
-}
-
-function positive(x, fallback) {
-  return typeof x === 'number' && x > 0 ? x : fallback;
-}
-
-/** Fixed decimals with an ASCII minus and no "-0.00". */
-function fmt(x, digits) {
-  const s = x.toFixed(digits);
-  return Number(s) === 0 ? (0).toFixed(digits) : s;
-}
-
-function setBar(gauge, fraction) {
-  const f = Math.max(-1, Math.min(1, fraction));
-  const fill = gauge.querySelector('.fill');
-  fill.style.left = `${50 + Math.min(0, f) * 50}%`;
-  fill.style.width = `${Math.abs(f) * 50}%`;
-  gauge.classList.toggle('saturated', Math.abs(fraction) >= 0.999);
 }
 
 function formatAge(s) {

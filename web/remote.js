@@ -29,6 +29,7 @@
 
 import { api, rigPath } from './api.js';
 import { LiveSocket } from './socket.js';
+import { gaugesMarkup, VelocityGauges, finite, fmt } from './gauges.js';
 import { WorldView } from './world.js';
 import { FirstPersonView } from './first_person.js';
 import { Joystick } from './joystick.js';
@@ -40,7 +41,6 @@ const PAD_DEAD_ZONE = 0.12;      // of the stick's travel: a stick at rest is no
 const PAD_TRIGGER = 0.5;
 const KEY_FORWARD = 0.6;
 const KEY_TURN = 0.45;
-const RAD2DEG = 180 / Math.PI;
 const DRIVE_KEYS = {
   ArrowUp: 'up', KeyW: 'up', ArrowDown: 'down', KeyS: 'down',
   ArrowLeft: 'left', KeyA: 'left', ArrowRight: 'right', KeyD: 'right',
@@ -102,25 +102,7 @@ const TEMPLATE = `
           <p class="sx-error" id="rm-error" role="alert" hidden></p>
         </section>
 
-        <section class="card gauges">
-          <div class="gauge" data-role="v-gauge">
-            <div class="gauge-head">
-              <h2>Linear velocity</h2>
-              <span class="reading"><b id="rm-v">0.00</b> m/s</span>
-            </div>
-            <div class="bar"><span class="fill"></span><span class="zero"></span></div>
-            <div class="bar-ends"><span>back</span><span data-role="v-max"></span><span>forward</span></div>
-          </div>
-          <div class="gauge" data-role="omega-gauge">
-            <div class="gauge-head">
-              <h2>Angular velocity</h2>
-              <span class="reading"><b id="rm-omega">0.00</b> rad/s <span class="sub">(<span id="rm-omega-deg">0.0</span>&nbsp;°/s)</span></span>
-            </div>
-            <div class="bar"><span class="fill"></span><span class="zero"></span></div>
-            <div class="bar-ends"><span>◀ left</span><span data-role="omega-max"></span><span>right ▶</span></div>
-          </div>
-          <p class="fine rm-mode">Mode <b id="rm-mode">—</b> · input <b id="rm-input">—</b></p>
-        </section>
+${gaugesMarkup('rm-', '<p class="fine rm-mode">Mode <b id="rm-mode">—</b> · input <b id="rm-input">—</b></p>')}
 
         <div data-role="course-slot"></div>
       </div>
@@ -155,14 +137,12 @@ export class RemotePage {
     el.innerHTML = TEMPLATE;
     this.root = el.firstElementChild;
     const q = (sel) => el.querySelector(sel);
+    this.gauges = new VelocityGauges(el, 'rm-');
     this.el = {
       hold: q('#rm-hold'), driveState: q('#rm-drive-state'), gamepad: q('#rm-gamepad'),
       forward: q('#rm-forward'), turn: q('#rm-turn'),
       claim: q('#rm-claim'), release: q('#rm-release'), chip: q('#rm-claim-chip'),
       controlState: q('#rm-control-state'), error: q('#rm-error'), estop: q('#rm-estop'),
-      v: q('#rm-v'), omega: q('#rm-omega'), omegaDeg: q('#rm-omega-deg'),
-      vGauge: q('[data-role="v-gauge"]'), omegaGauge: q('[data-role="omega-gauge"]'),
-      vMax: q('[data-role="v-max"]'), omegaMax: q('[data-role="omega-max"]'),
       mode: q('#rm-mode'), input: q('#rm-input'),
       topdown: q('#rm-topdown'), eyePane: q('#rm-eye-pane'), viewNote: q('#rm-view-note'),
       viewButtons: [...el.querySelectorAll('.rm-view-pick button')],
@@ -491,18 +471,9 @@ export class RemotePage {
     if (!s || typeof s !== 'object') return;
     this.state = { ...(this.state || {}), ...s };
     const st = this.state;
-    const limits = st.limits || {};
-    const vMax = positive(limits.v_max, 0.7);
-    const wMax = positive(limits.omega_max, 3.5);
+    this.gauges.show(st);
     const v = finite(st.v);
     const w = finite(st.omega);
-    this.el.v.textContent = fmt(v, 2);
-    this.el.omega.textContent = fmt(w, 2);
-    this.el.omegaDeg.textContent = fmt(w * RAD2DEG, 1);
-    this.el.vMax.textContent = `±${fmt(vMax, 2)} m/s`;
-    this.el.omegaMax.textContent = `±${fmt(wMax, 2)} rad/s`;
-    setBar(this.el.vGauge, v / vMax);
-    setBar(this.el.omegaGauge, -w / wMax);
     const mode = st.mode === 'teleoperated' ? 'teleoperated' : 'autonomous';
     this.el.mode.textContent = mode === 'teleoperated' ? 'Teleoperated' : 'Autonomous';
     this.el.input.textContent = st.input === 'remote' ? 'remote control' : 'watch';
@@ -636,23 +607,3 @@ function round3(x) {
   return Object.is(r, -0) ? 0 : r;
 }
 
-function finite(x) {
-  return typeof x === 'number' && Number.isFinite(x) ? x : 0;
-}
-
-function positive(x, fallback) {
-  return typeof x === 'number' && x > 0 ? x : fallback;
-}
-
-function fmt(x, digits) {
-  const s = x.toFixed(digits);
-  return Number(s) === 0 ? (0).toFixed(digits) : s;
-}
-
-function setBar(gauge, fraction) {
-  const f = Math.max(-1, Math.min(1, fraction));
-  const fill = gauge.querySelector('.fill');
-  fill.style.left = `${50 + Math.min(0, f) * 50}%`;
-  fill.style.width = `${Math.abs(f) * 50}%`;
-  gauge.classList.toggle('saturated', Math.abs(fraction) >= 0.999);
-}
