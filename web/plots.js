@@ -86,6 +86,29 @@ function empty(svg, text) {
   return svg;
 }
 
+const LABEL_GAP = 11; // px between the baselines of two participant labels
+
+/**
+ * Label positions (same order as ys) moved apart by at least `gap`, as little as they
+ * can, and kept within [top, bottom] where there is room.
+ */
+export function spreadLabels(ys, gap, top, bottom) {
+  const order = ys.map((y, i) => i).sort((i, j) => ys[i] - ys[j]);
+  const out = ys.slice();
+  let previous = -Infinity;
+  for (const i of order) {
+    out[i] = Math.max(ys[i], previous + gap);
+    previous = out[i];
+  }
+  // Pushed past the bottom: shift the stack up, never above the top.
+  let next = Infinity;
+  for (const i of order.slice().reverse()) {
+    out[i] = Math.max(top, Math.min(out[i], bottom, next - gap));
+    next = out[i];
+  }
+  return out;
+}
+
 /**
  * Paired values of two interfaces, one line per participant.
  * @param {{labels: [string, string], pairs: {label: string, a: number, b: number}[], unit: string,
@@ -101,7 +124,8 @@ export function pairedPlot({ labels, pairs, unit, colours = SERIES_COLOURS, titl
   const xa = PAD.left + (W - PAD.left - PAD.right) * 0.28;
   const xb = PAD.left + (W - PAD.left - PAD.right) * 0.72;
   const lines = s('g', { class: 'plot-pairs' });
-  for (const p of pairs) {
+  const labelY = spreadLabels(pairs.map((p) => scale.y(p.b) + 4), LABEL_GAP, PAD.top, H - PAD.bottom);
+  for (const [i, p] of pairs.entries()) {
     const colour = p.a < p.b ? colours[0] : p.b < p.a ? colours[1] : '#94a3b8';
     const ya = scale.y(p.a);
     const yb = scale.y(p.b);
@@ -110,7 +134,7 @@ export function pairedPlot({ labels, pairs, unit, colours = SERIES_COLOURS, titl
       s('line', { x1: xa, y1: ya, x2: xb, y2: yb, stroke: colour, 'stroke-width': 2, 'stroke-opacity': 0.85 }),
       s('circle', { cx: xa, cy: ya, r: 4, fill: colours[0] }),
       s('circle', { cx: xb, cy: yb, r: 4, fill: colours[1] }),
-      pairs.length <= 16 ? s('text', { x: xb + 8, y: yb + 4, class: 'plot-label' }, p.label) : null));
+      pairs.length <= 16 ? s('text', { x: xb + 8, y: labelY[i], class: 'plot-label' }, p.label) : null));
   }
   svg.append(lines);
   const meanA = pairs.reduce((t, p) => t + p.a, 0) / pairs.length;

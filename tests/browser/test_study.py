@@ -154,3 +154,26 @@ def test_study_run_sheet_questionnaire_and_results(browser, server):
     assert sum(r["participant"] in ("P02", "P03", "P04") for r in rows) == 6
     assert "Ada Example" not in text
     page.close()
+
+
+def test_paired_plot_labels_do_not_overlap_when_totals_are_close(browser, server):
+    """Participants with nearly the same total: their labels are moved apart, each still
+    beside its own point's height (at most a few labels' height away)."""
+    page = open_console(browser, server)
+    positions = page.evaluate("""async () => {
+      const { pairedPlot } = await import('./plots.js');
+      const pairs = [['P01', 30, 45.0], ['P02', 31, 45.1], ['P03', 29, 45.3], ['P04', 33, 45.4],
+                     ['P05', 28, 60.0]].map(([label, a, b]) => ({ label, a, b }));
+      const svg = pairedPlot({ labels: ['Smartwatch', 'Remote'], pairs, unit: 's' });
+      document.body.append(svg);
+      return [...svg.querySelectorAll('.plot-pair')].map((g) => ({
+        label: g.dataset.participant,
+        text: Number(g.querySelector('text').getAttribute('y')),
+        point: Number(g.querySelectorAll('circle')[1].getAttribute('cy')) }));
+    }""")
+    assert [p["label"] for p in positions] == ["P01", "P02", "P03", "P04", "P05"]
+    ys = sorted(p["text"] for p in positions)
+    assert min(b - a for a, b in zip(ys, ys[1:], strict=False)) >= 10.5, positions
+    for p in positions:
+        assert abs(p["text"] - p["point"]) < 4 * 11, p
+    page.close()
