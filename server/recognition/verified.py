@@ -31,7 +31,9 @@ confirmed when its nearest exemplar over the durations is within its limit and n
 gesture's exemplar is nearer. A gesture is checked once per half of its shortest
 template. When several are confirmed at once the nearest (distance over limit) is
 declared; then every candidate is dropped and the spotter holds off for the refractory
-period.
+period, and the declared gesture itself for its median duration: one performance is
+declared once, however its end looks (a Circle that toggles the mode must not toggle it
+back), as the original spotter holds off for its template's length.
 
 What it does not do: wait for a longer gesture that starts like a shorter one (a "hand
 up" inside "hand up and down" is declared as soon as it is confirmed). Holding each
@@ -325,6 +327,7 @@ class VerifiedSpotter:
         self._exemplar_gesture = np.concatenate([np.full(len(g.exemplars), i)
                                                  for i, g in enumerate(model.gestures)])
         self._quiet_gap = [min(t.length for t in g.templates) // 2 for g in model.gestures]
+        self._own_hold = [g.extents[len(g.extents) // 2] for g in model.gestures]
         self._refractory = int(round(self.settings.refractory * rate_hz))
         longest = max(max(g.extents) + 2 * g.end_step for g in model.gestures)
         self._history: deque = deque(maxlen=longest + 2)
@@ -439,6 +442,8 @@ class VerifiedSpotter:
 
     def _declare(self, confirmation: Confirmation) -> GestureEvent:
         self._block_until = self.spotter.count + self._refractory
+        g = self.names.index(confirmation.gesture)
+        self._quiet[g] = max(self._quiet[g], self.spotter.count + self._own_hold[g])
         self._open = [None] * len(self.names)
         self._open_count = 0
         self._due = []

@@ -4,15 +4,19 @@ candidates that are not gestures."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from server.recognition import dtw
 from server.recognition.clustering import choose_clusters, k_medoids, silhouette
+from server.recognition.datasets import read_ucr
 from server.recognition.synthetic import synth_gesture, synth_stream
 from server.recognition.verified import VerifiedModel, VerifiedSpotter, build_verified
 
 RATE = 50.0
+UCR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ucr"
 
 
 def performances(name, n, rng, speed=(0.9, 1.1), margin=0.1):
@@ -203,6 +207,33 @@ def test_a_candidate_nearer_another_gestures_epochs_is_not_declared_as_its_own(m
     assert len({name for name, _ in probe.unverified}) == 3  # every gesture proposed
     events = spot(VerifiedSpotter(loose, RATE), stream)
     assert [g for g, _ in events] == [name for name, _ in schedule]
+
+
+def test_one_performance_is_declared_once_on_real_recordings():
+    """GesturePebbleZ1's test recordings, each held still 1 s before and after: the same
+    gesture is never declared twice within its median duration (its end re-matching
+    would toggle a Circle's mode back), and most recordings are still found."""
+    folder = UCR / "GesturePebbleZ1"
+    train = read_ucr([folder / "GesturePebbleZ1_TRAIN.tsv"])
+    test = read_ucr([folder / "GesturePebbleZ1_TEST.tsv"])
+    epochs: dict[str, list[np.ndarray]] = {}
+    for example, label in zip(train.examples, train.labels, strict=True):
+        if len(example) >= 40:  # the archive's few glitches of 2 to 8 samples
+            epochs.setdefault(label, []).append(example)
+    built, _ = build_verified(epochs, 100.0)
+    parts = []
+    for example in test.examples[:80]:
+        parts += [np.repeat(example[:1], 100, axis=0), example,
+                  np.repeat(example[-1:], 100, axis=0)]
+    spotter = VerifiedSpotter(built, 100.0)
+    declared = [(event.gesture, i) for i, row in enumerate(np.vstack(parts).tolist())
+                if (event := spotter.push(row, i / 100.0)) is not None]
+    duration = {g.name: g.extents[len(g.extents) // 2] for g in built.gestures}
+    last: dict[str, int] = {}
+    for gesture, at in declared:
+        assert at - last.get(gesture, -10**9) >= duration[gesture], (gesture, at, last)
+        last[gesture] = at
+    assert len(declared) >= 60
 
 
 def test_reset_forgets_a_half_seen_gesture(model):
