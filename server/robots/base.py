@@ -18,6 +18,7 @@ from __future__ import annotations
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import Any
 
 from server.sim.kinematics import Pose
 
@@ -117,3 +118,18 @@ class RobotDriver(ABC):
     @property
     @abstractmethod
     def status(self) -> DriverStatus: ...
+
+
+class LimitsFromOptions:
+    """max_linear and max_angular read from the driver's options (p2os, rosbridge),
+    which carry the configured limits under those names."""
+
+    options: Any
+
+    @property
+    def max_linear(self) -> float:
+        return self.options.max_linear
+
+    @property
+    def max_angular(self) -> float:
+        return self.options.max_angular

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import serial
 
 from server.robots import arcos
-from server.robots.base import DriverStatus, RobotDriver
+from server.robots.base import DriverStatus, LimitsFromOptions, RobotDriver
 from server.sim.kinematics import P3AT, DiffDriveGeometry, Pose, limit_to_wheels
 
 log = logging.getLogger(__name__)
@@ -66,7 +66,7 @@ class _Velocity:
     stamp: float
 
 
-class P2osDriver(RobotDriver):
+class P2osDriver(LimitsFromOptions, RobotDriver):
     kind = "p2os"
 
     def __init__(self, target: str, options: P2osOptions | None = None, *,
@@ -127,14 +127,6 @@ class P2osDriver(RobotDriver):
                 "bad_sips": self.bad_sips}
 
     # RobotDriver ------------------------------------------------------------------
-
-    @property
-    def max_linear(self) -> float:
-        return self.options.max_linear
-
-    @property
-    def max_angular(self) -> float:
-        return self.options.max_angular
 
     async def start(self) -> None:
         if self._thread is not None:

@@ -28,7 +28,7 @@ from typing import Any
 
 from websockets.asyncio.client import ClientConnection, connect
 
-from server.robots.base import DriverStatus, RobotDriver
+from server.robots.base import DriverStatus, LimitsFromOptions, RobotDriver
 from server.sim.kinematics import P3AT, DiffDriveGeometry, Pose, limit_to_wheels
 
 log = logging.getLogger(__name__)
@@ -147,7 +147,7 @@ class _Closing(Exception):
     pass
 
 
-class RosbridgeDriver(RobotDriver):
+class RosbridgeDriver(LimitsFromOptions, RobotDriver):
     kind = "rosbridge"
 
     def __init__(self, url: str, options: RosbridgeOptions | None = None, *,
@@ -182,14 +182,6 @@ class RosbridgeDriver(RobotDriver):
         self.stopped_at: float | None = None
         self.ignored_frames = 0
         self.connections = 0
-
-    @property
-    def max_linear(self) -> float:
-        return self.options.max_linear
-
-    @property
-    def max_angular(self) -> float:
-        return self.options.max_angular
 
     async def start(self) -> None:
         if self._task is not None:
