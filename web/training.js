@@ -6,7 +6,8 @@
 // methods side by side, and each method's confusion matrix downloads as SVG. Page
 // interface (see console.js): new TrainingPage(ctx), mount(el), unmount().
 
-import { api, rigPath, getToken, ApiError, describeDetail } from './api.js';
+import { api, rigPath } from './api.js';
+import { download, postText } from './study_util.js';
 
 const GESTURES = ['up', 'down', 'left', 'right', 'circle'];
 const POLL_MS = 500;
@@ -314,12 +315,7 @@ export class TrainingPage {
     const participant = this.el.participant.value.trim();
     const query = participant ? `?participant=${encodeURIComponent(participant)}` : '';
     try {
-      const text = await file.text();
-      const res = await fetch(`/api/recordings/import${query}`, {
-        method: 'POST', body: text, cache: 'no-store',
-        headers: { Authorization: `Bearer ${getToken()}`, 'Content-Type': 'text/csv', Accept: 'application/json' },
-      });
-      const data = await readJson(res);
+      const data = await postText(`/api/recordings/import${query}`, await file.text());
       const epochs = Array.isArray(data.epochs) ? data.epochs.length : data.epochs;
       this.ctx.notify(`Imported recording ${data.id} (${epochs} epochs).`);
       await this.loadList();
@@ -413,18 +409,7 @@ export class TrainingPage {
     const id = this.recording.id;
     this.showError(this.el.viewError, null);
     try {
-      const res = await fetch(`/api/recordings/${id}/export`, {
-        cache: 'no-store', headers: { Authorization: `Bearer ${getToken()}` } });
-      if (!res.ok) await readJson(res);
-      const blob = await res.blob();
-      const url = URL.createObjectURL(blob);
-      const a = document.createElement('a');
-      a.href = url;
-      a.download = `recording-${id}.csv`;
-      document.body.append(a);
-      a.click();
-      a.remove();
-      setTimeout(() => URL.revokeObjectURL(url), 10000);
+      await download(`/api/recordings/${id}/export`, `recording-${id}.csv`);
     } catch (err) {
       this.showError(this.el.viewError, err);
     }
@@ -731,18 +716,8 @@ export class TrainingPage {
     this.showError(this.el.reportError, null);
     await this.busy(button, async () => {
       try {
-        const res = await fetch(`/api/template-sets/${id}/confusion.svg?method=${encodeURIComponent(method)}`, {
-          cache: 'no-store', headers: { Authorization: `Bearer ${getToken()}` } });
-        if (!res.ok) await readJson(res);
-        const blob = await res.blob();
-        const url = URL.createObjectURL(blob);
-        const a = document.createElement('a');
-        a.href = url;
-        a.download = `template-set-${id}-${method}-confusion.svg`;
-        document.body.append(a);
-        a.click();
-        a.remove();
-        setTimeout(() => URL.revokeObjectURL(url), 10000);
+        await download(`/api/template-sets/${id}/confusion.svg?method=${encodeURIComponent(method)}`,
+          `template-set-${id}-${method}-confusion.svg`);
       } catch (err) {
         this.showError(this.el.reportError, err);
       }
@@ -796,15 +771,4 @@ export class TrainingPage {
     this.el.source.dataset.source = t.source || '';
     this.el.source.textContent = `${t.source || '—'}` + (t.participant ? ` · participant ${t.participant}` : ' · no participant');
   }
-}
-
-async function readJson(res) {
-  const text = await res.text();
-  let data = null;
-  try { data = text ? JSON.parse(text) : null; } catch { data = null; }
-  if (!res.ok) {
-    const detail = data && typeof data === 'object' ? data.detail : undefined;
-    throw new ApiError(res.status, describeDetail(detail) || `${res.status} ${res.statusText || 'error'}`, detail);
-  }
-  return data;
 }

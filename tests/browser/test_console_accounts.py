@@ -3,31 +3,24 @@ reload, sign-out ends it, and a wrong password is refused with a plain message."
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 from playwright.sync_api import expect
 
-PASSWORD = "a long enough password"
+from tests.support.pages import add_account
 
 
 def test_account_sign_in_survives_a_reload_and_sign_out_ends_it(browser, server):
-    created = subprocess.run([sys.executable, "-m", "server.cli", "user", "add", "erin",
-                              "--password-stdin", "--data-dir", str(server.data_dir)],
-                             input=PASSWORD + "\n", capture_output=True, text=True,
-                             timeout=60)
-    assert created.returncode == 0, created.stderr
+    username, password = add_account(server)
     page = browser.new_page(viewport={"width": 1024, "height": 768})
     page.goto(f"{server.base_url}/console/")
-    page.fill("#username", "erin")
+    page.fill("#username", username)
     page.fill("#password", "not the password")
     page.click("#sign-in")
     expect(page.locator("#signin-error")).to_contain_text("wrong username or password")
 
-    page.fill("#password", PASSWORD)
+    page.fill("#password", password)
     page.click("#sign-in")
     expect(page.locator("#live")).to_have_attribute("data-state", "live")
-    expect(page.locator("#sign-out")).to_contain_text("erin")
+    expect(page.locator("#sign-out")).to_contain_text(username)
     # The cookie is HttpOnly: page scripts cannot read it.
     assert "wristpilot_session" not in page.evaluate("document.cookie")
     # A state change from the page carries the CSRF token: switching the e-stop works.

@@ -1,14 +1,16 @@
 """The Training page's files in real Chromium: import a recordings CSV (it appears as a
 recording and opens), export it again (the downloaded file has the documented header),
 build a template set with the verified method (the report shows both methods, the
-original as the baseline), and download a confusion matrix as SVG."""
+original as the baseline), and download a confusion matrix as SVG; signed in with the
+admin token and with an experimenter account (a session cookie, no token)."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from server.recognition.synthetic import synth_gesture
-from tests.support.pages import open_console
+from tests.support.pages import open_console, open_console_with_account
 
 HEADER = "example,label,t_ms,ax,ay,az,gx,gy,gz"
 
@@ -25,8 +27,11 @@ def performances_csv(seed: int) -> bytes:
     return ("\n".join(lines) + "\n").encode()
 
 
-def test_import_export_build_verified_and_download_the_confusion(browser, server, tmp_path):
-    console = open_console(browser, server)
+@pytest.mark.parametrize("sign_in", [open_console, open_console_with_account],
+                         ids=["token", "account"])
+def test_import_export_build_verified_and_download_the_confusion(browser, server, tmp_path,
+                                                                 sign_in):
+    console = sign_in(browser, server)
     console.click("#nav a[data-page='training']")
     console.wait_for_selector("#tr-import", state="attached", timeout=5000)
     console.fill("#tr-participant", "P05")
