@@ -6,7 +6,11 @@ Data (read from ../shared/data/ucr, never copied):
 
 - GesturePebbleZ1, GesturePebbleZ2: one channel, a Pebble watch's z accelerometer axis.
   Units: m/s^2 by their range (|z| rarely above 9.8 when still, clipped at +-40, the
-  sensor's +-4 g).
+  sensor's +-4 g). Sign: the Pebble's z reads about -g with the watch face up, the
+  wrist model's +g; the data agree (median z over the examples -7.7 and -7.2 m/s^2, the
+  held-still gestures 1 and 5 near -9), so the model's z is negated for them.
+  (Until session 4 it was not: the non-gesture motion rested at +g, and every gesture
+  began and ended with a 20 m/s^2 swing that no wrist makes.)
 - Wiimote (3 axes): the archive's AllGestureWiimoteX/Y/Z files are NOT row-aligned (each
   axis was split into train and test and shuffled on its own: only 1 % of rows have the
   same length on the three axes). The three axes of one recording have the same length,
@@ -91,7 +95,7 @@ class ChannelSpace:
     """How the wrist model's accelerometer maps onto a set's channels."""
 
     axes: tuple[int, ...]  # model accelerometer axes (0 x, 1 y, 2 z), one per channel
-    unit: float  # the set's units per m/s^2
+    unit: np.ndarray  # the set's units per m/s^2, per channel (its sign: the axis' sense)
     resolution: np.ndarray  # quantisation step per channel, in the set's units
     low: float  # the sensor's range (it clips), in the set's units
     high: float
@@ -122,20 +126,36 @@ def _drop_glitches(data: LabelledExamples, median: float) -> tuple[LabelledExamp
 
 
 def _finish(name: str, train: LabelledExamples, test: LabelledExamples, axes: tuple[int, ...],
-            unit: float) -> Dataset:
+            unit: tuple[float, ...]) -> Dataset:
     median = float(np.median([len(e) for e in train.examples + test.examples]))
     train, dropped_train = _drop_glitches(train, median)
     test, dropped_test = _drop_glitches(test, median)
     values = np.concatenate(train.examples)
-    space = ChannelSpace(axes, unit, _resolution(train.examples), float(values.min()),
-                         float(values.max()))
+    space = ChannelSpace(axes, np.array(unit), _resolution(train.examples),
+                         float(values.min()), float(values.max()))
+    _check_orientation(name, space, values)
     return Dataset(name, train, test, space, dropped_train + dropped_test)
+
+
+def _check_orientation(name: str, space: ChannelSpace, values: np.ndarray) -> None:
+    """Where gravity dominates a channel of the data (|median| >= 0.5 g), the wrist
+    model at rest must read it with the same sign: else every gesture in the streams
+    starts and ends with a swing from one to the other."""
+    rest = np.median(_motion("rest", 30.0, space, np.random.default_rng(0)), axis=0)
+    data = np.median(values, axis=0)
+    g = 0.5 * STANDARD_GRAVITY * np.abs(space.unit)
+    wrong = [c for c in range(len(data)) if abs(data[c]) >= g[c]
+             and np.sign(data[c]) != np.sign(rest[c])]
+    if wrong:
+        raise SystemExit(f"{name}: the wrist model at rest reads channel(s) {wrong} with "
+                         f"the opposite sign to the data ({rest[wrong]} against "
+                         f"{data[wrong]}); fix the ChannelSpace's unit signs")
 
 
 def load_pebble(name: str) -> Dataset:
     train = read_ucr([UCR / name / f"{name}_TRAIN.tsv"])
     test = read_ucr([UCR / name / f"{name}_TEST.tsv"])
-    return _finish(name, train, test, (2,), 1.0)
+    return _finish(name, train, test, (2,), (-1.0,))  # z reads -g face up (notes)
 
 
 def load_wiimote() -> Dataset:
@@ -165,7 +185,8 @@ def load_wiimote() -> Dataset:
             test_y.append(key[0])
     source = "AllGestureWiimoteX/Y/Z (paired)"
     return _finish("Wiimote (3 axes)", LabelledExamples(train_x, train_y, source),
-                   LabelledExamples(test_x, test_y, source), (0, 1, 2), 1.0 / STANDARD_GRAVITY)
+                   LabelledExamples(test_x, test_y, source), (0, 1, 2),
+                   (1.0 / STANDARD_GRAVITY,) * 3)
 
 
 def datasets() -> list[Dataset]:
