@@ -89,6 +89,9 @@ class MiniRocket:
     random_state: int | None = 0
     dtype: type = np.float32
     batch_size: int = 256
+    # At most this many examples go through the all-kernels-at-once path (small_block):
+    # one streaming check's few windows, where the per-kernel loop's Python cost dominates.
+    small_batch: int = 16
     # fitted state
     length_: int = field(init=False, default=0)
     n_channels_: int = field(init=False, default=0)
@@ -96,6 +99,7 @@ class MiniRocket:
     features_per_dilation_: np.ndarray = field(init=False, repr=False, default=None)
     channels_: list = field(init=False, repr=False, default_factory=list)  # per (d, k)
     biases_: list = field(init=False, repr=False, default_factory=list)  # per (d, k)
+    stacked_: list = field(init=False, repr=False, default_factory=list)  # per d, small_block
 
     @property
     def n_features_out(self) -> int:
@@ -164,6 +168,8 @@ class MiniRocket:
         X = np.asarray(X, dtype=self.dtype)
         if X.shape[1:] != (self.n_channels_, self.length_):
             raise ValueError(f"expected (n, {self.n_channels_}, {self.length_}), got {X.shape}")
+        if len(X) <= self.small_batch:
+            return self._small_block(X)
         out = np.empty((len(X), self.n_features_out), dtype=np.float32)
         for start in range(0, len(X), self.batch_size):
             out[start: start + self.batch_size] = self._transform_block(
@@ -181,6 +187,41 @@ class MiniRocket:
                 feats.append(ppv(conv, self.biases_[combo]))
                 combo += 1
         return np.concatenate(feats, axis=1)
+
+    def _stacked(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per dilation: biases (84, k), channel weights (84, c) of 0 and 1, and which
+        kernels are zero padded (84,), from the per-(dilation, kernel) lists."""
+        if not self.stacked_:
+            combo = 0
+            for di in range(len(self.dilations_)):
+                rows = range(combo, combo + N_KERNELS)
+                weights = np.zeros((N_KERNELS, self.n_channels_), dtype=self.dtype)
+                for ki, r in enumerate(rows):
+                    weights[ki, self.channels_[r]] = 1
+                padded = np.array([(ki + di) % 2 == 0 for ki in range(N_KERNELS)])
+                self.stacked_.append((np.stack([self.biases_[r] for r in rows]), weights,
+                                      padded))
+                combo += N_KERNELS
+        return self.stacked_
+
+    def _small_block(self, X: np.ndarray) -> np.ndarray:
+        """The same features as _transform_block, all 84 kernels of a dilation at once."""
+        n, _, length = X.shape
+        feats = []
+        for d, (biases, weights, padded) in zip(self.dilations_, self._stacked(),
+                                                strict=True):
+            taps, total = self._shift_sums(X, int(d))
+            a, b, c = KERNEL_INDICES.T
+            per_channel = 3 * (taps[a] + taps[b] + taps[c]) - total  # (84, n, c, L)
+            conv = np.einsum("knci,kc->kni", per_channel, weights)
+            above = conv[:, :, None, :] > biases[:, None, :, None]  # (84, n, k, L)
+            edge = (KERNEL_LENGTH - 1) * int(d) // 2
+            whole = np.count_nonzero(above, axis=3) / np.float32(length)
+            inner = (np.count_nonzero(above[..., edge: length - edge], axis=3)
+                     / np.float32(length - 2 * edge))
+            ppvs = np.where(padded[:, None, None], whole, inner)  # (84, n, k)
+            feats.append(ppvs.transpose(1, 0, 2).reshape(n, -1))
+        return np.concatenate(feats, axis=1).astype(np.float32)
 
     def fit_transform(self, X: np.ndarray) -> np.ndarray:
         return self.fit(X).transform(X)

@@ -53,6 +53,19 @@ def test_transform_is_deterministic_bounded_and_shaped():
         a.transform(rng.normal(size=(2, 3, 50)))
 
 
+@pytest.mark.parametrize(("channels", "length"), [(1, 32), (3, 32), (6, 100)])
+def test_a_few_windows_get_the_same_features_all_kernels_at_once(channels, length):
+    """A streaming check's handful of windows takes the all-kernels-at-once path; its
+    features are those of the per-kernel loop, exactly."""
+    rng = np.random.default_rng(3)
+    rocket = MiniRocket(num_features=2000, random_state=1).fit(
+        rng.normal(size=(30, channels, length)).cumsum(axis=2))
+    windows = rng.normal(size=(5, channels, length)).cumsum(axis=2)
+    few = rocket.transform(windows)
+    rocket.small_batch = 0  # everything through the per-kernel loop
+    np.testing.assert_array_equal(few, rocket.transform(windows))
+
+
 def test_ridge_separates_classes_and_picks_an_alpha_from_the_grid():
     rng = np.random.default_rng(3)
     centres = rng.normal(size=(3, 30)) * 3
