@@ -27,13 +27,19 @@ Building, from each gesture's accepted epochs and the recordings' non-gesture st
 Recognising, per sample: the spotter scores every template (its array path); each
 gesture keeps its own candidate at the peak of its best qualifying template (threshold
 and energy gate) for peak_hold samples, then is checked once the tail has passed:
-confirmed when its nearest exemplar over the durations is within its limit and no other
-gesture's exemplar is nearer. A gesture is checked once per half of its shortest
-template. When several are confirmed at once the nearest (distance over limit) is
-declared; then every candidate is dropped and the spotter holds off for the refractory
-period, and the declared gesture itself for its median duration: one performance is
-declared once, however its end looks (a Circle that toggles the mode must not toggle it
-back), as the original spotter holds off for its template's length.
+confirmed when its nearest exemplar over the durations is within its limit, no other
+gesture's exemplar is nearer, and a second opinion agrees. The second opinion is a ridge
+classifier on MiniRocket features of the same shapes (ShapeClassifier), fitted from the
+set's exemplars the first time the set is used in a process (a tenth of a second, then
+cached); it must name the gesture for at least one of the durations ending now. It
+costs 2 ms per confirmed candidate, and on the shared sets' streams it turns away more
+wrong names than right ones (bench/bench_spotting.py). A gesture is checked once per
+half of its shortest template. When several are confirmed at once the nearest
+(distance over limit) is declared; then every candidate is dropped and the spotter
+holds off for the refractory period, and the declared gesture itself for its median
+duration: one performance is declared once, however its end looks (a Circle that
+toggles the mode must not toggle it back), as the original spotter holds off for its
+template's length.
 
 What it does not do: wait for a longer gesture that starts like a shorter one (a "hand
 up" inside "hand up and down" is declared as soon as it is confirmed). Holding each
@@ -47,8 +53,9 @@ durations.
 
 from __future__ import annotations
 
+import hashlib
 import math
-from collections import deque
+from collections import OrderedDict, deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,7 +63,9 @@ import numpy as np
 from server.recognition import dtw
 from server.recognition.channels import channel_scale
 from server.recognition.clustering import choose_clusters
+from server.recognition.minirocket import MiniRocket
 from server.recognition.quality import MIN_EPOCHS, build_gesture_template
+from server.recognition.ridge import RidgeClassifierLOO
 from server.recognition.spotter import GestureEvent, Spotter, SpotterSettings
 from server.recognition.template import Template, best_lag
 
@@ -75,6 +84,8 @@ SHIFTS = (-0.6, -0.4, 0.4, 0.6)  # partial-gesture negatives, fractions of the e
 # Unit-RMS shapes d apart correlate about 1 - d / 2 once warped: at most 1.3 keeps
 # matches of a warped correlation of 0.35 and better.
 LIMIT_CAP = 1.3
+SECOND_OPINION_FEATURES = 2000
+SECOND_OPINIONS_KEPT = 8  # fitted classifiers cached per process, by the exemplars
 
 
 @dataclass
@@ -92,10 +103,46 @@ class GestureModel:
         return max(1, int(round(END_STEP * self.extents[len(self.extents) // 2])))
 
 
+class ShapeClassifier:
+    """The second opinion: MiniRocket features of DTW shapes (POINTS, channels) and a
+    ridge classifier over the gestures, fitted from their exemplars."""
+
+    def __init__(self, gestures: list[GestureModel]) -> None:
+        shapes = np.concatenate([g.exemplars for g in gestures]).transpose(0, 2, 1)
+        names = np.concatenate([[g.name] * len(g.exemplars) for g in gestures])
+        self.rocket = MiniRocket(num_features=SECOND_OPINION_FEATURES, random_state=0)
+        self.ridge = RidgeClassifierLOO().fit(self.rocket.fit_transform(shapes), names)
+
+    def labels(self, shapes: np.ndarray) -> set[str]:
+        """The gestures named for (n, POINTS, channels) shapes."""
+        features = self.rocket.transform(np.asarray(shapes).transpose(0, 2, 1))
+        return {str(label) for label in self.ridge.predict(features)}
+
+
+_second_opinions: OrderedDict[bytes, ShapeClassifier] = OrderedDict()
+
+
 @dataclass
 class VerifiedModel:
     rate_hz: float
     gestures: list[GestureModel]
+
+    def second_opinion(self) -> ShapeClassifier | None:
+        """The set's ShapeClassifier (None with a single gesture: nothing to tell
+        apart), fitted once per process for the same exemplars."""
+        if len(self.gestures) < 2:
+            return None
+        digest = hashlib.sha256()
+        for g in self.gestures:
+            digest.update(g.name.encode() + b"\0" + np.ascontiguousarray(g.exemplars).tobytes())
+        key = digest.digest()
+        if key in _second_opinions:
+            _second_opinions.move_to_end(key)
+        else:
+            _second_opinions[key] = ShapeClassifier(self.gestures)
+            while len(_second_opinions) > SECOND_OPINIONS_KEPT:
+                _second_opinions.popitem(last=False)
+        return _second_opinions[key]
 
     @property
     def templates(self) -> list[Template]:
@@ -293,17 +340,20 @@ class VerifiedSpotter:
     """Streaming recogniser of a VerifiedModel, pushed like Spotter."""
 
     def __init__(self, model: VerifiedModel, rate_hz: float,
-                 settings: SpotterSettings | None = None, verify: bool = True) -> None:
+                 settings: SpotterSettings | None = None, verify: bool = True,
+                 second_opinion: bool = True) -> None:
         """Of settings, refractory and peak_hold apply; the margin and the energy ratio
         give way to the DTW check and the clusters' own energy gates. verify=False: a
         probe for building, which declares nothing but keeps (gesture, nearest
-        distance) of every candidate in `unverified`."""
+        distance) of every candidate in `unverified`. second_opinion=False: the DTW
+        check alone decides (the benchmark's comparison)."""
         if abs(model.rate_hz - rate_hz) > 1e-9:
             raise ValueError(f"the model is at {model.rate_hz} Hz, the spotter at {rate_hz}")
         self.model = model
         self.settings = settings or SpotterSettings()
         self.rate_hz = rate_hz
         self._verify = verify
+        self._second = model.second_opinion() if verify and second_opinion else None
         templates = model.templates
         # Templates come grouped by gesture, so the rows of either path are too.
         self.spotter = Spotter(templates, rate_hz, self.settings)
@@ -415,13 +465,14 @@ class VerifiedSpotter:
         model = self.model.gestures[g]
         history = list(self._history)
         step = model.end_step
-        shapes = []
+        shapes, ending_now = [], 0
         for back in (0, step):
             for length in model.extents:
                 if length + back > len(history):
                     continue
                 end = len(history) - back
                 shapes.append(dtw.shape(np.asarray(history[end - length: end]), POINTS))
+                ending_now += back == 0
         if not shapes:
             return None
         queries = np.stack(shapes)
@@ -437,6 +488,9 @@ class VerifiedSpotter:
         others = self._exemplar_gesture != g
         if others.any() and dtw.distances(queries[best], self._all_exemplars[others],
                                           RADIUS).min() < nearest[best]:
+            return None
+        if self._second is not None and model.name not in self._second.labels(
+                queries[:ending_now]):
             return None
         return Confirmation(model.name, ratio, score, t_peak)
 

@@ -209,10 +209,11 @@ def test_a_candidate_nearer_another_gestures_epochs_is_not_declared_as_its_own(m
     assert [g for g, _ in events] == [name for name, _ in schedule]
 
 
-def test_one_performance_is_declared_once_on_real_recordings():
-    """GesturePebbleZ1's test recordings, each held still 1 s before and after: the same
-    gesture is never declared twice within its median duration (its end re-matching
-    would toggle a Circle's mode back), and most recordings are still found."""
+@pytest.fixture(scope="module")
+def pebble():
+    """A verified model of GesturePebbleZ1's train recordings, and a stream of 80 of its
+    test recordings, each held still 1 s before and after: (model, rows, [(label, first
+    sample, one past the last)])."""
     folder = UCR / "GesturePebbleZ1"
     train = read_ucr([folder / "GesturePebbleZ1_TRAIN.tsv"])
     test = read_ucr([folder / "GesturePebbleZ1_TEST.tsv"])
@@ -221,19 +222,65 @@ def test_one_performance_is_declared_once_on_real_recordings():
         if len(example) >= 40:  # the archive's few glitches of 2 to 8 samples
             epochs.setdefault(label, []).append(example)
     built, _ = build_verified(epochs, 100.0)
-    parts = []
-    for example in test.examples[:80]:
+    parts, spans, position = [], [], 0
+    for example, label in zip(test.examples[:80], test.labels[:80], strict=True):
         parts += [np.repeat(example[:1], 100, axis=0), example,
                   np.repeat(example[-1:], 100, axis=0)]
-    spotter = VerifiedSpotter(built, 100.0)
-    declared = [(event.gesture, i) for i, row in enumerate(np.vstack(parts).tolist())
-                if (event := spotter.push(row, i / 100.0)) is not None]
+        spans.append((label, position + 100, position + 100 + len(example)))
+        position += 200 + len(example)
+    return built, np.vstack(parts).tolist(), spans
+
+
+def declarations(spotter, rows):
+    return [(event.gesture, i) for i, row in enumerate(rows)
+            if (event := spotter.push(row, i / 100.0)) is not None]
+
+
+def test_one_performance_is_declared_once_on_real_recordings(pebble):
+    """The same gesture is never declared twice within its median duration (its end
+    re-matching would toggle a Circle's mode back), and most recordings are found."""
+    built, rows, _ = pebble
+    declared = declarations(VerifiedSpotter(built, 100.0), rows)
     duration = {g.name: g.extents[len(g.extents) // 2] for g in built.gestures}
     last: dict[str, int] = {}
     for gesture, at in declared:
         assert at - last.get(gesture, -10**9) >= duration[gesture], (gesture, at, last)
         last[gesture] = at
     assert len(declared) >= 60
+
+
+def test_the_second_opinion_turns_away_wrong_names_on_real_recordings(pebble):
+    """With the shape classifier's second opinion, as many recordings are named rightly
+    as by the DTW check alone, and fewer wrongly (a declaration inside a recording, or
+    within 0.5 s after it, naming another gesture)."""
+    built, rows, spans = pebble
+
+    def right_and_wrong(spotter):
+        right = wrong = 0
+        for gesture, at in declarations(spotter, rows):
+            inside = [label for label, first, end in spans if first <= at < end + 50]
+            right += bool(inside) and inside[0] == gesture
+            wrong += bool(inside) and inside[0] != gesture
+        return right, wrong
+
+    right_alone, wrong_alone = right_and_wrong(VerifiedSpotter(built, 100.0,
+                                                               second_opinion=False))
+    right, wrong = right_and_wrong(VerifiedSpotter(built, 100.0))
+    assert right >= right_alone
+    assert wrong < wrong_alone
+
+
+def test_the_second_opinion_is_fitted_once_per_set(model):
+    """The rig makes a spotter from the stored templates at every watch connection: the
+    classifier is fitted the first time only; a single-gesture set has none."""
+    built, _ = model
+    stored = built.to_templates()
+    first = VerifiedModel.from_templates(stored).second_opinion()
+    assert first is not None
+    assert VerifiedModel.from_templates(stored).second_opinion() is first
+    alone = [t for t in stored if t.name == "up"]
+    assert VerifiedModel.from_templates(alone).second_opinion() is None
+    VerifiedSpotter(VerifiedModel.from_templates(alone), RATE)  # and its spotter works
 
 
 def test_reset_forgets_a_half_seen_gesture(model):
