@@ -46,7 +46,8 @@ declared between the gesture's start and 0.5 s after its end; each gesture takes
 most one detection; every other detection is false (wrong label, duplicate, or in
 non-gesture motion). The 'any' columns score the same detections whatever gesture they
 name: how well gestures are found, apart from how well they are told apart. Latency:
-from the gesture's last sample to the declaration.
+from the gesture's last sample to the declaration. 'DTW only': the verified method
+without its second opinion (server/recognition/verified.py), side by side.
 Cost: the recognizer's push per sample, microseconds (median and 99th percentile). The
 last lines put it in the watch's terms: the rig's whole per-sample path (bench_pipeline's
 measurement) with the synthetic starters (original method) and with a verified set built
@@ -76,6 +77,8 @@ from server.recognition.synthetic import (
     synth_gesture,
     synth_stream,
 )
+from server.recognition.verified import METHOD as VERIFIED
+from server.recognition.verified import VerifiedModel, VerifiedSpotter
 from server.sensing.attitude import STANDARD_GRAVITY
 
 UCR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ucr"
@@ -343,7 +346,9 @@ def summary_us(costs: list[int]) -> tuple[float, float]:
     return statistics.median(us), float(np.percentile(us, 99))
 
 
-def evaluate(dataset: Dataset, method: str, seed: int = 0) -> dict:
+def evaluate(dataset: Dataset, method: str, seed: int = 0,
+             second_opinion: bool = True) -> dict:
+    """second_opinion=False: the verified method with its DTW check alone."""
     rng = np.random.default_rng(seed)
     train_null = training_null(dataset.space, rng)
     epochs: dict[str, list[np.ndarray]] = {}
@@ -351,14 +356,22 @@ def evaluate(dataset: Dataset, method: str, seed: int = 0) -> dict:
         epochs.setdefault(label, []).append(example)
     started = time.perf_counter()
     recognizer = build_recognizer(method, epochs, RATE_HZ, train_null)
+
+    def spotter():
+        if second_opinion:
+            return make_spotter(recognizer, RATE_HZ)
+        model = VerifiedModel.from_templates(recognizer.templates)
+        return VerifiedSpotter(model, RATE_HZ, second_opinion=False)
+
+    first = spotter()  # the first of a set fits its second opinion: part of building
     build_s = time.perf_counter() - started
     stream, truths = embedded_stream(dataset.test, dataset.space, rng)
     null = null_stream(dataset.space, rng)
-    detections, costs = run(make_spotter(recognizer, RATE_HZ), stream)
+    detections, costs = run(first, stream)
     result = score(detections, truths)
     found = score(detections, truths, any_label=True)
     result["found_tp"] = found["tp"]
-    null_detections, null_costs = run(make_spotter(recognizer, RATE_HZ), null)
+    null_detections, null_costs = run(spotter(), null)
     gesture_samples = sum(t.end - t.start for t in truths)
     result.update({
         "null_fp": len(null_detections), "null_minutes": len(null) / RATE_HZ / 60,
@@ -398,23 +411,25 @@ def main() -> None:
     print(f"{'dataset':<18}{'method':<10}{'gest':>5}{'prec':>7}{'recall':>7}{'FP/10m':>8}"
           f"{'lat p50':>8}{'lat p90':>8}{'us p50':>8}{'us p99':>8}{'build s':>8}"
           f"{'any prec':>9}{'any rec':>8}")
+    runs = [(method, method, True) for method in METHODS] + [("DTW only", VERIFIED, False)]
     for dataset in datasets():
-        for method in METHODS:
-            r = evaluate(dataset, method)
+        for label, method, second_opinion in runs:
+            r = evaluate(dataset, method, second_opinion=second_opinion)
             precision = r["tp"] / r["detections"] if r["detections"] else 0.0
             recall = r["tp"] / r["gestures"]
             found_precision = r["found_tp"] / r["detections"] if r["detections"] else 0.0
             fp10 = r["null_fp"] / r["null_minutes"] * 10
             lat = np.array(r["latencies"]) if r["latencies"] else np.array([np.nan])
             p50, p99 = r["cost"]
-            print(f"{dataset.name:<18}{method:<10}{r['gestures']:>5}{precision:>7.3f}"
+            print(f"{dataset.name:<18}{label:<10}{r['gestures']:>5}{precision:>7.3f}"
                   f"{recall:>7.3f}{fp10:>8.1f}{np.median(lat):>8.2f}"
                   f"{np.percentile(lat, 90):>8.2f}{p50:>8.1f}{p99:>8.1f}{r['build_s']:>8.1f}"
                   f"{found_precision:>9.3f}{r['found_tp'] / r['gestures']:>8.3f}")
     print(f"targets: precision and recall >= 0.95, at most 1 false detection per 10 min of "
           f"non-gesture motion ({NULL_MINUTES_PER_KIND * len(KINDS):.0f} min per set); "
           "latency in s after the gesture's last sample; 'any': a detection of any "
-          "gesture in a gesture's window counts (found, whatever it was named)")
+          "gesture in a gesture's window counts (found, whatever it was named); 'DTW "
+          "only': verified without its second opinion; build s includes fitting it")
     print()
     print("the watch's per-sample path (sensing + recognition + control, 6 channels, 50 Hz, "
           "walking + tilting + gestures), microseconds")

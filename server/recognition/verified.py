@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import threading
 from collections import OrderedDict, deque
 from dataclasses import dataclass, field
 
@@ -120,6 +121,8 @@ class ShapeClassifier:
 
 
 _second_opinions: OrderedDict[bytes, ShapeClassifier] = OrderedDict()
+# Reports build spotters in worker threads while the rigs do in the event loop.
+_second_opinions_lock = threading.Lock()
 
 
 @dataclass
@@ -136,13 +139,14 @@ class VerifiedModel:
         for g in self.gestures:
             digest.update(g.name.encode() + b"\0" + np.ascontiguousarray(g.exemplars).tobytes())
         key = digest.digest()
-        if key in _second_opinions:
-            _second_opinions.move_to_end(key)
-        else:
-            _second_opinions[key] = ShapeClassifier(self.gestures)
-            while len(_second_opinions) > SECOND_OPINIONS_KEPT:
-                _second_opinions.popitem(last=False)
-        return _second_opinions[key]
+        with _second_opinions_lock:
+            if key in _second_opinions:
+                _second_opinions.move_to_end(key)
+            else:
+                _second_opinions[key] = ShapeClassifier(self.gestures)
+                while len(_second_opinions) > SECOND_OPINIONS_KEPT:
+                    _second_opinions.popitem(last=False)
+            return _second_opinions[key]
 
     @property
     def templates(self) -> list[Template]:
