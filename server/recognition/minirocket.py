@@ -144,7 +144,7 @@ class MiniRocket:
         self.dilations_, self.features_per_dilation_ = _dilations(
             L, per_kernel, self.max_dilations)
         max_ch = np.log2(min(c, KERNEL_LENGTH) + 1)
-        self.channels_, self.biases_ = [], []
+        self.channels_, self.biases_, self.stacked_ = [], [], []
         q_index = 1
         for di, (d, k) in enumerate(zip(self.dilations_, self.features_per_dilation_,
                                         strict=True)):

@@ -61,9 +61,13 @@ def test_a_few_windows_get_the_same_features_all_kernels_at_once(channels, lengt
     rocket = MiniRocket(num_features=2000, random_state=1).fit(
         rng.normal(size=(30, channels, length)).cumsum(axis=2))
     windows = rng.normal(size=(5, channels, length)).cumsum(axis=2)
-    few = rocket.transform(windows)
-    rocket.small_batch = 0  # everything through the per-kernel loop
-    np.testing.assert_array_equal(few, rocket.transform(windows))
+    for _ in range(2):  # and again after fitting anew
+        rocket.small_batch = 16
+        few = rocket.transform(windows)
+        rocket.small_batch = 0  # everything through the per-kernel loop
+        np.testing.assert_array_equal(few, rocket.transform(windows))
+        rocket.random_state = 2
+        rocket.fit(rng.normal(size=(30, channels, length)).cumsum(axis=2))
 
 
 def test_ridge_separates_classes_and_picks_an_alpha_from_the_grid():
