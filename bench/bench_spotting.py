@@ -6,11 +6,11 @@ Data (read from ../shared/data/ucr, never copied):
 
 - GesturePebbleZ1, GesturePebbleZ2: one channel, a Pebble watch's z accelerometer axis.
   Units: m/s^2 by their range (|z| rarely above 9.8 when still, clipped at +-40, the
-  sensor's +-4 g). Sign: the Pebble's z reads about -g with the watch face up, the
-  wrist model's +g; the data agree (median z over the examples -7.7 and -7.2 m/s^2, the
-  held-still gestures 1 and 5 near -9), so the model's z is negated for them.
-  (Until session 4 it was not: the non-gesture motion rested at +g, and every gesture
-  began and ended with a 20 m/s^2 swing that no wrist makes.)
+  sensor's +-4 g). Sign: the Pebble's z reads about -g with the watch face up, where
+  the wrist model's reads +g; the data agree (median z over the examples -7.7 and -7.2
+  m/s^2, the held-still gestures 1 and 5 near -9), so the model's z is negated for them.
+  (Before December 2026 it was not: the non-gesture motion rested at +g, and every
+  gesture began and ended with a 20 m/s^2 swing that no wrist makes.)
 - Wiimote (3 axes): the archive's AllGestureWiimoteX/Y/Z files are NOT row-aligned (each
   axis was split into train and test and shuffled on its own: only 1 % of rows have the
   same length on the three axes). The three axes of one recording have the same length,
