@@ -280,7 +280,10 @@ def test_the_second_opinion_is_fitted_once_per_set(model):
     assert VerifiedModel.from_templates(stored).second_opinion() is first
     alone = [t for t in stored if t.name == "up"]
     assert VerifiedModel.from_templates(alone).second_opinion() is None
-    VerifiedSpotter(VerifiedModel.from_templates(alone), RATE)  # and its spotter works
+    schedule = [("up", 1.5), ("up", 4.0)]
+    stream = synth_stream(6.5, "rest", schedule, rng=np.random.default_rng(12))
+    events = spot(VerifiedSpotter(VerifiedModel.from_templates(alone), RATE), stream)
+    assert found(events, schedule) == [["up"], ["up"]]  # and it recognises without one
 
 
 def test_reset_forgets_a_half_seen_gesture(model):
