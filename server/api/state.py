@@ -22,6 +22,7 @@ from server.api.protocol import CLOSE_CONTROL_TAKEN, CLOSE_UNAUTHORIZED
 from server.config import ServerConfig
 from server.control.rig import GestureRecord, Rig
 from server.metrics import Metrics
+from server.recognition.methods import prepare
 from server.sim.course import Course
 from server.study.accounts import AccountStore
 from server.study.auto_scoring import AutoScorer, start_auto_scoring
@@ -66,6 +67,8 @@ class AppState:
         if found is None:
             rig.use_templates(hand, None, "starters")
         else:
+            # The rig loop must not wait for a verified set's second opinion to be fitted.
+            await asyncio.to_thread(prepare, found[0])
             rig.use_templates(hand, found[0], found[1])
 
     # Devices ------------------------------------------------------------------------

@@ -37,6 +37,20 @@ def shape(segment: np.ndarray, points: int) -> np.ndarray:
     return out / rms if rms > 1e-12 else out
 
 
+def crop(shape_: np.ndarray, start: float, stop: float) -> np.ndarray:
+    """A shape of the same points from a window whose start and end are moved by
+    start and stop (fractions of its length; beyond the shape, its ends are held),
+    demeaned and of unit RMS again (its channels are scaled already)."""
+    points = len(shape_)
+    source = np.linspace(0.0, 1.0, points)
+    target = np.clip(np.linspace(start, 1.0 + stop, points), 0.0, 1.0)
+    out = np.column_stack([np.interp(target, source, shape_[:, c])
+                           for c in range(shape_.shape[1])])
+    out = out - out.mean(axis=0)
+    rms = float(np.sqrt((out * out).mean()))
+    return out / rms if rms > 1e-12 else out
+
+
 @cache
 def band_penalty(points: int, radius: int) -> np.ndarray:
     """0 inside the band, OUTSIDE beyond it."""

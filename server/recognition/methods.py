@@ -23,7 +23,7 @@ import numpy as np
 
 from server.recognition import dtw
 from server.recognition.quality import build_template_set
-from server.recognition.replay import Labelled, replay
+from server.recognition.replay import Stream, replay
 from server.recognition.spotter import Spotter, SpotterSettings
 from server.recognition.template import Template
 from server.recognition.verified import METHOD as VERIFIED
@@ -89,6 +89,13 @@ def make_spotter(template_set: TemplateSetLike | Sequence[Template], rate_hz: fl
     return Spotter(templates, rate_hz, settings)
 
 
+def prepare(templates: Sequence[Template]) -> None:
+    """Do ahead, once per process, the slow part of the set's first make_spotter (a
+    verified set fits its second opinion: up to a second): off the event loop."""
+    if method_of(templates) == VERIFIED:
+        VerifiedModel.from_templates(list(templates)).second_opinion()
+
+
 # Building --------------------------------------------------------------------------------
 
 
@@ -118,9 +125,6 @@ def verified_loo(model: VerifiedModel) -> dict:
     return _method_figures(labels, confusion, rejected)
 
 
-Stream = tuple[Sequence[float], np.ndarray, list[Labelled]]
-
-
 def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
               null_stretches: list[np.ndarray] | None = None,
               streams: list[Stream] | None = None) -> tuple[list[Template], dict]:
@@ -143,7 +147,7 @@ def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
                                          rate_hz)
     if method == PAPER:
         return templates, report
-    model, details = build_verified(epochs, rate_hz, null_stretches)
+    model, details = build_verified(epochs, rate_hz, null_stretches, streams)
     figures = verified_loo(model)
     report.update({
         "method": VERIFIED, "baseline": PAPER,
@@ -160,10 +164,11 @@ def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
 
 
 def build_recognizer(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
-                     null_stretches: list[np.ndarray] | None = None) -> TemplateSetLike:
+                     null_stretches: list[np.ndarray] | None = None,
+                     streams: list[Stream] | None = None) -> TemplateSetLike:
     """A template set of method from epochs, without the quality report."""
     if check_method(method) == VERIFIED:
-        model, _ = build_verified(epochs, rate_hz, null_stretches)
+        model, _ = build_verified(epochs, rate_hz, null_stretches, streams)
         return TemplateSetLike(VERIFIED, with_method(model.to_templates(), VERIFIED))
     templates, _ = build_template_set(epochs, rate_hz, null_stretches, loo=False)
     return TemplateSetLike(PAPER, with_method(templates, PAPER))

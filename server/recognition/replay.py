@@ -24,6 +24,9 @@ class Labelled:
     end: float  # s
 
 
+Stream = tuple[Sequence[float], np.ndarray, list[Labelled]]  # times s, raw samples, epochs
+
+
 def detections(make: Callable[[], object], times: Sequence[float], samples: np.ndarray,
                rate_hz: float) -> list[tuple[str, float]]:
     """(gesture, time of the declaration in s) of a new recognizer over the stream."""
@@ -63,7 +66,7 @@ def score(found: list[tuple[str, float]], truths: list[Labelled], duration_s: fl
 
 
 def replay(make: Callable[[], object],
-           streams: list[tuple[Sequence[float], np.ndarray, list[Labelled]]],
+           streams: list[Stream],
            rate_hz: float) -> dict:
     """Scores of one recognizer over several (times s, samples, labelled epochs) streams,
     pooled."""

@@ -23,17 +23,27 @@ Building, from each gesture's accepted epochs and the recordings' non-gesture st
    stage run over the non-gesture stretches, and partial gestures: each epoch's span
    shifted by 40 and 60 % of its length), the threshold that passes the most of the
    first and the fewest of the second (Youden's J), never beyond LIMIT_CAP.
+5. Non-gesture shapes. The query shapes of every candidate the stage proposes in the
+   non-gesture stretches, and in the recordings the epochs come from wherever it is
+   checked outside every epoch's window (its start to replay.TOLERANCE_S after its
+   end): the moves into a gesture, out of it and between them, which a recording's
+   stretches clear of the epochs miss. At most NULL_KEPT, evenly spread.
 
 Recognising, per sample: the spotter scores every template (its array path); each
 gesture keeps its own candidate at the peak of its best qualifying template (threshold
 and energy gate) for peak_hold samples, then is checked once the tail has passed:
 confirmed when its nearest exemplar over the durations is within its limit, no other
 gesture's exemplar is nearer, and a second opinion agrees. The second opinion is a ridge
-classifier on MiniRocket features of the same shapes (ShapeClassifier), fitted from the
-set's exemplars the first time the set is used in a process (a tenth of a second, then
-cached); it must name the gesture for at least one of the durations ending now. It
-costs 2 ms per confirmed candidate, and on the shared sets' streams it turns away more
-wrong names than right ones (bench/bench_spotting.py). A gesture is checked once per
+classifier on MiniRocket features of the same shapes (ShapeClassifier) over the
+gestures and a class of the set's non-gesture shapes, fitted from the exemplars, crops
+of them and those shapes the first time the set is used in a process (a few tenths of a
+second, then cached). It looks at all of the candidate's durations and ends: unless the
+non-gesture class wins on every one, it names the gesture scoring highest on any, and
+that must be the candidate's. It costs about 2 ms per confirmed candidate; on the
+shared sets' streams it turns away most declarations on the moves around gestures and
+many wrong names, for a few right ones (bench/bench_spotting.py). A set without
+non-gesture shapes (built before them, or from no recordings) gets the classifier over
+its gestures alone. A gesture is checked once per
 half of its shortest template. When several are confirmed at once the nearest
 (distance over limit) is declared; then every candidate is dropped and the spotter
 holds off for the refractory period, and the declared gesture itself for its median
@@ -66,9 +76,11 @@ from server.recognition.channels import channel_scale
 from server.recognition.clustering import choose_clusters
 from server.recognition.minirocket import MiniRocket
 from server.recognition.quality import MIN_EPOCHS, build_gesture_template
+from server.recognition.replay import TOLERANCE_S, Stream
 from server.recognition.ridge import RidgeClassifierLOO
 from server.recognition.spotter import GestureEvent, Spotter, SpotterSettings
 from server.recognition.template import Template, best_lag
+from server.sensing.resample import FixedRateResampler
 
 METHOD = "verified"
 POINTS = 32  # DTW shapes: points per segment
@@ -86,6 +98,9 @@ SHIFTS = (-0.6, -0.4, 0.4, 0.6)  # partial-gesture negatives, fractions of the e
 # matches of a warped correlation of 0.35 and better.
 LIMIT_CAP = 1.3
 SECOND_OPINION_FEATURES = 2000
+CROPS, CROP = 4, 0.2  # the second opinion's crops per exemplar, and how far their ends move
+NULL = "\0null"  # the second opinion's class of non-gesture shapes (no gesture's name)
+NULL_KEPT = 300  # non-gesture shapes a set keeps (of the candidates in its null stretches)
 SECOND_OPINIONS_KEPT = 8  # fitted classifiers cached per process, by the exemplars
 
 
@@ -106,18 +121,38 @@ class GestureModel:
 
 class ShapeClassifier:
     """The second opinion: MiniRocket features of DTW shapes (POINTS, channels) and a
-    ridge classifier over the gestures, fitted from their exemplars."""
+    ridge classifier over the gestures and, when the set carries non-gesture shapes, a
+    null class of them. Fitted from the exemplars, CROPS crops of each (its ends moved
+    by up to CROP of its length either way: a candidate's window is never cut exactly
+    where the epoch was) and the null shapes."""
 
-    def __init__(self, gestures: list[GestureModel]) -> None:
-        shapes = np.concatenate([g.exemplars for g in gestures]).transpose(0, 2, 1)
-        names = np.concatenate([[g.name] * len(g.exemplars) for g in gestures])
+    def __init__(self, gestures: list[GestureModel], null_shapes: np.ndarray) -> None:
+        rng = np.random.default_rng(0)
+        shapes, names = [], []
+        for g in gestures:
+            for exemplar in g.exemplars:
+                shapes += [exemplar] + [dtw.crop(exemplar, *rng.uniform(-CROP, CROP, 2))
+                                        for _ in range(CROPS)]
+                names += [g.name] * (1 + CROPS)
+        shapes += list(null_shapes)
+        names += [NULL] * len(null_shapes)
         self.rocket = MiniRocket(num_features=SECOND_OPINION_FEATURES, random_state=0)
-        self.ridge = RidgeClassifierLOO().fit(self.rocket.fit_transform(shapes), names)
+        self.ridge = RidgeClassifierLOO().fit(
+            self.rocket.fit_transform(np.stack(shapes).transpose(0, 2, 1)), np.array(names))
+        classes = [str(c) for c in self.ridge.classes_]
+        self._null = classes.index(NULL) if NULL in classes else None
+        self._gestures = [i for i, c in enumerate(classes) if c != NULL]
+        self._classes = classes
 
-    def labels(self, shapes: np.ndarray) -> set[str]:
-        """The gestures named for (n, POINTS, channels) shapes."""
-        features = self.rocket.transform(np.asarray(shapes).transpose(0, 2, 1))
-        return {str(label) for label in self.ridge.predict(features)}
+    def name(self, shapes: np.ndarray) -> str | None:
+        """The gesture (n, POINTS, channels) shapes of one candidate show, over all
+        of them, or None when every one of them looks like non-gesture motion."""
+        scores = self.ridge.decision_function(
+            self.rocket.transform(np.asarray(shapes).transpose(0, 2, 1)))
+        gestures = scores[:, self._gestures]
+        if self._null is not None and (scores[:, self._null] > gestures.max(axis=1)).all():
+            return None
+        return self._classes[self._gestures[int(np.argmax(gestures.max(axis=0)))]]
 
 
 _second_opinions: OrderedDict[bytes, ShapeClassifier] = OrderedDict()
@@ -129,21 +164,25 @@ _second_opinions_lock = threading.Lock()
 class VerifiedModel:
     rate_hz: float
     gestures: list[GestureModel]
+    # (n, POINTS, channels): candidates' shapes in the recordings' non-gesture stretches
+    null_shapes: np.ndarray | None = None
 
     def second_opinion(self) -> ShapeClassifier | None:
-        """The set's ShapeClassifier (None with a single gesture: nothing to tell
-        apart), fitted once per process for the same exemplars."""
-        if len(self.gestures) < 2:
+        """The set's ShapeClassifier (None with a single gesture and no null shapes:
+        nothing to tell apart), fitted once per process for the same exemplars."""
+        null = self.null_shapes if self.null_shapes is not None else np.zeros((0, POINTS, 1))
+        if len(self.gestures) + (len(null) > 0) < 2:
             return None
         digest = hashlib.sha256()
         for g in self.gestures:
             digest.update(g.name.encode() + b"\0" + np.ascontiguousarray(g.exemplars).tobytes())
+        digest.update(b"\0null\0" + np.ascontiguousarray(null).tobytes())
         key = digest.digest()
         with _second_opinions_lock:
             if key in _second_opinions:
                 _second_opinions.move_to_end(key)
             else:
-                _second_opinions[key] = ShapeClassifier(self.gestures)
+                _second_opinions[key] = ShapeClassifier(self.gestures, null)
                 while len(_second_opinions) > SECOND_OPINIONS_KEPT:
                     _second_opinions.popitem(last=False)
             return _second_opinions[key]
@@ -162,6 +201,8 @@ class VerifiedModel:
                 meta = {**template.meta, "method": METHOD, "limit": round(g.limit, 6),
                         "extents": list(g.extents), "points": POINTS,
                         "exemplars": np.round(g.exemplars[start: start + size], 4).tolist()}
+                if not out and self.null_shapes is not None and len(self.null_shapes):
+                    meta["null_shapes"] = np.round(self.null_shapes, 4).tolist()
                 out.append(Template(template.name, template.signal, template.rate_hz,
                                     template.threshold, template.n_epochs, meta))
                 start += size
@@ -194,7 +235,9 @@ class VerifiedModel:
             gestures.append(GestureModel(name, group, exemplars,
                                          [int(e) for e in first["extents"]],
                                          float(first["limit"])))
-        return cls(templates[0].rate_hz, gestures)
+        null = [np.asarray(t.meta["null_shapes"], dtype=float).reshape(-1, POINTS, t.channels)
+                for t in templates if t.meta.get("null_shapes")]
+        return cls(templates[0].rate_hz, gestures, null[0] if null else None)
 
 
 # Building --------------------------------------------------------------------------------
@@ -255,9 +298,12 @@ def _youden_limit(own: np.ndarray, negatives: np.ndarray) -> float:
 
 
 def build_verified(epochs: dict[str, list[np.ndarray]], rate_hz: float,
-                   null_stretches: list[np.ndarray] | None = None
-                   ) -> tuple[VerifiedModel, dict]:
-    """The verified model and its build report from {gesture: [(samples, channels)]}."""
+                   null_stretches: list[np.ndarray] | None = None,
+                   streams: list[Stream] | None = None) -> tuple[VerifiedModel, dict]:
+    """The verified model and its build report from {gesture: [(samples, channels)]};
+    streams: the recordings the epochs come from (times s, raw samples, labelled
+    epochs), whose candidates away from the epochs teach the second opinion what
+    non-gesture motion looks like."""
     gestures, report, ordered = [], {}, {}
     for name, raw in epochs.items():
         if len(raw) < MIN_EPOCHS:
@@ -297,6 +343,7 @@ def build_verified(epochs: dict[str, list[np.ndarray]], rate_hz: float,
         report[name] = {"clusters": clusters, "silhouette": round(width, 3)}
     model = VerifiedModel(rate_hz, gestures)
     _set_limits(model, ordered, null_stretches or [])
+    _set_null_shapes(model, null_stretches or [], streams or [])
     for g in model.gestures:
         report[g.name].update({
             "limit": round(g.limit, 4),
@@ -327,6 +374,35 @@ def _set_limits(model: VerifiedModel, members: dict[str, list[np.ndarray]],
         g.own = own.tolist()
         g.negatives = len(negatives[g.name])
         g.limit = _youden_limit(own, np.array(negatives[g.name]))
+
+
+def _set_null_shapes(model: VerifiedModel, null_stretches: list[np.ndarray],
+                     streams: list[Stream]) -> None:
+    """The shapes of the candidates the stage proposes in non-gesture motion: all of
+    those in the null stretches, and those of the recordings checked outside every
+    epoch's window (its start to TOLERANCE_S after its end): moving into a gesture,
+    out of it, and between them. At most NULL_KEPT, evenly spread."""
+    probe = VerifiedSpotter(model, model.rate_hz, verify=False)
+    found: list[np.ndarray] = []
+    for stretch in null_stretches:
+        probe.reset()
+        for i, row in enumerate(np.asarray(stretch, dtype=float).tolist()):
+            probe.push(row, i / model.rate_hz)
+        found += probe.unverified_shapes
+    for times, samples, labelled in streams:
+        probe.reset()
+        resampler = FixedRateResampler(model.rate_hz, samples.shape[1], max_gap=float("inf"))
+        for t, row in zip(times, np.asarray(samples, dtype=float).tolist(), strict=True):
+            for grid_t, values in resampler.push(float(t), row):
+                before = len(probe.unverified_shapes)
+                probe.push(values, grid_t)
+                if len(probe.unverified_shapes) > before and not any(
+                        e.start <= grid_t <= e.end + TOLERANCE_S for e in labelled):
+                    found += probe.unverified_shapes[before:]
+    if found:
+        every = np.concatenate(found)
+        keep = np.unique(np.linspace(0, len(every) - 1, min(NULL_KEPT, len(every))).astype(int))
+        model.null_shapes = every[keep]
 
 
 # Recognising -----------------------------------------------------------------------------
@@ -398,6 +474,7 @@ class VerifiedSpotter:
         self._block_until = -1
         self.candidates = 0
         self.unverified: list[tuple[str, float]] = []
+        self.unverified_shapes: list[np.ndarray] = []  # each candidate's queries
 
     @property
     def count(self) -> int:
@@ -469,14 +546,13 @@ class VerifiedSpotter:
         model = self.model.gestures[g]
         history = list(self._history)
         step = model.end_step
-        shapes, ending_now = [], 0
+        shapes = []
         for back in (0, step):
             for length in model.extents:
                 if length + back > len(history):
                     continue
                 end = len(history) - back
                 shapes.append(dtw.shape(np.asarray(history[end - length: end]), POINTS))
-                ending_now += back == 0
         if not shapes:
             return None
         queries = np.stack(shapes)
@@ -484,17 +560,18 @@ class VerifiedSpotter:
         best = int(np.argmin(nearest))
         if not self._verify:
             self.unverified.append((model.name, float(nearest[best])))
+            self.unverified_shapes.append(queries)
             return None
         ratio = float(nearest[best]) / model.limit if model.limit > 0 else math.inf
         if ratio > 1.0:
             return None  # most candidates end here, after the cheaper comparison
-        # Close enough to its own gesture; confirmed if no other gesture's epoch is nearer.
+        # Close enough to its own gesture; confirmed if no other gesture's epoch is nearer
+        # and the second opinion names it too (not another, nor non-gesture motion).
         others = self._exemplar_gesture != g
         if others.any() and dtw.distances(queries[best], self._all_exemplars[others],
                                           RADIUS).min() < nearest[best]:
             return None
-        if self._second is not None and model.name not in self._second.labels(
-                queries[:ending_now]):
+        if self._second is not None and self._second.name(queries) != model.name:
             return None
         return Confirmation(model.name, ratio, score, t_peak)
 

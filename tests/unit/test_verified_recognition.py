@@ -12,8 +12,9 @@ import pytest
 from server.recognition import dtw
 from server.recognition.clustering import choose_clusters, k_medoids, silhouette
 from server.recognition.datasets import read_ucr
-from server.recognition.synthetic import synth_gesture, synth_stream
-from server.recognition.verified import VerifiedModel, VerifiedSpotter, build_verified
+from server.recognition.replay import Labelled
+from server.recognition.synthetic import min_jerk, synth_gesture, synth_stream
+from server.recognition.verified import NULL_KEPT, VerifiedModel, VerifiedSpotter, build_verified
 
 RATE = 50.0
 UCR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ucr"
@@ -115,6 +116,21 @@ def test_shapes_ignore_posture_and_size_and_dtw_absorbs_a_change_of_speed():
     shapes = np.stack([dtw.shape(faster, 32), dtw.shape(other, 32)])
     near, far = dtw.distances(dtw.shape(gesture, 32), shapes, 3)
     assert near < far / 3
+
+
+def test_a_crop_of_a_shape_is_the_shape_of_the_cropped_window():
+    """The second opinion learns from crops of the stored exemplars: a crop must be what
+    the raw window, cut there, would have given (and no crop, the shape itself)."""
+    rng = np.random.default_rng(3)
+    gesture = synth_gesture("circle", RATE, rng=rng, margin=0.05)
+    whole = dtw.shape(gesture, 32)
+    np.testing.assert_allclose(dtw.crop(whole, 0.0, 0.0), whole, atol=1e-9)
+    n = len(gesture)
+    inner = dtw.shape(gesture[n // 5: n - n // 10], 32)  # 32 points: the crop is coarser
+    assert np.abs(dtw.crop(whole, 0.2, -0.1) - inner).mean() < np.abs(whole - inner).mean() / 3
+    # Beyond its ends the shape is held: a window reaching past it.
+    wider = dtw.shape(np.vstack([np.repeat(gesture[:1], n // 10, axis=0), gesture]), 32)
+    assert np.abs(dtw.crop(whole, -0.1, 0.0) - wider).mean() < np.abs(whole - wider).mean() / 3
 
 
 # Building -------------------------------------------------------------------------------
@@ -250,8 +266,8 @@ def test_one_performance_is_declared_once_on_real_recordings(pebble):
 
 
 def test_the_second_opinion_turns_away_wrong_names_on_real_recordings(pebble):
-    """With the shape classifier's second opinion, as many recordings are named rightly
-    as by the DTW check alone, and fewer wrongly (a declaration inside a recording, or
+    """With the shape classifier's second opinion, nearly as many recordings are named
+    rightly as by the DTW check alone, and far fewer wrongly (a declaration inside a recording, or
     within 0.5 s after it, naming another gesture)."""
     built, rows, spans = pebble
 
@@ -266,24 +282,118 @@ def test_the_second_opinion_turns_away_wrong_names_on_real_recordings(pebble):
     right_alone, wrong_alone = right_and_wrong(VerifiedSpotter(built, 100.0,
                                                                second_opinion=False))
     right, wrong = right_and_wrong(VerifiedSpotter(built, 100.0))
-    assert right >= right_alone
-    assert wrong < wrong_alone
+    # It trades a few right names for many wrong ones (40 and 25 alone; 38 and 14).
+    assert right >= 0.9 * right_alone
+    assert wrong <= 0.6 * wrong_alone
 
 
 def test_the_second_opinion_is_fitted_once_per_set(model):
     """The rig makes a spotter from the stored templates at every watch connection: the
-    classifier is fitted the first time only; a single-gesture set has none."""
+    classifier is fitted the first time only; a single gesture without non-gesture
+    shapes has none (nothing to tell it from)."""
     built, _ = model
     stored = built.to_templates()
     first = VerifiedModel.from_templates(stored).second_opinion()
     assert first is not None
     assert VerifiedModel.from_templates(stored).second_opinion() is first
     alone = [t for t in stored if t.name == "up"]
+    for t in alone:
+        t.meta.pop("null_shapes", None)
     assert VerifiedModel.from_templates(alone).second_opinion() is None
     schedule = [("up", 1.5), ("up", 4.0)]
     stream = synth_stream(6.5, "rest", schedule, rng=np.random.default_rng(12))
     events = spot(VerifiedSpotter(VerifiedModel.from_templates(alone), RATE), stream)
     assert found(events, schedule) == [["up"], ["up"]]  # and it recognises without one
+
+
+def recording(seconds_apart=3.0, repeats=3, seed=30):
+    """A Training-page recording: the three gestures in turn, in tilting, with their
+    epochs labelled as (times s, samples, epochs)."""
+    names = ["up", "left", "circle"] * repeats
+    schedule = [(name, 1.5 + seconds_apart * i) for i, name in enumerate(names)]
+    samples = synth_stream(schedule[-1][1] + 3.0, "tilting", schedule,
+                           rng=np.random.default_rng(seed))
+    epochs = [Labelled(name, t0, t0 + 1.2) for name, t0 in schedule]
+    return np.arange(len(samples)) / RATE, samples, epochs
+
+
+def test_the_recordings_show_the_second_opinion_non_gesture_motion_away_from_epochs():
+    """The candidates a recording's moves between gestures propose become the second
+    opinion's non-gesture class; those within an epoch's window do not. They travel
+    with the stored set."""
+    rng = np.random.default_rng(5)
+    epochs = {name: performances(name, 8, rng) for name in ("up", "left", "circle")}
+    times, samples, labelled = recording()
+    with_epochs, _ = build_verified(epochs, RATE, [], [(times, samples, labelled)])
+    unlabelled, _ = build_verified(epochs, RATE, [], [(times, samples, [])])
+    assert unlabelled.null_shapes is not None
+    assert len(unlabelled.null_shapes) <= NULL_KEPT
+    kept = 0 if with_epochs.null_shapes is None else len(with_epochs.null_shapes)
+    assert kept < len(unlabelled.null_shapes)
+    restored = VerifiedModel.from_templates(unlabelled.to_templates()).null_shapes
+    np.testing.assert_allclose(restored, unlabelled.null_shapes, atol=1e-4)
+    nothing, _ = build_verified(epochs, RATE)
+    assert nothing.null_shapes is None
+
+
+PEBBLE_REST = -9.6  # m/s^2: the Pebble's z, face up
+
+
+def with_moves(examples, labels, rng):
+    """Pebble recordings as a wrist makes them: from rest (face up), a 0.5 to 1 s move
+    into each recording's first sample and back from its last, 1 to 2 s of rest between:
+    (samples, [(label, first sample, one past the last)])."""
+    parts, spans, position = [], [], 0
+    for example, label in zip(examples, labels, strict=True):
+        if len(example) < 40:
+            continue
+        rest = np.full((int(rng.uniform(100, 200)), 1), PEBBLE_REST)
+        into, out = (min_jerk(np.linspace(0.0, 1.0, int(rng.uniform(50, 100))))[:, None]
+                     for _ in range(2))
+        parts += [rest, (1 - into) * PEBBLE_REST + into * example[0], example,
+                  (1 - out) * example[-1] + out * PEBBLE_REST]
+        start = position + len(rest) + len(into)
+        spans.append((label, start, start + len(example)))
+        position = start + len(example) + len(out)
+    parts.append(np.full((150, 1), PEBBLE_REST))
+    return np.vstack(parts), spans
+
+
+def test_the_recordings_moves_teach_the_second_opinion_to_turn_them_away():
+    """Built from a recording of GesturePebbleZ1's train examples with the moves into
+    and out of them, the second opinion turns away most declarations on the moves of
+    the test examples that it makes without its non-gesture class, and keeps the
+    right ones."""
+    folder = UCR / "GesturePebbleZ1"
+    train = read_ucr([folder / "GesturePebbleZ1_TRAIN.tsv"])
+    test = read_ucr([folder / "GesturePebbleZ1_TEST.tsv"])
+    epochs: dict[str, list[np.ndarray]] = {}
+    for example, label in zip(train.examples, train.labels, strict=True):
+        if len(example) >= 40:
+            epochs.setdefault(label, []).append(example)
+    samples, spans = with_moves(train.examples, train.labels, np.random.default_rng(1))
+    recorded = (np.arange(len(samples)) / 100.0, samples,
+                [Labelled(label, first / 100.0, (end - 1) / 100.0) for label, first, end in spans])
+    built, _ = build_verified(epochs, 100.0, [], [recorded])
+    stored = built.to_templates()
+    for t in stored:
+        t.meta.pop("null_shapes", None)
+    without = VerifiedModel.from_templates(stored)
+    rows, spans = with_moves(test.examples[:80], test.labels[:80], np.random.default_rng(2))
+
+    def right_and_outside(spotter):
+        right = outside = 0
+        for gesture, at in declarations(spotter, rows.tolist()):
+            inside = [label for label, first, end in spans if first <= at < end + 50]
+            right += bool(inside) and inside[0] == gesture
+            outside += not inside
+        return right, outside
+
+    right_without, outside_without = right_and_outside(VerifiedSpotter(without, 100.0))
+    right, outside = right_and_outside(VerifiedSpotter(built, 100.0))
+    assert outside_without >= 20
+    assert outside <= outside_without / 3
+    assert right >= 0.9 * right_without
 
 
 def test_reset_forgets_a_half_seen_gesture(model):
@@ -300,3 +410,26 @@ def test_reset_forgets_a_half_seen_gesture(model):
 def test_rate_mismatch_is_refused(model):
     with pytest.raises(ValueError, match="Hz"):
         VerifiedSpotter(model[0], 25.0)
+
+
+def test_a_prepared_set_makes_its_spotters_without_fitting(model, monkeypatch):
+    """The server prepares a set off the event loop (its second opinion takes up to a
+    second to fit) before the rig makes its spotter, which then fits nothing."""
+    from server.recognition import verified
+    from server.recognition.methods import make_spotter, prepare, with_method
+
+    built, _ = model
+    stored = with_method(built.to_templates(), "verified")
+    stored[0].meta["exemplars"][0][0][0] += 1e-3  # a set this process has not seen
+    fits = []
+    original = verified.ShapeClassifier.__init__
+
+    def counted(self, *args):
+        fits.append(1)
+        original(self, *args)
+
+    monkeypatch.setattr(verified.ShapeClassifier, "__init__", counted)
+    prepare(stored)
+    assert len(fits) == 1
+    spotter = make_spotter(stored, RATE)
+    assert len(fits) == 1 and spotter._second is not None
