@@ -37,9 +37,17 @@ non-gesture posture to the example's first sample and back from its last over 0.
 underneath the example. Plus 12 minutes of pure non-gesture motion (3 of each kind) for
 the false-detection rate.
 
-Training: the train split's examples are the epochs, and 2 minutes of rest and tilting
-(other seeds) stand for a recording's non-gesture stretches. Walking is never shown to
-the recognizers. One code path, the same defaults, for every set.
+Training, as the Training page gives a build: the train split's examples are the epochs,
+and a recording of them (embedded as the test ones are, in rest and tilting) is the
+recording they come from; its stretches clear of the examples, and 2 minutes of rest and
+tilting, are the non-gesture stretches. Walking is never shown to the recognizers. One
+code path, the same defaults, for every set. The test streams have their own random
+generator, so that what a build draws never changes them.
+
+Naming ceiling: the offline best method (evaluation.py), trained on the train examples,
+naming the test examples cut from the same stream at their true spans. No spotter names
+more gestures rightly than a classifier told exactly where each one is, so a recall
+target above it cannot be met by spotting better alone.
 
 Scoring, event level: a detection is true when its label is the gesture's and it is
 declared between the gesture's start and 0.5 s after its end; each gesture takes at
@@ -66,7 +74,9 @@ import bench_pipeline
 import numpy as np
 
 from server.recognition.datasets import LabelledExamples, read_ucr, read_ucr_axis
+from server.recognition.evaluation import make_classifier
 from server.recognition.methods import METHODS, build_recognizer, make_spotter
+from server.recognition.replay import Labelled, Stream
 from server.recognition.starters import load_starters
 from server.recognition.synthetic import (
     GESTURES,
@@ -80,6 +90,7 @@ from server.recognition.synthetic import (
 from server.recognition.verified import METHOD as VERIFIED
 from server.recognition.verified import VerifiedModel, VerifiedSpotter
 from server.sensing.attitude import STANDARD_GRAVITY
+from server.study.template_sets import MIN_NULL_MS, NULL_MARGIN_MS
 
 UCR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ucr"
 RATE_HZ = 100.0
@@ -91,6 +102,7 @@ GAP_S = (2.0, 5.0)
 RUN = 20  # examples per run of one non-gesture kind
 NULL_MINUTES_PER_KIND = 3.0
 TRAIN_NULL_S = 120.0
+TEST_SEED = 1000
 
 
 @dataclass(frozen=True)
@@ -253,13 +265,13 @@ class Truth:
     end: int  # one past its last sample
 
 
-def embedded_stream(data: LabelledExamples, space: ChannelSpace,
-                    rng: np.random.Generator) -> tuple[np.ndarray, list[Truth]]:
+def embedded_stream(data: LabelledExamples, space: ChannelSpace, rng: np.random.Generator,
+                    kinds: tuple[str, ...] = KINDS) -> tuple[np.ndarray, list[Truth]]:
     order = rng.permutation(len(data))
     pieces, truths, position = [], [], 0
     for run_index, first in enumerate(range(0, len(order), RUN)):
         members = order[first: first + RUN]
-        kind = KINDS[run_index % len(KINDS)]
+        kind = kinds[run_index % len(kinds)]
         gaps = [int(rng.uniform(*GAP_S) * RATE_HZ) for _ in members]
         ramps = [[int(rng.uniform(*RAMP_S) * RATE_HZ) for _ in range(2)] for _ in members]
         total = sum(gaps) + sum(len(data.examples[i]) + sum(r) for i, r in
@@ -293,10 +305,25 @@ def null_stream(space: ChannelSpace, rng: np.random.Generator) -> np.ndarray:
     return quantise(stream[: int(NULL_MINUTES_PER_KIND * len(KINDS) * 60 * RATE_HZ)], space)
 
 
-def training_null(space: ChannelSpace, rng: np.random.Generator) -> list[np.ndarray]:
+def training_data(train: LabelledExamples, space: ChannelSpace, rng: np.random.Generator
+                  ) -> tuple[list[np.ndarray], list[Stream]]:
+    """What the Training page gives a build: a recording of the train examples (embedded
+    as the test ones are, in rest and tilting), with its epochs, and its non-gesture
+    stretches (those clear of every example by as much, and as long, as the page takes:
+    server/study/template_sets.py), plus 2 minutes of rest and tilting."""
     share = TRAIN_NULL_S / 4
     kinds = [(TRAIN_NULL_KINDS[i % 2], share) for i in range(4)]
-    return [quantise(_motion(kind, seconds, space, rng), space) for kind, seconds in kinds]
+    null = [quantise(_motion(kind, seconds, space, rng), space) for kind, seconds in kinds]
+    recording, truths = embedded_stream(train, space, rng, TRAIN_NULL_KINDS)
+    clear = np.ones(len(recording), dtype=bool)
+    margin = int(NULL_MARGIN_MS / 1000.0 * RATE_HZ)
+    for truth in truths:
+        clear[max(0, truth.start - margin): truth.end + margin] = False
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], clear.astype(int), [0]])))
+    null += [recording[a:z] for a, z in zip(edges[::2], edges[1::2], strict=True)
+             if z - a >= MIN_NULL_MS / 1000.0 * RATE_HZ]
+    epochs = [Labelled(t.label, t.start / RATE_HZ, (t.end - 1) / RATE_HZ) for t in truths]
+    return null, [(np.arange(len(recording)) / RATE_HZ, recording, epochs)]
 
 
 # Running and scoring ---------------------------------------------------------------------
@@ -350,12 +377,12 @@ def evaluate(dataset: Dataset, method: str, seed: int = 0,
              second_opinion: bool = True) -> dict:
     """second_opinion=False: the verified method with its DTW check alone."""
     rng = np.random.default_rng(seed)
-    train_null = training_null(dataset.space, rng)
+    train_null, recordings = training_data(dataset.train, dataset.space, rng)
     epochs: dict[str, list[np.ndarray]] = {}
     for example, label in zip(dataset.train.examples, dataset.train.labels, strict=True):
         epochs.setdefault(label, []).append(example)
     started = time.perf_counter()
-    recognizer = build_recognizer(method, epochs, RATE_HZ, train_null)
+    recognizer = build_recognizer(method, epochs, RATE_HZ, train_null, recordings)
 
     def spotter():
         if second_opinion:
@@ -365,8 +392,11 @@ def evaluate(dataset: Dataset, method: str, seed: int = 0,
 
     first = spotter()  # the first of a set fits its second opinion: part of building
     build_s = time.perf_counter() - started
-    stream, truths = embedded_stream(dataset.test, dataset.space, rng)
-    null = null_stream(dataset.space, rng)
+    # The test streams have their own generator: they stay the same whatever the build
+    # draws.
+    tests = np.random.default_rng(TEST_SEED + seed)
+    stream, truths = embedded_stream(dataset.test, dataset.space, tests)
+    null = null_stream(dataset.space, tests)
     detections, costs = run(first, stream)
     result = score(detections, truths)
     found = score(detections, truths, any_label=True)
@@ -403,6 +433,17 @@ def watch_pipeline_costs(seconds: float = 120.0) -> dict[str, tuple[float, float
             for method, templates in sets.items()}
 
 
+def naming_ceiling(dataset: Dataset, seed: int = 0) -> float:
+    """Accuracy of the best offline method on the test examples cut from the stream at
+    their true spans (module notes)."""
+    stream, truths = embedded_stream(dataset.test, dataset.space,
+                                     np.random.default_rng(TEST_SEED + seed))
+    classifier = make_classifier("best")
+    classifier.fit(dataset.train.examples, dataset.train.labels)
+    named = classifier.predict([stream[t.start: t.end] for t in truths])
+    return float(np.mean([n == t.label for n, t in zip(named, truths, strict=True)]))
+
+
 def main() -> None:
     if not UCR.exists():
         raise SystemExit(f"no shared data at {UCR}")
@@ -412,7 +453,9 @@ def main() -> None:
           f"{'lat p50':>8}{'lat p90':>8}{'us p50':>8}{'us p99':>8}{'build s':>8}"
           f"{'any prec':>9}{'any rec':>8}")
     runs = [(method, method, True) for method in METHODS] + [("DTW only", VERIFIED, False)]
+    ceilings = {}
     for dataset in datasets():
+        ceilings[dataset.name] = naming_ceiling(dataset)
         for label, method, second_opinion in runs:
             r = evaluate(dataset, method, second_opinion=second_opinion)
             precision = r["tp"] / r["detections"] if r["detections"] else 0.0
@@ -430,6 +473,9 @@ def main() -> None:
           "latency in s after the gesture's last sample; 'any': a detection of any "
           "gesture in a gesture's window counts (found, whatever it was named); 'DTW "
           "only': verified without its second opinion; build s includes fitting it")
+    print("naming ceiling (the best offline method on the test examples cut from the "
+          "stream at their true spans): " + ", ".join(f"{name} {value:.3f}" for name, value
+                                                     in ceilings.items()))
     print()
     print("the watch's per-sample path (sensing + recognition + control, 6 channels, 50 Hz, "
           "walking + tilting + gestures), microseconds")
