@@ -127,7 +127,8 @@ def verified_loo(model: VerifiedModel) -> dict:
 
 def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
               null_stretches: list[np.ndarray] | None = None,
-              streams: list[Stream] | None = None) -> tuple[list[Template], dict]:
+              streams: list[Stream] | None = None,
+              every_epoch: list[Stream] | None = None) -> tuple[list[Template], dict]:
     """(templates ready to store, quality report) of a template set built with method.
 
     The report's top level has the set's own method's figures (labels, confusion,
@@ -135,6 +136,8 @@ def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
     the original first. With streams (the recordings: times in s, raw samples, the
     labelled epochs), each method's figures include "replay": the recordings run
     through its recognizer (replay.py); optimistic, the epochs being its own.
+    every_epoch: the same recordings with all their epochs, rejected ones too, for the
+    verified method's non-gesture shapes (default: streams).
     """
     check_method(method)
     templates, report = build_template_set(epochs, rate_hz, null_stretches)
@@ -147,7 +150,9 @@ def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
                                          rate_hz)
     if method == PAPER:
         return templates, report
-    model, details = build_verified(epochs, rate_hz, null_stretches, streams)
+    # Candidates near a rejected epoch are no evidence of non-gesture motion either.
+    model, details = build_verified(epochs, rate_hz, null_stretches,
+                                    streams if every_epoch is None else every_epoch)
     figures = verified_loo(model)
     report.update({
         "method": VERIFIED, "baseline": PAPER,

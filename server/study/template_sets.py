@@ -58,6 +58,7 @@ class TemplateSetStore:
         epochs: dict[str, list[np.ndarray]] = {}
         null: list[np.ndarray] = []
         streams: list = []
+        every_epoch: list = []
         with self.sessions.begin() as session:
             for recording_id in recording_ids:
                 recording = session.get(Recording, recording_id)
@@ -75,14 +76,18 @@ class TemplateSetStore:
                 null += _null_stretches(samples, [(e.start_ms, e.end_ms)
                                                   for e in recording.epochs])
                 if len(samples) >= 3:
-                    streams.append((samples[:, 0] / 1000.0, samples[:, 1:7],
-                                    [Labelled(e.gesture, e.start_ms / 1000.0, e.end_ms / 1000.0)
-                                     for e in recording.epochs if e.status == "accepted"]))
+                    labelled = [(e.status, Labelled(e.gesture, e.start_ms / 1000.0,
+                                                    e.end_ms / 1000.0))
+                                for e in recording.epochs]
+                    times = samples[:, 0] / 1000.0
+                    streams.append((times, samples[:, 1:7],
+                                    [x for status, x in labelled if status == "accepted"]))
+                    every_epoch.append((times, samples[:, 1:7], [x for _, x in labelled]))
         if len(epochs) < 2:
             raise RecordingError("recordings: accepted epochs of at least two gestures are "
                                  f"needed, found {len(epochs)}")
         try:
-            templates, report = build_set(method, epochs, RATE_HZ, null, streams)
+            templates, report = build_set(method, epochs, RATE_HZ, null, streams, every_epoch)
         except ValueError as exc:
             raise RecordingError(str(exc)) from None
         with self.sessions.begin() as session:

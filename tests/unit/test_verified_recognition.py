@@ -433,3 +433,24 @@ def test_a_prepared_set_makes_its_spotters_without_fitting(model, monkeypatch):
     assert len(fits) == 1
     spotter = make_spotter(stored, RATE)
     assert len(fits) == 1 and spotter._second is not None
+
+
+def test_a_rejected_epoch_is_not_taken_for_non_gesture_motion():
+    """The experimenter rejected three epochs of a recording: the gestures performed
+    there teach the second opinion nothing about non-gesture motion (they would if only
+    the accepted epochs were known)."""
+    from server.recognition.methods import build_set
+
+    rng = np.random.default_rng(5)
+    epochs = {name: performances(name, 8, rng) for name in ("up", "left", "circle")}
+    times, samples, labelled = recording()
+    accepted = [(times, samples, labelled[3:])]
+
+    def null_shapes(templates):
+        found = VerifiedModel.from_templates(templates).null_shapes
+        return 0 if found is None else len(found)
+
+    unaware, _ = build_set("verified", epochs, RATE, [], accepted)
+    aware, _ = build_set("verified", epochs, RATE, [], accepted, [(times, samples, labelled)])
+    assert null_shapes(unaware) > 0
+    assert null_shapes(aware) == 0
