@@ -342,8 +342,8 @@ def build_verified(epochs: dict[str, list[np.ndarray]], rate_hz: float,
         ordered[name] = members_all
         report[name] = {"clusters": clusters, "silhouette": round(width, 3)}
     model = VerifiedModel(rate_hz, gestures)
-    _set_limits(model, ordered, null_stretches or [])
-    _set_null_shapes(model, null_stretches or [], streams or [])
+    in_null = _set_limits(model, ordered, null_stretches or [])
+    _set_null_shapes(model, in_null, streams or [])
     for g in model.gestures:
         report[g.name].update({
             "limit": round(g.limit, 4),
@@ -354,8 +354,11 @@ def build_verified(epochs: dict[str, list[np.ndarray]], rate_hz: float,
 
 
 def _set_limits(model: VerifiedModel, members: dict[str, list[np.ndarray]],
-                null_stretches: list[np.ndarray]) -> None:
+                null_stretches: list[np.ndarray]) -> list[np.ndarray]:
+    """Sets each gesture's limit; returns the query shapes of the candidates in the
+    null stretches."""
     negatives: dict[str, list[float]] = {g.name: [] for g in model.gestures}
+    in_null: list[np.ndarray] = []
     probe = VerifiedSpotter(model, model.rate_hz, verify=False)
     for stretch in null_stretches:
         probe.reset()
@@ -363,6 +366,7 @@ def _set_limits(model: VerifiedModel, members: dict[str, list[np.ndarray]],
             probe.push(row, i / model.rate_hz)
         for name, distance in probe.unverified:
             negatives[name].append(distance)
+        in_null += probe.unverified_shapes
     for g in model.gestures:
         pair = dtw.pairwise(g.exemplars, RADIUS)
         np.fill_diagonal(pair, np.inf)
@@ -374,21 +378,17 @@ def _set_limits(model: VerifiedModel, members: dict[str, list[np.ndarray]],
         g.own = own.tolist()
         g.negatives = len(negatives[g.name])
         g.limit = _youden_limit(own, np.array(negatives[g.name]))
+    return in_null
 
 
-def _set_null_shapes(model: VerifiedModel, null_stretches: list[np.ndarray],
+def _set_null_shapes(model: VerifiedModel, in_null: list[np.ndarray],
                      streams: list[Stream]) -> None:
     """The shapes of the candidates the stage proposes in non-gesture motion: all of
-    those in the null stretches, and those of the recordings checked outside every
-    epoch's window (its start to TOLERANCE_S after its end): moving into a gesture,
-    out of it, and between them. At most NULL_KEPT, evenly spread."""
+    those in the null stretches (in_null), and those of the recordings checked outside
+    every epoch's window (its start to TOLERANCE_S after its end): moving into a
+    gesture, out of it, and between them. At most NULL_KEPT, evenly spread."""
     probe = VerifiedSpotter(model, model.rate_hz, verify=False)
-    found: list[np.ndarray] = []
-    for stretch in null_stretches:
-        probe.reset()
-        for i, row in enumerate(np.asarray(stretch, dtype=float).tolist()):
-            probe.push(row, i / model.rate_hz)
-        found += probe.unverified_shapes
+    found = list(in_null)
     for times, samples, labelled in streams:
         probe.reset()
         resampler = FixedRateResampler(model.rate_hz, samples.shape[1], max_gap=float("inf"))
