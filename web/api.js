@@ -72,9 +72,11 @@ export function onUnauthorized(handler) {
 
 /**
  * JSON request to the server. Resolves to the parsed body (or null when empty);
- * rejects with ApiError. `token` defaults to the stored admin token.
+ * rejects with ApiError. `token` defaults to the stored admin token; `keepalive`: the
+ * request completes even if the page is left or reloaded meanwhile.
  */
-export async function api(path, { method = 'GET', body, token = getToken(), signal } = {}) {
+export async function api(path, { method = 'GET', body, token = getToken(), signal,
+                                  keepalive = false } = {}) {
   const headers = { Accept: 'application/json' };
   if (token) headers.Authorization = `Bearer ${token}`;
   else if (csrfToken && method !== 'GET' && method !== 'HEAD') headers['X-CSRF-Token'] = csrfToken;
@@ -82,7 +84,7 @@ export async function api(path, { method = 'GET', body, token = getToken(), sign
   let res;
   try {
     res = await fetch(path, {
-      method, headers, signal, cache: 'no-store',
+      method, headers, signal, keepalive, cache: 'no-store',
       body: body === undefined ? undefined : JSON.stringify(body),
     });
   } catch (err) {

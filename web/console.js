@@ -119,16 +119,21 @@ function enter(data, user) {
   route();
 }
 
-function signOut(reason = '') {
-  if (shell.signedIn && !shell.token) {
-    // Ends the session on the server too; the cookie goes with it.
-    api('/api/auth/logout', { method: 'POST', token: '' }).catch(() => {});
-  }
+async function signOut(reason = '') {
+  // Ends the session on the server too; the cookie goes with it. The sign-in view shows
+  // once the server has ended it: a reload before then would find the session alive
+  // (keepalive: and a reload cannot cancel the request).
+  const ending = shell.signedIn && !shell.token
+    ? api('/api/auth/logout', { method: 'POST', token: '', keepalive: true }).catch(() => {})
+    : null;
   shell.token = '';
   shell.signedIn = false;
   setCsrfToken('');
   clearToken();
   setLive('offline');
+  unmountPage();
+  el.appView.hidden = true;
+  if (ending) await ending;
   showSignIn(reason);
 }
 
