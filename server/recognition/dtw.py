@@ -25,30 +25,33 @@ from server.recognition.channels import channel_scale
 OUTSIDE = 1e6  # the cost of a cell outside the band: never on a best path
 
 
+def _resampled(values: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(len(target), channels): values (n, channels) read at target, fractions 0..1."""
+    source = np.linspace(0.0, 1.0, len(values))
+    return np.column_stack([np.interp(target, source, values[:, c])
+                            for c in range(values.shape[1])])
+
+
+def _unit(out: np.ndarray) -> np.ndarray:
+    """Demeaned per channel and of unit RMS (all zeros stay zeros)."""
+    out = out - out.mean(axis=0)
+    rms = float(np.sqrt((out * out).mean()))
+    return out / rms if rms > 1e-12 else out
+
+
 def shape(segment: np.ndarray, points: int) -> np.ndarray:
     """(points, channels): a segment resampled, demeaned, scaled and of unit RMS."""
     segment = np.asarray(segment, dtype=float).reshape(len(segment), -1)
-    source = np.linspace(0.0, 1.0, len(segment))
-    target = np.linspace(0.0, 1.0, points)
-    out = np.column_stack([np.interp(target, source, segment[:, c])
-                           for c in range(segment.shape[1])])
-    out = (out - out.mean(axis=0)) * channel_scale(out.shape[1])
-    rms = float(np.sqrt((out * out).mean()))
-    return out / rms if rms > 1e-12 else out
+    out = _resampled(segment, np.linspace(0.0, 1.0, points))
+    return _unit(out * channel_scale(out.shape[1]))
 
 
 def crop(shape_: np.ndarray, start: float, stop: float) -> np.ndarray:
     """A shape of the same points from a window whose start and end are moved by
     start and stop (fractions of its length; beyond the shape, its ends are held),
     demeaned and of unit RMS again (its channels are scaled already)."""
-    points = len(shape_)
-    source = np.linspace(0.0, 1.0, points)
-    target = np.clip(np.linspace(start, 1.0 + stop, points), 0.0, 1.0)
-    out = np.column_stack([np.interp(target, source, shape_[:, c])
-                           for c in range(shape_.shape[1])])
-    out = out - out.mean(axis=0)
-    rms = float(np.sqrt((out * out).mean()))
-    return out / rms if rms > 1e-12 else out
+    target = np.clip(np.linspace(start, 1.0 + stop, len(shape_)), 0.0, 1.0)
+    return _unit(_resampled(shape_, target))
 
 
 @cache

@@ -225,18 +225,25 @@ def test_a_candidate_nearer_another_gestures_epochs_is_not_declared_as_its_own(m
     assert [g for g, _ in events] == [name for name, _ in schedule]
 
 
-@pytest.fixture(scope="module")
-def pebble():
-    """A verified model of GesturePebbleZ1's train recordings, and a stream of 80 of its
-    test recordings, each held still 1 s before and after: (model, rows, [(label, first
-    sample, one past the last)])."""
+def pebble_data():
+    """GesturePebbleZ1's train and test splits, and its train examples as epochs by
+    gesture (without the archive's few glitches of 2 to 8 samples)."""
     folder = UCR / "GesturePebbleZ1"
     train = read_ucr([folder / "GesturePebbleZ1_TRAIN.tsv"])
     test = read_ucr([folder / "GesturePebbleZ1_TEST.tsv"])
     epochs: dict[str, list[np.ndarray]] = {}
     for example, label in zip(train.examples, train.labels, strict=True):
-        if len(example) >= 40:  # the archive's few glitches of 2 to 8 samples
+        if len(example) >= 40:
             epochs.setdefault(label, []).append(example)
+    return train, test, epochs
+
+
+@pytest.fixture(scope="module")
+def pebble():
+    """A verified model of GesturePebbleZ1's train recordings, and a stream of 80 of its
+    test recordings, each held still 1 s before and after: (model, rows, [(label, first
+    sample, one past the last)])."""
+    _, test, epochs = pebble_data()
     built, _ = build_verified(epochs, 100.0)
     parts, spans, position = [], [], 0
     for example, label in zip(test.examples[:80], test.labels[:80], strict=True):
@@ -250,6 +257,18 @@ def pebble():
 def declarations(spotter, rows):
     return [(event.gesture, i) for i, row in enumerate(rows)
             if (event := spotter.push(row, i / 100.0)) is not None]
+
+
+def tally(spotter, rows, spans):
+    """(right, wrong, outside): declarations inside a recording or within 0.5 s after
+    it naming its gesture, naming another, and elsewhere."""
+    right = wrong = outside = 0
+    for gesture, at in declarations(spotter, rows):
+        inside = [label for label, first, end in spans if first <= at < end + 50]
+        right += bool(inside) and inside[0] == gesture
+        wrong += bool(inside) and inside[0] != gesture
+        outside += not inside
+    return right, wrong, outside
 
 
 def test_one_performance_is_declared_once_on_real_recordings(pebble):
@@ -267,21 +286,11 @@ def test_one_performance_is_declared_once_on_real_recordings(pebble):
 
 def test_the_second_opinion_turns_away_wrong_names_on_real_recordings(pebble):
     """With the shape classifier's second opinion, nearly as many recordings are named
-    rightly as by the DTW check alone, and far fewer wrongly (a declaration inside a recording, or
-    within 0.5 s after it, naming another gesture)."""
+    rightly as by the DTW check alone, and far fewer wrongly (tally)."""
     built, rows, spans = pebble
-
-    def right_and_wrong(spotter):
-        right = wrong = 0
-        for gesture, at in declarations(spotter, rows):
-            inside = [label for label, first, end in spans if first <= at < end + 50]
-            right += bool(inside) and inside[0] == gesture
-            wrong += bool(inside) and inside[0] != gesture
-        return right, wrong
-
-    right_alone, wrong_alone = right_and_wrong(VerifiedSpotter(built, 100.0,
-                                                               second_opinion=False))
-    right, wrong = right_and_wrong(VerifiedSpotter(built, 100.0))
+    right_alone, wrong_alone, _ = tally(VerifiedSpotter(built, 100.0, second_opinion=False),
+                                        rows, spans)
+    right, wrong, _ = tally(VerifiedSpotter(built, 100.0), rows, spans)
     # It trades a few right names for many wrong ones (40 and 25 alone; 38 and 14).
     assert right >= 0.9 * right_alone
     assert wrong <= 0.6 * wrong_alone
@@ -364,13 +373,7 @@ def test_the_recordings_moves_teach_the_second_opinion_to_turn_them_away():
     and out of them, the second opinion turns away most declarations on the moves of
     the test examples that it makes without its non-gesture class, and keeps the
     right ones."""
-    folder = UCR / "GesturePebbleZ1"
-    train = read_ucr([folder / "GesturePebbleZ1_TRAIN.tsv"])
-    test = read_ucr([folder / "GesturePebbleZ1_TEST.tsv"])
-    epochs: dict[str, list[np.ndarray]] = {}
-    for example, label in zip(train.examples, train.labels, strict=True):
-        if len(example) >= 40:
-            epochs.setdefault(label, []).append(example)
+    train, test, epochs = pebble_data()
     samples, spans = with_moves(train.examples, train.labels, np.random.default_rng(1))
     recorded = (np.arange(len(samples)) / 100.0, samples,
                 [Labelled(label, first / 100.0, (end - 1) / 100.0) for label, first, end in spans])
@@ -380,17 +383,9 @@ def test_the_recordings_moves_teach_the_second_opinion_to_turn_them_away():
         t.meta.pop("null_shapes", None)
     without = VerifiedModel.from_templates(stored)
     rows, spans = with_moves(test.examples[:80], test.labels[:80], np.random.default_rng(2))
-
-    def right_and_outside(spotter):
-        right = outside = 0
-        for gesture, at in declarations(spotter, rows.tolist()):
-            inside = [label for label, first, end in spans if first <= at < end + 50]
-            right += bool(inside) and inside[0] == gesture
-            outside += not inside
-        return right, outside
-
-    right_without, outside_without = right_and_outside(VerifiedSpotter(without, 100.0))
-    right, outside = right_and_outside(VerifiedSpotter(built, 100.0))
+    rows = rows.tolist()
+    right_without, _, outside_without = tally(VerifiedSpotter(without, 100.0), rows, spans)
+    right, _, outside = tally(VerifiedSpotter(built, 100.0), rows, spans)
     assert outside_without >= 20
     assert outside <= outside_without / 3
     assert right >= 0.9 * right_without
