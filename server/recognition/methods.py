@@ -151,8 +151,10 @@ def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
     if method == PAPER:
         return templates, report
     # Candidates near a rejected epoch are no evidence of non-gesture motion either.
-    model, details = build_verified(epochs, rate_hz, null_stretches,
-                                    streams if every_epoch is None else every_epoch)
+    rejected = None if every_epoch is None or not streams else [
+        [e for e in every if e not in accepted]
+        for (_, _, accepted), (_, _, every) in zip(streams, every_epoch, strict=True)]
+    model, details = build_verified(epochs, rate_hz, null_stretches, streams, rejected)
     figures = verified_loo(model)
     report.update({
         "method": VERIFIED, "baseline": PAPER,

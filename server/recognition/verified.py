@@ -24,10 +24,13 @@ Building, from each gesture's accepted epochs and the recordings' non-gesture st
    shifted by 40 and 60 % of its length), the threshold that passes the most of the
    first and the fewest of the second (Youden's J), never beyond LIMIT_CAP.
 5. Non-gesture shapes. The query shapes of every candidate the stage proposes in the
-   non-gesture stretches, and in the recordings the epochs come from wherever it is
-   checked outside every epoch's window (its start to replay.TOLERANCE_S after its
-   end): the moves into a gesture, out of it and between them, which a recording's
-   stretches clear of the epochs miss. At most NULL_KEPT, evenly spread.
+   non-gesture stretches, and in the recordings the epochs come from wherever no
+   accepted epoch explains it: outside every epoch's window (its start to
+   replay.TOLERANCE_S after its end), or a candidate of another gesture than the
+   epoch's checked before its end. These are the moves into a gesture, out of it and
+   between them, which a recording's stretches clear of the epochs miss, and the start
+   or middle of a long gesture taken for a short one. Nothing near a rejected epoch
+   counts. At most NULL_KEPT, evenly spread.
 
 Recognising, per sample: the spotter scores every template (its array path); each
 gesture keeps its own candidate at the peak of its best qualifying template (threshold
@@ -76,7 +79,7 @@ from server.recognition.channels import channel_scale
 from server.recognition.clustering import choose_clusters
 from server.recognition.minirocket import MiniRocket
 from server.recognition.quality import MIN_EPOCHS, build_gesture_template
-from server.recognition.replay import TOLERANCE_S, Stream
+from server.recognition.replay import TOLERANCE_S, Labelled, Stream
 from server.recognition.ridge import RidgeClassifierLOO
 from server.recognition.spotter import GestureEvent, Spotter, SpotterSettings
 from server.recognition.template import Template, best_lag
@@ -299,11 +302,15 @@ def _youden_limit(own: np.ndarray, negatives: np.ndarray) -> float:
 
 def build_verified(epochs: dict[str, list[np.ndarray]], rate_hz: float,
                    null_stretches: list[np.ndarray] | None = None,
-                   streams: list[Stream] | None = None) -> tuple[VerifiedModel, dict]:
+                   streams: list[Stream] | None = None,
+                   rejected: list[list[Labelled]] | None = None
+                   ) -> tuple[VerifiedModel, dict]:
     """The verified model and its build report from {gesture: [(samples, channels)]};
     streams: the recordings the epochs come from (times s, raw samples, labelled
     epochs), whose candidates away from the epochs teach the second opinion what
-    non-gesture motion looks like."""
+    non-gesture motion looks like; rejected: per stream, the epochs the experimenter
+    rejected, near which no candidate is taken for non-gesture motion (a rejected epoch
+    is often a sloppy performance, or another gesture than the one prompted)."""
     gestures, report, ordered = [], {}, {}
     for name, raw in epochs.items():
         if len(raw) < MIN_EPOCHS:
@@ -343,7 +350,7 @@ def build_verified(epochs: dict[str, list[np.ndarray]], rate_hz: float,
         report[name] = {"clusters": clusters, "silhouette": round(width, 3)}
     model = VerifiedModel(rate_hz, gestures)
     in_null = _set_limits(model, ordered, null_stretches or [])
-    _set_null_shapes(model, in_null, streams or [])
+    _set_null_shapes(model, in_null, streams or [], rejected)
     for g in model.gestures:
         report[g.name].update({
             "limit": round(g.limit, 4),
@@ -382,27 +389,42 @@ def _set_limits(model: VerifiedModel, members: dict[str, list[np.ndarray]],
 
 
 def _set_null_shapes(model: VerifiedModel, in_null: list[np.ndarray],
-                     streams: list[Stream]) -> None:
+                     streams: list[Stream], rejected: list[list[Labelled]] | None) -> None:
     """The shapes of the candidates the stage proposes in non-gesture motion: all of
-    those in the null stretches (in_null), and those of the recordings checked outside
-    every epoch's window (its start to TOLERANCE_S after its end): moving into a
-    gesture, out of it, and between them. At most NULL_KEPT, evenly spread."""
+    those in the null stretches (in_null), and those of the recordings that no epoch
+    may explain (_explained): moving into a gesture, out of it, between them, and
+    another gesture's candidate inside one. At most NULL_KEPT, evenly spread."""
     probe = VerifiedSpotter(model, model.rate_hz, verify=False)
     found = list(in_null)
-    for times, samples, labelled in streams:
+    for index, (times, samples, labelled) in enumerate(streams):
         probe.reset()
+        unsure = rejected[index] if rejected else []
         resampler = FixedRateResampler(model.rate_hz, samples.shape[1], max_gap=float("inf"))
         for t, row in zip(times, np.asarray(samples, dtype=float).tolist(), strict=True):
             for grid_t, values in resampler.push(float(t), row):
                 before = len(probe.unverified_shapes)
                 probe.push(values, grid_t)
-                if len(probe.unverified_shapes) > before and not any(
-                        e.start <= grid_t <= e.end + TOLERANCE_S for e in labelled):
-                    found += probe.unverified_shapes[before:]
+                for k in range(before, len(probe.unverified_shapes)):
+                    if not _explained(grid_t, probe.unverified[k][0], labelled, unsure):
+                        found.append(probe.unverified_shapes[k])
     if found:
         every = np.concatenate(found)
         keep = np.unique(np.linspace(0, len(every) - 1, min(NULL_KEPT, len(every))).astype(int))
         model.null_shapes = every[keep]
+
+
+def _explained(t: float, gesture: str, accepted: list[Labelled],
+               rejected: list[Labelled]) -> bool:
+    """Whether a candidate of `gesture` checked at t may be a performance: within an
+    accepted epoch's window (its start to TOLERANCE_S after its end) when it is the
+    epoch's gesture, only after the end when it is another; within a rejected epoch's
+    window whatever its gesture. Before an epoch's end, another gesture's query windows
+    hold the move into it and part of it, no whole gesture of any kind (a long
+    gesture's start or middle is easily taken for a short one); a rejected epoch may
+    hold any gesture, or none whole."""
+    return any((e.start if gesture == e.gesture else e.end) <= t <= e.end + TOLERANCE_S
+               for e in accepted) or any(e.start <= t <= e.end + TOLERANCE_S
+                                         for e in rejected)
 
 
 # Recognising -----------------------------------------------------------------------------

@@ -345,6 +345,23 @@ def test_the_recordings_show_the_second_opinion_non_gesture_motion_away_from_epo
     assert nothing.null_shapes is None
 
 
+def test_another_gestures_candidates_inside_an_epoch_are_non_gesture_shapes():
+    """A candidate of one gesture checked inside another's epoch is no performance of
+    either: labelled with gestures that were not performed there, the recording gives
+    more non-gesture shapes than labelled rightly."""
+    rng = np.random.default_rng(5)
+    epochs = {name: performances(name, 8, rng) for name in ("up", "left", "circle")}
+    times, samples, labelled = recording()
+    swap = {"up": "left", "left": "circle", "circle": "up"}
+    mislabelled = [Labelled(swap[e.gesture], e.start, e.end) for e in labelled]
+
+    def kept(epochs_of_recording):
+        built, _ = build_verified(epochs, RATE, [], [(times, samples, epochs_of_recording)])
+        return 0 if built.null_shapes is None else len(built.null_shapes)
+
+    assert kept(mislabelled) > kept(labelled)
+
+
 PEBBLE_REST = -9.6  # m/s^2: the Pebble's z, face up
 
 
@@ -371,8 +388,9 @@ def with_moves(examples, labels, rng):
 def test_the_recordings_moves_teach_the_second_opinion_to_turn_them_away():
     """Built from a recording of GesturePebbleZ1's train examples with the moves into
     and out of them, the second opinion turns away most declarations on the moves of
-    the test examples that it makes without its non-gesture class, and keeps the
-    right ones."""
+    the test examples that it makes without its non-gesture class, keeps the right
+    ones, and names fewer wrongly: the starts of long gestures, which the recording
+    shows taken for short ones, are non-gesture shapes too."""
     train, test, epochs = pebble_data()
     samples, spans = with_moves(train.examples, train.labels, np.random.default_rng(1))
     recorded = (np.arange(len(samples)) / 100.0, samples,
@@ -382,13 +400,17 @@ def test_the_recordings_moves_teach_the_second_opinion_to_turn_them_away():
     for t in stored:
         t.meta.pop("null_shapes", None)
     without = VerifiedModel.from_templates(stored)
-    rows, spans = with_moves(test.examples[:80], test.labels[:80], np.random.default_rng(2))
+    rows, spans = with_moves(test.examples, test.labels, np.random.default_rng(2))
     rows = rows.tolist()
-    right_without, _, outside_without = tally(VerifiedSpotter(without, 100.0), rows, spans)
-    right, _, outside = tally(VerifiedSpotter(built, 100.0), rows, spans)
-    assert outside_without >= 20
+    right_without, wrong_without, outside_without = tally(VerifiedSpotter(without, 100.0),
+                                                          rows, spans)
+    right, wrong, outside = tally(VerifiedSpotter(built, 100.0), rows, spans)
+    # 100, 57 and 112 without; 97, 39 and 16 with (104, 73 and 14 when another gesture's
+    # candidates inside an epoch were left out of the non-gesture shapes).
+    assert outside_without >= 50
     assert outside <= outside_without / 3
     assert right >= 0.9 * right_without
+    assert wrong <= 0.8 * wrong_without
 
 
 def test_reset_forgets_a_half_seen_gesture(model):
