@@ -95,6 +95,7 @@ const TEMPLATE = `
     <section class="card">
       <h2>Rig templates</h2>
       <p>Rig <b data-role="rig"></b> uses: <span id="tr-source">—</span></p>
+      <p class="tr-error" id="tr-source-problems" role="alert" hidden></p>
     </section>
   </div>`;
 
@@ -132,7 +133,8 @@ export class TrainingPage {
       reportCard: q('[data-role="report-card"]'), report: q('#tr-report'),
       activate: q('#tr-activate'), use: q('#tr-use'), setState: q('[data-role="set-state"]'),
       reportError: q('[data-role="report-error"]'),
-      source: q('#tr-source'), rigName: q('[data-role="rig"]'),
+      source: q('#tr-source'), sourceProblems: q('#tr-source-problems'),
+      rigName: q('[data-role="rig"]'),
     };
     this.el.rigName.textContent = this.rig;
     this.el.start.addEventListener('click', () => this.startRecording());
@@ -770,5 +772,9 @@ export class TrainingPage {
     if (!t) { this.el.source.textContent = '—'; return; }
     this.el.source.dataset.source = t.source || '';
     this.el.source.textContent = `${t.source || '—'}` + (t.participant ? ` · participant ${t.participant}` : ' · no participant');
+    // A set the server could not use was passed over: say which and why.
+    const problems = t.problems || [];
+    this.el.sourceProblems.textContent = problems.join(' ');
+    this.el.sourceProblems.hidden = problems.length === 0;
   }
 }

@@ -9,6 +9,7 @@ thread, so the event loop that runs the rigs never waits on a disk.
 from __future__ import annotations
 
 import asyncio
+import logging
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -22,7 +23,7 @@ from server.api.protocol import CLOSE_CONTROL_TAKEN, CLOSE_UNAUTHORIZED
 from server.config import ServerConfig
 from server.control.rig import GestureRecord, Rig
 from server.metrics import Metrics
-from server.recognition.methods import prepare
+from server.recognition.methods import ready_set
 from server.sim.course import Course
 from server.study.accounts import AccountStore
 from server.study.auto_scoring import AutoScorer, start_auto_scoring
@@ -31,6 +32,8 @@ from server.study.recordings import RecordingStore
 from server.study.study_store import StudyStore
 from server.study.template_sets import TemplateSetStore
 from server.study.trial_recorder import TrialRecorder
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -61,15 +64,23 @@ class AppState:
 
     async def load_templates(self, rig: Rig, hand: str) -> None:
         """Give the rig the templates it should use for this hand: the rig participant's
-        active set, else the shared active set, else the synthetic starters."""
-        found = await asyncio.to_thread(self.template_sets.active_templates,
-                                        rig.participant, hand)
-        if found is None:
-            rig.use_templates(hand, None, "starters")
-        else:
-            # The rig loop must not wait for a verified set's second opinion to be fitted.
-            await asyncio.to_thread(prepare, found[0])
-            rig.use_templates(hand, found[0], found[1])
+        active set, else the shared active set, else the synthetic starters. A set this
+        version cannot recognise with is passed over, and the rig's state says why."""
+        problems = []
+        for stored in await asyncio.to_thread(self.template_sets.active_sets,
+                                              rig.participant, hand):
+            try:
+                # Off the event loop: a verified set's second opinion takes up to a second
+                # to fit.
+                templates = await asyncio.to_thread(ready_set, stored.templates, stored.method)
+            except ValueError as exc:
+                problem = f"template set {stored.id} ({stored.who}) cannot be used: {exc}"
+                log.warning("rig %s: %s", rig.name, problem)
+                problems.append(problem)
+                continue
+            rig.use_templates(hand, templates, stored.who, problems)
+            return
+        rig.use_templates(hand, None, "starters", problems)
 
     # Devices ------------------------------------------------------------------------
 

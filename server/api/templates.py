@@ -16,6 +16,7 @@ from server.api.rest import app_state, get_rig
 from server.api.state import AppState
 from server.control.rig import Rig
 from server.recognition.figures import confusion_svg
+from server.recognition.methods import ready_set
 
 router = APIRouter(prefix="/api", dependencies=[Depends(require_admin)])
 
@@ -76,6 +77,12 @@ async def confusion_picture(set_id: int, state: Annotated[AppState, Depends(app_
 
 @router.post("/template-sets/{set_id}/activate")
 async def activate_set(set_id: int, state: Annotated[AppState, Depends(app_state)]) -> dict:
+    stored = await asyncio.to_thread(state.template_sets.stored, set_id)
+    try:
+        await asyncio.to_thread(ready_set, stored.templates, stored.method)
+    except ValueError as exc:  # left as it was: the rigs keep what they recognise with
+        raise HTTPException(422, detail=f"template set {set_id}: this version cannot "
+                                        f"recognise with it: {exc}") from None
     described = await asyncio.to_thread(state.template_sets.activate, set_id)
     for rig in state.rigs.values():  # connected watches switch at once
         if rig.watch is not None:

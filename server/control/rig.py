@@ -105,6 +105,7 @@ class Rig:
         self.recordings = recordings
         self.participant: str | None = None  # whose template set the rig uses
         self.template_source = "starters"
+        self.template_problems: list[str] = []
         self.recording: RecordingSession | None = None
         self._recording_task: asyncio.Task | None = None
         self.remote_owner: object | None = None  # the console driving by remote control
@@ -121,15 +122,18 @@ class Rig:
             return self._templates[hand]
         return list(load_starters(hand))
 
-    def use_templates(self, hand: str, templates: list[Template] | None, source: str) -> None:
+    def use_templates(self, hand: str, templates: list[Template] | None, source: str,
+                      problems: list[str] | None = None) -> None:
         """Recognise with these templates for this hand from now on (None: the starters);
-        a connected watch of that hand switches at once."""
+        a connected watch of that hand switches at once. problems: why the sets before
+        them in line could not be used (shown in the rig's state)."""
         self._templates = dict(self._templates or {})
         if templates is None:
             self._templates.pop(hand, None)
         else:
             self._templates[hand] = templates
         self.template_source = source
+        self.template_problems = list(problems or [])
         watch = self.watch
         if watch is not None and watch.hand == hand:
             watch.pipeline.spotter = make_spotter(self.templates_for(hand),
@@ -498,7 +502,8 @@ class Rig:
             "limits": {"v_max": round(self.controller.mapping.max_linear, 4),
                        "omega_max": round(self.controller.mapping.max_angular, 4)},
             "last_gesture": self.last_gesture,
-            "templates": {"source": self.template_source, "participant": self.participant},
+            "templates": {"source": self.template_source, "participant": self.participant,
+                          "problems": self.template_problems},
             "recording": self.recording.progress() if self.recording else None,
             "course": self.course.summary() if self.course is not None else None,
             "t": time.time(),

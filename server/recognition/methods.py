@@ -96,6 +96,21 @@ def prepare(templates: Sequence[Template]) -> None:
         VerifiedModel.from_templates(list(templates)).second_opinion()
 
 
+def ready_set(stored: Sequence[dict], method: str) -> list[Template]:
+    """A stored set's templates (Template.to_json), marked with its method, checked by
+    making a spotter of them and prepared: a ValueError says why this version cannot
+    recognise with them (a set stored by another version, or edited by hand)."""
+    try:
+        templates = with_method([Template.from_json(t) for t in stored], check_method(method))
+        if not templates:
+            raise ValueError("no templates")
+        make_spotter(templates, templates[0].rate_hz)
+        prepare(templates)
+    except (KeyError, TypeError, IndexError, AttributeError) as exc:
+        raise ValueError(f"unreadable templates ({type(exc).__name__}: {exc})") from None
+    return templates
+
+
 # Building --------------------------------------------------------------------------------
 
 

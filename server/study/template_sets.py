@@ -13,9 +13,8 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.recognition.datasets import resample_rows
-from server.recognition.methods import PAPER, build_set, check_method, with_method
+from server.recognition.methods import PAPER, build_set, check_method
 from server.recognition.replay import Labelled
-from server.recognition.template import Template
 from server.study.models import Recording, TemplateSet
 from server.study.recordings import RecordingError, RecordingNotFound, unpack
 
@@ -43,6 +42,16 @@ def _null_stretches(samples: np.ndarray, spans: list[tuple[float, float]]) -> li
     if run and run[-1][0] - run[0][0] >= MIN_NULL_MS:
         out.append(resample_rows(run, RATE_HZ))
     return out
+
+
+@dataclass(frozen=True)
+class StoredSet:
+    """A set as stored: its templates' JSON, to be made ready (methods.ready_set)."""
+
+    id: int
+    who: str  # "participant" or "shared"
+    method: str
+    templates: list[dict]
 
 
 @dataclass
@@ -132,10 +141,10 @@ class TemplateSetStore:
                 other.active = other.id == row.id
             return self._describe(row)
 
-    def active_templates(self, participant: str | None,
-                         hand: str) -> tuple[list[Template], str] | None:
-        """(templates, "participant" or "shared"): the participant's active set, else the
-        shared active set; None when neither exists."""
+    def active_sets(self, participant: str | None, hand: str) -> list[StoredSet]:
+        """The active sets a rig of this participant and hand may recognise with, in the
+        order it tries them: the participant's, then the shared one."""
+        out = []
         with self.sessions.begin() as session:
             for who in ([participant, None] if participant is not None else [None]):
                 query = select(TemplateSet).where(
@@ -144,8 +153,14 @@ class TemplateSetStore:
                     else TemplateSet.participant == who)
                 row = session.scalars(query).first()
                 if row is not None:
-                    # Marked with the set's method: the rig's make_spotter reads it there.
-                    templates = with_method([Template.from_json(t) for t in row.templates],
-                                            row.method)
-                    return templates, "shared" if who is None else "participant"
-        return None
+                    out.append(StoredSet(row.id, "shared" if who is None else "participant",
+                                         row.method, list(row.templates)))
+        return out
+
+    def stored(self, set_id: int) -> StoredSet:
+        with self.sessions.begin() as session:
+            row = session.get(TemplateSet, set_id)
+            if row is None:
+                raise RecordingNotFound(f"template set {set_id}: not found")
+            return StoredSet(row.id, "shared" if row.participant is None else "participant",
+                             row.method, list(row.templates))

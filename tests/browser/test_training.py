@@ -9,6 +9,7 @@ import numpy as np
 
 from server.recognition.synthetic import synth_gesture
 from tests.support.pages import open_console, open_paired_watch
+from tests.support.stored_sets import rewrite_stored_set
 from tests.support.streams import rest_stream
 
 REACTION_ROWS = 20  # 0.4 s at 50 Hz
@@ -150,6 +151,20 @@ def test_record_review_build_and_use_templates(browser, server):
     assert len(watch.evaluate("window.__vibrations")) > buzzes
     assert server.wait_for(lambda s: (s["last_gesture"] or {}).get("gesture") == "up",
                            5.0)["last_gesture"]["gesture"] == "up"
+
+    # Damaged in the database, the set is passed over: the rig falls back to the
+    # starters (no shared set) and the page says which set and why.
+    assert console.is_hidden("#tr-source-problems")
+    with server.client(admin=True) as c:
+        [built] = c.get("/api/template-sets").json()["template_sets"]
+    rewrite_stored_set(server.data_dir, built["id"], lambda template: template.pop("signal"))
+    console.click("#tr-use")
+    console.wait_for_selector("#tr-source-problems", state="visible", timeout=5000)
+    problem = console.text_content("#tr-source-problems")
+    who = "shared" if built["participant"] is None else "participant"
+    assert f"template set {built['id']} ({who}) cannot be used" in problem, problem
+    assert "signal" in problem, problem
+    assert console.get_attribute("#tr-source", "data-source") == "starters"
 
     watch.evaluate("clearInterval(window.__driver)")
     context.close()

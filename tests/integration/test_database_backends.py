@@ -152,15 +152,14 @@ def exercise_stores(url: str) -> dict:
             template_sets.build([4242], "P01")
         out["built"] = template_sets.build([recording_id], "P01")
         out["shared"] = template_sets.build([out["imported_id"]], None)
-        out["none_active"] = template_sets.active_templates("P01", "right")
+        out["none_active"] = template_sets.active_sets("P01", "right")
         out["activated"] = template_sets.activate(out["built"]["id"])
         out["activated_shared"] = template_sets.activate(out["shared"]["id"])
         out["template_sets"] = template_sets.list()
         for who in ("P01", "P99", None):
-            found = template_sets.active_templates(who, "right")
-            out[f"active_{who}"] = (None if found is None else
-                                    ([t.to_json() for t in found[0]], found[1]))
-        out["active_left"] = template_sets.active_templates("P01", "left")
+            out[f"active_{who}"] = [(s.who, s.id, s.templates)
+                                    for s in template_sets.active_sets(who, "right")]
+        out["active_left"] = template_sets.active_sets("P01", "left")
         return out
     finally:
         engine.dispose()
@@ -200,14 +199,18 @@ def test_the_stores_work_on_each_backend(database_url):
     assert built["active"] is False and built["recordings"] == [1]
     assert sorted(built["gestures"]) == ["down", "up"]
     assert built["report"]["loo_accuracy"] == 1.0
-    assert out["none_active"] is None
+    assert out["none_active"] == []
     assert out["activated"]["active"] is True
     assert [(s["id"], s["active"]) for s in out["template_sets"]] == [
         (out["shared"]["id"], True), (built["id"], True)]
-    assert out["active_P01"][1] == "participant"
-    assert sorted(t["name"] for t in out["active_P01"][0]) == ["down", "up"]
-    assert out["active_P99"][1] == "shared" and out["active_None"][1] == "shared"
-    assert out["active_left"] is None
+    # The participant's set first, then the shared one: the rig's order of trying them.
+    built_id, shared_id = out["built"]["id"], out["shared"]["id"]
+    assert [(who, set_id) for who, set_id, _ in out["active_P01"]] == [
+        ("participant", built_id), ("shared", shared_id)]
+    assert sorted(t["name"] for t in out["active_P01"][0][2]) == ["down", "up"]
+    assert [(who, set_id) for who, set_id, _ in out["active_P99"]] == [("shared", shared_id)]
+    assert out["active_None"] == out["active_P99"]
+    assert out["active_left"] == []
     for created in [complete["created_at"], built["created_at"]]:
         moment = datetime.fromisoformat(created)
         # The PostgreSQL cluster's own time zone is not UTC (tests/support/postgres.py).

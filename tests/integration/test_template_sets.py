@@ -9,6 +9,7 @@ import numpy as np
 
 from server.recognition.synthetic import synth_gesture
 from tests.support.prompts import perform_prompts
+from tests.support.stored_sets import rewrite_stored_set
 from tests.support.streams import rest_stream
 from tests.support.watch import WatchClient
 
@@ -63,7 +64,8 @@ def test_record_build_activate_and_the_rig_uses_the_new_set(server):
         activated = c.post(f"/api/template-sets/{template_set['id']}/activate").json()
         assert activated["active"] is True
         state = c.put("/api/rigs/sim/participant", json={"participant": "P07"}).json()
-        assert state["templates"] == {"source": "participant", "participant": "P07"}
+        assert state["templates"] == {"source": "participant", "participant": "P07",
+                                      "problems": []}
         other = c.put("/api/rigs/sim/participant", json={"participant": "P99"}).json()
         assert other["templates"]["source"] == "starters"  # no set of P99, none shared
         c.put("/api/rigs/sim/participant", json={"participant": "P07"})
@@ -136,7 +138,8 @@ def test_build_with_the_verified_method_activate_and_the_rig_recognises(server):
 
         assert c.post(f"/api/template-sets/{template_set['id']}/activate").json()["active"]
         state = c.put("/api/rigs/sim/participant", json={"participant": "P08"}).json()
-        assert state["templates"] == {"source": "participant", "participant": "P08"}
+        assert state["templates"] == {"source": "participant", "participant": "P08",
+                                      "problems": []}
 
     token = server.pair()
 
@@ -151,3 +154,61 @@ def test_build_with_the_verified_method_activate_and_the_rig_recognises(server):
 
     acks = asyncio.run(perform())
     assert [a["gesture"] for a in acks] == ["circle", "up"]
+
+
+def _as_another_version_stored_it(server, set_id: int) -> None:
+    """A verified set as a version comparing 16-point shapes would have stored it."""
+    rewrite_stored_set(server.data_dir, set_id,
+                       lambda template: template["meta"].update(points=16))
+
+
+def test_a_set_this_version_cannot_use_is_refused_at_activation_and_passed_over(server):
+    """Activation refuses a set the server cannot recognise with and leaves the active
+    one; an active set that became unusable (another version stored it) is passed over
+    for the shared set, the rig's state says why, and the watch still connects and
+    drives."""
+    token = server.pair()
+    with server.client(admin=True) as c:
+        recording_id = c.post("/api/recordings/import", params={"participant": "P09"},
+                              content=_csv_of_performances(32),
+                              headers={"Content-Type": "text/csv"}).json()["id"]
+
+        def build(participant: str | None, method: str) -> int:
+            built = c.post("/api/template-sets", json={
+                "recordings": [recording_id], "participant": participant, "method": method})
+            assert built.status_code == 201, built.text
+            return built.json()["id"]
+
+        own, newer, shared = build("P09", "verified"), build("P09", "verified"), \
+            build(None, "paper")
+        for set_id in (own, shared):
+            assert c.post(f"/api/template-sets/{set_id}/activate").status_code == 200
+        _as_another_version_stored_it(server, newer)
+        refused = c.post(f"/api/template-sets/{newer}/activate")
+        assert refused.status_code == 422
+        assert f"template set {newer}" in refused.json()["detail"]
+        assert "16 points" in refused.json()["detail"]
+        assert c.get(f"/api/template-sets/{newer}").json()["active"] is False
+        assert c.get(f"/api/template-sets/{own}").json()["active"] is True
+        state = c.put("/api/rigs/sim/participant", json={"participant": "P09"}).json()
+        assert state["templates"] == {"source": "participant", "participant": "P09",
+                                      "problems": []}
+
+        _as_another_version_stored_it(server, own)
+        state = c.put("/api/rigs/sim/participant", json={"participant": "P09"}).json()
+        assert state["templates"]["source"] == "shared"
+        [problem] = state["templates"]["problems"]
+        assert f"template set {own} (participant) cannot be used" in problem
+        assert "16 points" in problem
+
+    async def perform_up() -> list[dict]:
+        async with WatchClient(server.ws_url, token) as watch:
+            await watch.stream(rest_stream(0.5))
+            up = synth_gesture("up", 50.0, "right", np.random.default_rng(9), margin=0.3)
+            await watch.stream(up)
+            await watch.stream(rest_stream(0.8))
+            return watch.of_type("ack")
+
+    assert [a["gesture"] for a in asyncio.run(perform_up())] == ["up"]
+    templates = server.rig()["templates"]
+    assert templates["source"] == "shared" and len(templates["problems"]) == 1
