@@ -34,8 +34,9 @@ Streams: the test examples in random order, 2 to 5 s of non-gesture motion betwe
 (one kind per run of 20 examples, cycling through the four). The wrist moves from the
 non-gesture posture to the example's first sample and back from its last over 0.5 to
 1 s (minimum-jerk), and the non-gesture motion's fast part (steps, sensor noise) goes on
-underneath the example. Plus 12 minutes of pure non-gesture motion (3 of each kind) for
-the false-detection rate.
+underneath the example. Plus 40 minutes of pure non-gesture motion (10 of each kind) for
+the false-detection rate (until December 2026, 12: too few to tell 1 per 10 minutes
+from none).
 
 Training, as the Training page gives a build: the train split's examples are the epochs,
 and a recording of them (embedded as the test ones are, in rest and tilting) is the
@@ -100,7 +101,7 @@ TOLERANCE_S = 0.5
 RAMP_S = (0.5, 1.0)  # s, the move into and out of a gesture
 GAP_S = (2.0, 5.0)
 RUN = 20  # examples per run of one non-gesture kind
-NULL_MINUTES_PER_KIND = 3.0
+NULL_MINUTES_PER_KIND = 10.0  # 40 min per set: a rate of 1 per 10 min is seen 4 times
 TRAIN_NULL_S = 120.0
 TEST_SEED = 1000
 

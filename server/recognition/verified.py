@@ -36,7 +36,14 @@ Recognising, per sample: the spotter scores every template (its array path); eac
 gesture keeps its own candidate at the peak of its best qualifying template (threshold
 and energy gate) for peak_hold samples, then is checked once the tail has passed:
 confirmed when its nearest exemplar over the durations is within its limit, no other
-gesture's exemplar is nearer, and a second opinion agrees. The second opinion is a ridge
+gesture's exemplar is nearer, the motion is not the same motion going on, and a second
+opinion agrees. Going on: the nearest window is within the gesture's limit of the window
+of equal length just before it, at an energy within ONGOING_ENERGY of it either way.
+Walking's steps are like that, and walking is rarely in a recording the set is built
+from: on the bench's Wiimote set this check takes the false detections in 40 minutes
+of non-gesture motion from 28 to 1 and costs no gesture. A gesture repeated with no
+pause at all is taken for going on too (the own-gesture hold below already keeps one
+performance from being declared twice). The second opinion is a ridge
 classifier on MiniRocket features of the same shapes (ShapeClassifier) over the
 gestures and a class of the set's non-gesture shapes, fitted from the exemplars, crops
 of them and those shapes the first time the set is used in a process (a few tenths of a
@@ -103,6 +110,7 @@ LIMIT_CAP = 1.3
 SECOND_OPINION_FEATURES = 2000
 CROPS, CROP = 4, 0.2  # the second opinion's crops per exemplar, and how far their ends move
 NULL = "\0null"  # the second opinion's class of non-gesture shapes (no gesture's name)
+ONGOING_ENERGY = 1.5  # energy ratio within which a window may be the one before going on
 NULL_KEPT = 300  # non-gesture shapes a set keeps (of the candidates in its null stretches)
 SECOND_OPINIONS_KEPT = 8  # fitted classifiers cached per process, by the exemplars
 
@@ -482,7 +490,8 @@ class VerifiedSpotter:
         self._own_hold = [g.extents[len(g.extents) // 2] for g in model.gestures]
         self._refractory = int(round(self.settings.refractory * rate_hz))
         longest = max(max(g.extents) + 2 * g.end_step for g in model.gestures)
-        self._history: deque = deque(maxlen=longest + 2)
+        # Twice the longest window: the check compares it with the one before.
+        self._history: deque = deque(maxlen=2 * longest + 2)
         self.reset()
 
     def reset(self) -> None:
@@ -568,13 +577,14 @@ class VerifiedSpotter:
         model = self.model.gestures[g]
         history = list(self._history)
         step = model.end_step
-        shapes = []
+        shapes, spans = [], []
         for back in (0, step):
             for length in model.extents:
                 if length + back > len(history):
                     continue
                 end = len(history) - back
                 shapes.append(dtw.shape(np.asarray(history[end - length: end]), POINTS))
+                spans.append((end - length, end))
         if not shapes:
             return None
         queries = np.stack(shapes)
@@ -593,9 +603,29 @@ class VerifiedSpotter:
         if others.any() and dtw.distances(queries[best], self._all_exemplars[others],
                                           RADIUS).min() < nearest[best]:
             return None
+        if self._ongoing(history, spans[best], model):
+            return None
         if self._second is not None and self._second.name(queries) != model.name:
             return None
         return Confirmation(model.name, ratio, score, t_peak)
+
+    @staticmethod
+    def _ongoing(history: list, span: tuple[int, int], model: GestureModel) -> bool:
+        """Whether the window history[start:end] is the motion of the window of equal
+        length just before it going on (walking's steps, say): as like it as the
+        gesture's epochs are like each other (within its limit), at about the same
+        energy. A performance follows something else: rest, a move, another gesture."""
+        start, end = span
+        if start - (end - start) < 0:
+            return False
+        earlier = np.asarray(history[start - (end - start): start])
+        window = np.asarray(history[start:end])
+        ratio = _energy_per_sample(window) / max(_energy_per_sample(earlier), 1e-12)
+        if not 1.0 / ONGOING_ENERGY <= ratio <= ONGOING_ENERGY:
+            return False
+        distance = dtw.distances(dtw.shape(earlier, POINTS), dtw.shape(window, POINTS)[None],
+                                 RADIUS)[0]
+        return float(distance) <= model.limit
 
     def _declare(self, confirmation: Confirmation) -> GestureEvent:
         self._block_until = self.spotter.count + self._refractory

@@ -471,3 +471,25 @@ def test_a_rejected_epoch_is_not_taken_for_non_gesture_motion():
     aware, _ = build_set("verified", epochs, RATE, [], accepted, [(times, samples, labelled)])
     assert null_shapes(unaware) > 0
     assert null_shapes(aware) == 0
+
+
+def test_the_same_motion_going_on_is_not_a_gesture(model):
+    """Circles drawn one after another for 12 s, each as long as a circle's epoch, are
+    motion going on, like walking's steps: past the first, none is declared (without
+    the check, most are). The same circles with a second of rest between them are each
+    declared."""
+    built, _ = model
+    circle = next(g for g in built.gestures if g.name == "circle")
+    period = circle.extents[len(circle.extents) // 2] / RATE
+    on_and_on = [("circle", 1.5 + period * i) for i in range(int(12.0 / period))]
+    stream = synth_stream(on_and_on[-1][1] + 2.5, "rest", on_and_on, vary=False,
+                          rng=np.random.default_rng(40))
+    events = spot(VerifiedSpotter(built, RATE), stream)
+    assert len(events) <= 1 and all(t < 1.5 + 2 * period for _, t in events)
+    unchecked = VerifiedSpotter(built, RATE)
+    unchecked._ongoing = lambda *args: False
+    assert len(spot(unchecked, stream)) >= len(on_and_on) // 3
+    apart = [("circle", 1.5 + (period + 1.0) * i) for i in range(6)]
+    stream = synth_stream(apart[-1][1] + 2.5, "rest", apart, vary=False,
+                          rng=np.random.default_rng(41))
+    assert found(spot(VerifiedSpotter(built, RATE), stream), apart) == [["circle"]] * 6
