@@ -89,23 +89,17 @@ def make_spotter(template_set: TemplateSetLike | Sequence[Template], rate_hz: fl
     return Spotter(templates, rate_hz, settings)
 
 
-def prepare(templates: Sequence[Template]) -> None:
-    """Do ahead, once per process, the slow part of the set's first make_spotter (a
-    verified set fits its second opinion: up to a second): off the event loop."""
-    if method_of(templates) == VERIFIED:
-        VerifiedModel.from_templates(list(templates)).second_opinion()
-
-
 def ready_set(stored: Sequence[dict], method: str) -> list[Template]:
     """A stored set's templates (Template.to_json), marked with its method, checked by
-    making a spotter of them and prepared: a ValueError says why this version cannot
-    recognise with them (a set stored by another version, or edited by hand)."""
+    making a spotter of them: a ValueError says why this version cannot recognise with
+    them (a set stored by another version, or edited by hand). Call it off the event
+    loop: the first spotter of a verified set fits its second opinion (up to a second,
+    once per process), so the rig's own spotters are then quick to make."""
     try:
         templates = with_method([Template.from_json(t) for t in stored], check_method(method))
         if not templates:
             raise ValueError("no templates")
         make_spotter(templates, templates[0].rate_hz)
-        prepare(templates)
     except (KeyError, TypeError, IndexError, AttributeError) as exc:
         raise ValueError(f"unreadable templates ({type(exc).__name__}: {exc})") from None
     return templates

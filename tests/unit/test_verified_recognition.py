@@ -433,7 +433,7 @@ def test_a_prepared_set_makes_its_spotters_without_fitting(model, monkeypatch):
     """The server prepares a set off the event loop (its second opinion takes up to a
     second to fit) before the rig makes its spotter, which then fits nothing."""
     from server.recognition import verified
-    from server.recognition.methods import make_spotter, prepare, with_method
+    from server.recognition.methods import make_spotter, ready_set, with_method
 
     built, _ = model
     stored = with_method(built.to_templates(), "verified")
@@ -446,7 +446,7 @@ def test_a_prepared_set_makes_its_spotters_without_fitting(model, monkeypatch):
         original(self, *args)
 
     monkeypatch.setattr(verified.ShapeClassifier, "__init__", counted)
-    prepare(stored)
+    ready_set([t.to_json() for t in stored], "verified")
     assert len(fits) == 1
     spotter = make_spotter(stored, RATE)
     assert len(fits) == 1 and spotter._second is not None
