@@ -14,6 +14,16 @@ from tests.support.streams import rest_stream
 from tests.support.watch import WatchClient
 
 
+async def acks_of_an_up(server, token: str) -> list[dict]:
+    """The acks a watch gets for one "up" performed between rests."""
+    async with WatchClient(server.ws_url, token) as watch:
+        await watch.stream(rest_stream(0.5))
+        up = synth_gesture("up", 50.0, "right", np.random.default_rng(9), margin=0.3)
+        await watch.stream(up)
+        await watch.stream(rest_stream(0.8))
+        return watch.of_type("ack")
+
+
 def test_record_build_activate_and_the_rig_uses_the_new_set(server):
     token = server.pair()
 
@@ -70,15 +80,7 @@ def test_record_build_activate_and_the_rig_uses_the_new_set(server):
         assert other["templates"]["source"] == "starters"  # no set of P99, none shared
         c.put("/api/rigs/sim/participant", json={"participant": "P07"})
 
-    async def perform_up() -> list[dict]:
-        async with WatchClient(server.ws_url, token) as watch:
-            await watch.stream(rest_stream(0.5))
-            up = synth_gesture("up", 50.0, "right", np.random.default_rng(9), margin=0.3)
-            await watch.stream(up)
-            await watch.stream(rest_stream(0.8))
-            return watch.of_type("ack")
-
-    acks = asyncio.run(perform_up())
+    acks = asyncio.run(acks_of_an_up(server, token))
     assert [a["gesture"] for a in acks] == ["up"]
     assert server.rig()["templates"]["source"] == "participant"
 
@@ -201,14 +203,6 @@ def test_a_set_this_version_cannot_use_is_refused_at_activation_and_passed_over(
         assert f"template set {own} (participant) cannot be used" in problem
         assert "16 points" in problem
 
-    async def perform_up() -> list[dict]:
-        async with WatchClient(server.ws_url, token) as watch:
-            await watch.stream(rest_stream(0.5))
-            up = synth_gesture("up", 50.0, "right", np.random.default_rng(9), margin=0.3)
-            await watch.stream(up)
-            await watch.stream(rest_stream(0.8))
-            return watch.of_type("ack")
-
-    assert [a["gesture"] for a in asyncio.run(perform_up())] == ["up"]
+    assert [a["gesture"] for a in asyncio.run(acks_of_an_up(server, token))] == ["up"]
     templates = server.rig()["templates"]
     assert templates["source"] == "shared" and len(templates["problems"]) == 1
