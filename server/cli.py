@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 import zipfile
 from pathlib import Path
@@ -106,8 +107,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev = gestures_sub.add_parser(
         "eval", help="evaluate a recognition method on labelled examples",
         description="Inputs: UCR/UEA TSV axis files (comma-separated for a multi-axis "
-                    "dataset, rows aligned), or one WristPilot recordings CSV.")
-    ev.add_argument("--train", required=True, help="X.tsv[,Y.tsv,Z.tsv] or recordings.csv")
+                    "dataset, rows aligned), one UEA .ts file, or one WristPilot "
+                    "recordings CSV.")
+    ev.add_argument("--train", required=True,
+                    help="X.tsv[,Y.tsv,Z.tsv], data.ts or recordings.csv")
     split = ev.add_mutually_exclusive_group(required=True)
     split.add_argument("--test", help="held-out examples, same format as --train")
     split.add_argument("--folds", type=int, help="stratified K-fold cross-validation")
@@ -451,7 +454,17 @@ def _user_command(args: argparse.Namespace, sessions) -> int:  # noqa: ANN001
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        return _run(build_parser().parse_args(argv))
+    except BrokenPipeError:
+        # The reader went away (`wristpilot gestures eval ... | head`): nothing is wrong
+        # but the rest of the output is unwanted; Python's docs' recipe, so that the
+        # interpreter's own flush at exit does not fail with a traceback either.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+
+
+def _run(args: argparse.Namespace) -> int:
     if args.command == "serve":
         return serve(args)
     if args.command == "db":

@@ -1,4 +1,5 @@
-"""Labelled gesture examples from files: the UCR/UEA archive's TSV and WristPilot's CSV.
+"""Labelled gesture examples from files: the UCR/UEA archive's TSV and .ts, and
+WristPilot's CSV.
 
 This module reads files (it is the edge of the recognition core): everything it returns
 is plain arrays. Every problem is a DatasetError whose message names the file, the line
@@ -8,6 +9,12 @@ and what is wrong; nothing is returned half-read.
   at the end. A multi-axis dataset is one file per axis with aligned rows (same labels
   in the same order), given together: each example becomes (length, axes). Files whose
   rows mostly differ in length are refused: they share labels, not recordings.
+- UEA/UCR .ts (the archive's other format, sktime's and aeon's): @-headers, then @data
+  and one example per line, its dimensions separated by ':' and each one's values by
+  ',', the class label last; '?' is a missing value (padding at the end). A multi-axis
+  dataset is one file. Time-stamped series and regression targets are refused.
+- Labels, in either: numbers as the archive writes them ("1.0" and "1" are one class),
+  anything else (the UEA's "Badminton", say) as it is.
 - WristPilot CSV (recording export): header `example,label,t_ms,ax,ay,az,gx,gy,gz`,
   one row per sample; an example's samples are resampled to a fixed rate.
 """
@@ -44,41 +51,125 @@ class LabelledExamples:
         return int(self.examples[0].shape[1]) if self.examples else 0
 
 
-def _label_text(value: float | str) -> str:
-    if isinstance(value, str):
-        return value
-    return str(int(value)) if float(value).is_integer() else str(value)
+def _label_text(field: str) -> str | None:
+    """A label field as a class name (None when it is a number that is not finite)."""
+    try:
+        value = float(field)
+    except ValueError:
+        return field
+    if not math.isfinite(value):
+        return None
+    return str(int(value)) if value.is_integer() else str(value)
+
+
+def _series(where: str, fields: list[str]) -> np.ndarray:
+    """One axis of one example from its value fields: trailing missing values ('NaN',
+    '?') are padding; a missing value inside, or one that is not a number, is an error."""
+    values = []
+    for field in fields:
+        try:
+            values.append(math.nan if field == "?" else float(field))
+        except ValueError:
+            raise DatasetError(f"{where}: not a number: {field[:20]!r}") from None
+    data = np.array(values)
+    finite = np.nonzero(~np.isnan(data))[0]
+    if finite.size < 2:
+        raise DatasetError(f"{where}: fewer than two values")
+    data = data[: finite[-1] + 1]
+    if np.isnan(data).any() or np.isinf(data).any():
+        raise DatasetError(f"{where}: NaN or infinity inside the series")
+    return data
+
+
+def _read_text(path: Path) -> str:
+    try:
+        return Path(path).read_text()
+    except OSError as exc:
+        raise DatasetError(f"{path}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise DatasetError(f"{path}: not a text file") from None
 
 
 def read_ucr_axis(path: Path) -> tuple[list[str], list[np.ndarray]]:
     labels, series = [], []
-    try:
-        lines = Path(path).read_text().splitlines()
-    except OSError as exc:
-        raise DatasetError(f"{path}: cannot read: {exc.strerror}") from None
-    for number, line in enumerate(lines, start=1):
+    for number, line in enumerate(_read_text(path).splitlines(), start=1):
         if not line.strip():
             continue
         fields = line.replace(",", " ").split()  # tabs (the archive), commas or spaces
-        try:
-            values = [float(v) for v in fields]
-        except ValueError:
-            raise DatasetError(f"{path}:{number}: not a number in {line[:40]!r}") from None
-        if len(values) < 3:
+        if len(fields) < 3:
             raise DatasetError(f"{path}:{number}: a label and at least two values needed")
-        data = np.array(values[1:])
-        # Trailing NaNs are padding; a NaN inside the series is an error.
-        finite = np.nonzero(~np.isnan(data))[0]
-        if finite.size < 2:
-            raise DatasetError(f"{path}:{number}: fewer than two values")
-        data = data[: finite[-1] + 1]
-        if np.isnan(data).any() or np.isinf(data).any():
-            raise DatasetError(f"{path}:{number}: NaN or infinity inside the series")
-        labels.append(_label_text(values[0]))
-        series.append(data)
+        label = _label_text(fields[0])
+        if label is None:
+            raise DatasetError(f"{path}:{number}: the label is NaN or infinite")
+        series.append(_series(f"{path}:{number}", fields[1:]))
+        labels.append(label)
     if not labels:
         raise DatasetError(f"{path}: no examples")
     return labels, series
+
+
+def _ts_headers(path: Path, lines: list[str]) -> tuple[int, set[str] | None]:
+    """(index of the first data line, the labels @classLabel declares, if it lists any)."""
+    declared = None
+    for index, line in enumerate(lines):
+        text = line.strip()
+        if not text or text.startswith("#"):
+            continue
+        if not text.startswith("@"):
+            raise DatasetError(f"{path}:{index + 1}: data before the @data line")
+        key, _, rest = text[1:].partition(" ")
+        key, words = key.lower(), rest.split()
+        flag = words[0].lower() if words else ""
+        if key == "data":
+            return index + 1, declared
+        if key == "timestamps" and flag == "true":
+            raise DatasetError(f"{path}:{index + 1}: time-stamped series are not supported; "
+                               "give the values at a fixed rate")
+        if key == "targetlabel" and flag == "true":
+            raise DatasetError(f"{path}:{index + 1}: a regression target (@targetLabel), "
+                               "not class labels")
+        if key == "classlabel":
+            if flag != "true":
+                raise DatasetError(f"{path}:{index + 1}: @classLabel false: the examples "
+                                   "must be labelled")
+            declared = {_label_text(w) for w in words[1:]} or None
+    raise DatasetError(f"{path}: no @data line: not a .ts file")
+
+
+def read_ts(path: Path) -> LabelledExamples:
+    """A .ts file (module notes) -> examples of shape (length, dimensions)."""
+    lines = _read_text(path).splitlines()
+    first, declared = _ts_headers(path, lines)
+    labels: list[str] = []
+    examples: list[np.ndarray] = []
+    dimensions = None
+    for number, line in enumerate(lines[first:], start=first + 1):
+        if not line.strip():
+            continue
+        *parts, label_field = line.strip().split(":")
+        where = f"{path}:{number}"
+        if not parts:
+            raise DatasetError(f"{where}: dimensions and a label separated by ':' needed")
+        if dimensions is None:
+            dimensions = len(parts)
+        elif len(parts) != dimensions:
+            raise DatasetError(f"{where}: {len(parts)} dimension(s), the first example has "
+                               f"{dimensions}")
+        label = _label_text(label_field.strip())
+        if label is None or (declared is not None and label not in declared):
+            raise DatasetError(f"{where}: label {label_field.strip()[:20]!r} is not one "
+                               "@classLabel declares")
+        axes = [_series(f"{where}: dimension {d + 1}", [v.strip() for v in part.split(",")])
+                for d, part in enumerate(parts)]
+        lengths = {len(a) for a in axes}
+        if len(lengths) > 1:
+            raise DatasetError(f"{where}: its dimensions have different lengths "
+                               f"({', '.join(str(len(a)) for a in axes)})")
+        labels.append(label)
+        examples.append(np.column_stack(axes))
+    if not labels:
+        raise DatasetError(f"{path}: no examples after @data")
+    return LabelledExamples(examples, labels, str(path))
 
 
 def read_ucr(paths: list[Path]) -> LabelledExamples:
@@ -165,22 +256,22 @@ def resample_rows(rows: list[list[float]], rate_hz: float = 50.0) -> np.ndarray:
 
 def read_recordings_csv(path: Path, rate_hz: float = 50.0) -> LabelledExamples:
     """WristPilot's CSV export: samples of labelled examples, resampled to rate_hz."""
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise DatasetError(f"{path}: cannot read: {exc.strerror}") from None
-    parsed = parse_recordings_csv(text, str(path))
+    parsed = parse_recordings_csv(_read_text(path), str(path))
     return LabelledExamples([resample_rows(rows, rate_hz) for _, _, rows in parsed],
                             [label for _, label, _ in parsed], str(path))
 
 
 def read_examples(spec: str, rate_hz: float = 50.0) -> LabelledExamples:
-    """A comma-separated list of UCR axis files (.tsv/.txt), or one recordings .csv."""
+    """A comma-separated list of UCR axis files (.tsv/.txt), one .ts file, or one
+    recordings .csv."""
     paths = [Path(p) for p in spec.split(",") if p]
     if not paths:
         raise DatasetError("no file given")
-    if len(paths) == 1 and paths[0].suffix.lower() == ".csv":
-        return read_recordings_csv(paths[0], rate_hz)
-    if any(p.suffix.lower() == ".csv" for p in paths):
-        raise DatasetError("give one recordings .csv, or UCR axis files, not both")
+    single = {".csv": read_recordings_csv, ".ts": lambda p, _: read_ts(p)}
+    suffixes = {p.suffix.lower() for p in paths}
+    if len(paths) == 1 and paths[0].suffix.lower() in single:
+        return single[paths[0].suffix.lower()](paths[0], rate_hz)
+    if suffixes & set(single):
+        raise DatasetError("give one recordings .csv, one .ts file, or UCR axis files; "
+                           "not several of them")
     return read_ucr(paths)

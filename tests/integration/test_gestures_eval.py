@@ -4,6 +4,7 @@ the exact ones are printed by the benchmark)."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -70,3 +71,48 @@ def test_best_method_beats_the_targets_loosely_on_pebble(tmp_path):
     data = json.loads(out.read_text())
     assert data["method"] == "best"
     assert data["accuracy"] > 0.85  # the bench prints the exact figure (target 0.88)
+
+
+def _as_ts(tsv: Path, out: Path, names: dict[str, str]) -> Path:
+    """The UCR TSV file as the archive's .ts format, its labels renamed by names."""
+    rows = []
+    for line in tsv.read_text().splitlines():
+        label, *values = line.split()
+        kept = [v for v in values if v.lower() != "nan"]
+        rows.append(",".join(kept + ["?"] * (len(values) - len(kept))) + ":" + names[label])
+    out.write_text("@problemName Converted\n@timeStamps false\n@missing true\n"
+                   "@univariate true\n@equalLength false\n"
+                   f"@classLabel true {' '.join(names.values())}\n@data\n"
+                   + "\n".join(rows) + "\n")
+    return out
+
+
+def test_a_ts_file_with_word_labels_evaluates_as_its_tsv_does(tmp_path):
+    folder = UCR / "GesturePebbleZ1"
+    names = {str(i): f"gesture{i}" for i in range(1, 7)}
+    train = _as_ts(folder / "GesturePebbleZ1_TRAIN.tsv", tmp_path / "train.ts", names)
+    test = _as_ts(folder / "GesturePebbleZ1_TEST.tsv", tmp_path / "test.ts", names)
+    as_ts, as_tsv = tmp_path / "ts.json", tmp_path / "tsv.json"
+    assert run("--train", str(train), "--test", str(test), "--json", str(as_ts)).returncode == 0
+    assert run("--train", str(folder / "GesturePebbleZ1_TRAIN.tsv"),
+               "--test", str(folder / "GesturePebbleZ1_TEST.tsv"),
+               "--json", str(as_tsv)).returncode == 0
+    ts, tsv = json.loads(as_ts.read_text()), json.loads(as_tsv.read_text())
+    assert ts["labels"] == [names[label] for label in tsv["labels"]]
+    assert (ts["n_train"], ts["n_test"]) == (132, 172)
+    assert ts["confusion"] == tsv["confusion"] and ts["accuracy"] == tsv["accuracy"]
+
+
+def test_output_into_a_closed_pipe_ends_quietly(tmp_path):
+    # `wristpilot gestures eval ... | head -1`: the reader has gone before the rest.
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        result = subprocess.run(
+            [sys.executable, "-m", "server.cli", "gestures", "eval", "--train",
+             str(UCR / "GesturePebbleZ1" / "GesturePebbleZ1_TRAIN.tsv"), "--folds", "3"],
+            stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=300)
+    finally:
+        os.close(write_end)
+    assert result.returncode == 1
+    assert "Traceback" not in result.stderr and "BrokenPipeError" not in result.stderr

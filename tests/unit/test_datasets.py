@@ -1,5 +1,5 @@
-"""Reading labelled examples: UCR TSV axis files and WristPilot recording CSVs, and the
-clear errors bad files get."""
+"""Reading labelled examples: UCR TSV axis files, UEA .ts files and WristPilot recording
+CSVs, and the clear errors bad files get."""
 
 from __future__ import annotations
 
@@ -60,6 +60,71 @@ def test_bad_ucr_files_name_the_problem(tmp_path, text, message):
 def test_missing_file_is_a_clear_error(tmp_path):
     with pytest.raises(DatasetError, match="cannot read"):
         read_examples(str(tmp_path / "nope.tsv"))
+
+
+def test_a_binary_file_is_a_clear_error(tmp_path):
+    path = tmp_path / "rec.csv"
+    path.write_bytes(b"\xff\xfe\x00\x81" * 10)
+    with pytest.raises(DatasetError, match="rec.csv: not a text file"):
+        read_examples(str(path))
+
+
+def test_ucr_labels_may_be_words_and_numbers_are_one_class_however_written(tmp_path):
+    # The UEA archive's sets, written one file per axis, keep labels like "Badminton".
+    words = write(tmp_path / "words.tsv", "Standing\t0.1\t0.2\nBadminton\t1\t2\t3\n")
+    assert read_examples(str(words)).labels == ["Standing", "Badminton"]
+    numbers = write(tmp_path / "numbers.tsv", "1.0\t0.1\t0.2\n1\t1\t2\n2.5\t3\t4\n")
+    assert read_examples(str(numbers)).labels == ["1", "1", "2.5"]
+
+
+TS = """# the UEA archive's .ts format
+@problemName Toy
+@timeStamps false
+@missing true
+@univariate false
+@dimensions 2
+@equalLength false
+@classLabel true Walking Badminton
+@data
+0.1,0.2,0.3,?:1.0,2.0,3.0,?:Walking
+
+4,5,6,7:8,9,10,11:Badminton
+"""
+
+
+def test_ts_files_become_multichannel_examples_without_padding(tmp_path):
+    data = read_examples(str(write(tmp_path / "toy.ts", TS)))
+    assert data.labels == ["Walking", "Badminton"]
+    assert data.channels == 2
+    np.testing.assert_allclose(data.examples[0], [[0.1, 1.0], [0.2, 2.0], [0.3, 3.0]])
+    np.testing.assert_allclose(data.examples[1][:, 1], [8, 9, 10, 11])
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    (TS.split("@data")[0], "no @data line: not a .ts file"),
+    (TS.replace("@data\n", ""), ":9: data before the @data line"),
+    (TS.replace("@timeStamps false", "@timeStamps true"), ":3: time-stamped series"),
+    (TS.replace("@classLabel true Walking Badminton", "@classLabel false"),
+     ":8: @classLabel false: the examples must be labelled"),
+    (TS.replace(":Badminton", ":Running"), ":12: label 'Running' is not one @classLabel"),
+    (TS.replace("8,9,10,11:", ""), ":12: 1 dimension(s), the first example has 2"),
+    (TS.replace("8,9,10,11", "8,9,10"), ":12: its dimensions have different lengths (4, 3)"),
+    (TS.replace("8,9,10,11", "8,x,10,11"), ":12: dimension 2: not a number: 'x'"),
+    (TS.replace("0.1,0.2,0.3,?", "0.1,?,0.3,?"), ":10: dimension 1: NaN or infinity inside"),
+    (TS.replace("@problemName Toy", "Toy"), ":2: data before the @data line"),
+    (TS.split("@data")[0] + "@data\n", "no examples after @data"),
+])
+def test_bad_ts_files_name_the_problem(tmp_path, text, message):
+    path = write(tmp_path / "bad.ts", text)
+    with pytest.raises(DatasetError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        read_examples(str(path))
+
+
+def test_a_ts_file_goes_alone(tmp_path):
+    ts = write(tmp_path / "toy.ts", TS)
+    tsv = write(tmp_path / "X.tsv", "1\t0.1\t0.2\n")
+    with pytest.raises(DatasetError, match="one .ts file, or UCR axis files"):
+        read_examples(f"{ts},{tsv}")
 
 
 HEADER = "example,label,t_ms,ax,ay,az,gx,gy,gz\n"
