@@ -703,11 +703,20 @@ export class TrainingPage {
     const replay = rp ? `<p class="fine tr-replay" data-role="replay">On the recording: found ${esc(rp.found)} of ${esc(rp.gestures)}
         (recall ${pct(rp.recall)}), precision ${pct(rp.precision)}, ${esc(rp.false)} false
         ${rp.false_per_10_min == null ? '' : `(${esc(rp.false_per_10_min)} per 10 min of non-gesture motion)`}</p>` : '';
+    // Per gesture: which one goes unfound (under 80 %, marked) or is declared for nothing.
+    const counts = (rp && rp.per_gesture) || {};
+    const order = labels.filter((l) => l in counts).concat(Object.keys(counts).filter((g) => !labels.includes(g)));
+    const perGesture = order.length ? `<p class="fine tr-replay" data-role="replay-per-gesture">Found per gesture: ${order.map((g) => {
+      const c = counts[g];
+      const weak = c.epochs > 0 && c.found < 0.8 * c.epochs;
+      return `<span data-gesture="${esc(g)}"${weak ? ' class="tr-warn"' : ''}>${esc(g)} ${esc(c.found)}/${esc(c.epochs)}${c.false ? ` (${esc(c.false)} false)` : ''}</span>`;
+    }).join(' · ')}</p>` : '';
     return `<section class="tr-method-col${own ? ' own' : ''}" data-method="${esc(method)}">
       <h3>${esc(METHODS[method] || method)}${method === 'paper' ? ' <span class="fine">baseline</span>' : ''}</h3>
       <p class="tr-method-acc">Leave-one-out: <b data-role="method-accuracy">${acc}</b></p>
       ${grid}
       ${replay}
+      ${perGesture}
       <button type="button" class="quiet tr-svg" data-svg-method="${esc(method)}">Download confusion (SVG)</button>
     </section>`;
   }

@@ -2,11 +2,14 @@
 at the event level: a detection is true when its gesture is the epoch's and it is
 declared between the epoch's start and TOLERANCE_S after its end (each epoch takes one);
 every other detection is false. Raw samples go through the fixed-rate resampler first,
-as the rig's pipeline does.
+as the rig's pipeline does. Per gesture too: how many of its epochs were found, and how
+many false declarations named it, so that a report shows which gesture the recognizer
+misses or fires for nothing.
 """
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -55,6 +58,14 @@ def score(found: list[tuple[str, float]], truths: list[Labelled], duration_s: fl
     true = sum(taken)
     quiet = max(0.0, duration_s - sum(t.end - t.start for t in truths))
     false = len(found) - true
+    per_gesture: dict[str, dict[str, int]] = {}
+    for truth, hit in zip(truths, taken, strict=True):
+        counts = per_gesture.setdefault(truth.gesture, {"epochs": 0, "found": 0, "false": 0})
+        counts["epochs"] += 1
+        counts["found"] += int(hit)
+    for gesture, declared in Counter(g for g, _ in found).items():
+        counts = per_gesture.setdefault(gesture, {"epochs": 0, "found": 0, "false": 0})
+        counts["false"] = declared - counts["found"]
     return {
         "gestures": len(truths), "detections": len(found), "found": true, "false": false,
         "precision": round(true / len(found), 4) if found else None,
@@ -62,6 +73,7 @@ def score(found: list[tuple[str, float]], truths: list[Labelled], duration_s: fl
         "non_gesture_minutes": round(quiet / 60.0, 3),
         "false_per_10_min": round(false / (quiet / 600.0), 2) if quiet > 0 else None,
         "latency_median_s": round(float(np.median(latencies)), 3) if latencies else None,
+        "per_gesture": per_gesture,
     }
 
 

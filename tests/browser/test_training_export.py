@@ -76,6 +76,16 @@ def test_import_export_build_verified_and_download_the_confusion(browser, server
     with server.client(admin=True) as c:
         sets = c.get("/api/template-sets").json()["template_sets"]
     assert [(s["method"], s["participant"]) for s in sets] == [("verified", "P05")]
+    # Each method's replay of the recording, per gesture, as the report has it.
+    for i, method in enumerate(["paper", "verified"]):
+        counts = sets[0]["report"]["methods"][method]["replay"]["per_gesture"]
+        assert set(counts) >= {"up", "circle"}
+        line = columns.nth(i).locator("[data-role='replay-per-gesture']")
+        for gesture, c in counts.items():
+            shown = line.locator(f"[data-gesture='{gesture}']")
+            assert shown.text_content().startswith(f"{gesture} {c['found']}/{c['epochs']}")
+            weak = c["epochs"] > 0 and c["found"] < 0.8 * c["epochs"]
+            assert (shown.get_attribute("class") == "tr-warn") == weak
 
     # The confusion matrix of either method downloads as an SVG file.
     with console.expect_download(timeout=10000) as download_info:

@@ -155,11 +155,20 @@ def test_replay_counts_right_wrong_and_missing_detections():
     assert scores["gestures"] == 9 and scores["found"] == 9 and scores["false"] == 0
     assert scores["precision"] == 1.0 and scores["recall"] == 1.0
     assert scores["false_per_10_min"] == 0.0
+    assert all(c == {"epochs": 3, "found": 3, "false": 0}
+               for c in scores["per_gesture"].values())
     relabelled = [Labelled("left" if x.gesture == "up" else x.gesture, x.start, x.end)
                   for x in labelled]
     scores = replay(lambda: make_spotter(starters, RATE), [(times, samples, relabelled)], RATE)
     assert scores["found"] == 6 and scores["false"] == 3
     assert scores["recall"] == pytest.approx(6 / 9, abs=1e-4)
+    # Which gesture goes unfound, and which is declared for nothing.
+    assert scores["per_gesture"] == {
+        "left": {"epochs": 3, "found": 0, "false": 0},
+        "down": {"epochs": 3, "found": 3, "false": 0},
+        "circle": {"epochs": 3, "found": 3, "false": 0},
+        "up": {"epochs": 0, "found": 0, "false": 3},
+    }
 
 
 # The confusion matrix as SVG ------------------------------------------------------------
