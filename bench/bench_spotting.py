@@ -75,7 +75,7 @@ import bench_pipeline
 import numpy as np
 
 from server.recognition.datasets import LabelledExamples, read_ucr, read_ucr_axis
-from server.recognition.evaluation import make_classifier
+from server.recognition.evaluation import label_order, make_classifier
 from server.recognition.methods import METHODS, build_recognizer, make_spotter
 from server.recognition.replay import Labelled, Stream
 from server.recognition.starters import load_starters
@@ -365,8 +365,12 @@ def score(detections: list[tuple[str, int]], truths: list[Truth],
                 true_positive += 1
                 latencies.append((at - (truth.end - 1)) / RATE_HZ)
                 break
+    per_gesture = {label: (sum(t and x.label == label for t, x in zip(taken, truths,
+                                                                      strict=True)),
+                           sum(x.label == label for x in truths))
+                   for label in sorted({x.label for x in truths}, key=label_order)}
     return {"tp": true_positive, "detections": len(detections), "gestures": len(truths),
-            "latencies": latencies}
+            "latencies": latencies, "per_gesture": per_gesture}
 
 
 def summary_us(costs: list[int]) -> tuple[float, float]:
@@ -454,7 +458,7 @@ def main() -> None:
           f"{'lat p50':>8}{'lat p90':>8}{'us p50':>8}{'us p99':>8}{'build s':>8}"
           f"{'any prec':>9}{'any rec':>8}")
     runs = [(method, method, True) for method in METHODS] + [("DTW only", VERIFIED, False)]
-    ceilings = {}
+    ceilings, per_gesture = {}, {}
     for dataset in datasets():
         ceilings[dataset.name] = naming_ceiling(dataset)
         for label, method, second_opinion in runs:
@@ -469,6 +473,8 @@ def main() -> None:
                   f"{recall:>7.3f}{fp10:>8.1f}{np.median(lat):>8.2f}"
                   f"{np.percentile(lat, 90):>8.2f}{p50:>8.1f}{p99:>8.1f}{r['build_s']:>8.1f}"
                   f"{found_precision:>9.3f}{r['found_tp'] / r['gestures']:>8.3f}")
+            if method == VERIFIED and second_opinion:
+                per_gesture[dataset.name] = r["per_gesture"]
     print(f"targets: precision and recall >= 0.95, at most 1 false detection per 10 min of "
           f"non-gesture motion ({NULL_MINUTES_PER_KIND * len(KINDS):.0f} min per set); "
           "latency in s after the gesture's last sample; 'any': a detection of any "
@@ -477,6 +483,10 @@ def main() -> None:
     print("naming ceiling (the best offline method on the test examples cut from the "
           "stream at their true spans): " + ", ".join(f"{name} {value:.3f}" for name, value
                                                      in ceilings.items()))
+    print("verified, named rightly per gesture (gesture right/performed):")
+    for name, counts in per_gesture.items():
+        print(f"  {name:<18}" + "  ".join(f"{label} {right}/{total}"
+                                        for label, (right, total) in counts.items()))
     print()
     print("the watch's per-sample path (sensing + recognition + control, 6 channels, 50 Hz, "
           "walking + tilting + gestures), microseconds")

@@ -47,7 +47,7 @@ def stratified_folds(labels: Sequence[str], folds: int, seed: int = 0) -> list[n
 
 def report(true: Sequence[str], predicted: Sequence[str], method: str, n_train: int,
            decision_seconds: float) -> dict:
-    labels = sorted(set(true) | set(predicted), key=_natural)
+    labels = sorted(set(true) | set(predicted), key=label_order)
     index = {label: i for i, label in enumerate(labels)}
     confusion = np.zeros((len(labels), len(labels)), dtype=int)
     for t, p in zip(true, predicted, strict=True):
@@ -74,7 +74,8 @@ def report(true: Sequence[str], predicted: Sequence[str], method: str, n_train: 
     }
 
 
-def _natural(label: str) -> tuple:
+def label_order(label: str) -> tuple:
+    """Sort key of class labels: numbers by value first, then words."""
     return (0, float(label), label) if _is_number(label) else (1, 0.0, label)
 
 
