@@ -705,7 +705,8 @@ export class TrainingPage {
         ${rp.false_per_10_min == null ? '' : `(${esc(rp.false_per_10_min)} per 10 min of non-gesture motion)`}</p>` : '';
     // Per gesture: which one goes unfound (under 80 %, marked) or is declared for nothing.
     const counts = (rp && rp.per_gesture) || {};
-    const order = labels.filter((l) => l in counts).concat(Object.keys(counts).filter((g) => !labels.includes(g)));
+    const order = labels.filter((l) => Object.prototype.hasOwnProperty.call(counts, l))
+      .concat(Object.keys(counts).filter((g) => !labels.includes(g)));
     const perGesture = order.length ? `<p class="fine tr-replay" data-role="replay-per-gesture">Found per gesture: ${order.map((g) => {
       const c = counts[g];
       const weak = c.epochs > 0 && c.found < 0.8 * c.epochs;
