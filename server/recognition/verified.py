@@ -603,18 +603,20 @@ class VerifiedSpotter:
         if others.any() and dtw.distances(queries[best], self._all_exemplars[others],
                                           RADIUS).min() < nearest[best]:
             return None
-        if self._ongoing(history, spans[best], model):
+        if self._ongoing(history, spans[best], queries[best], model):
             return None
         if self._second is not None and self._second.name(queries) != model.name:
             return None
         return Confirmation(model.name, ratio, score, t_peak)
 
     @staticmethod
-    def _ongoing(history: list, span: tuple[int, int], model: GestureModel) -> bool:
-        """Whether the window history[start:end] is the motion of the window of equal
-        length just before it going on (walking's steps, say): as like it as the
-        gesture's epochs are like each other (within its limit), at about the same
-        energy. A performance follows something else: rest, a move, another gesture."""
+    def _ongoing(history: list, span: tuple[int, int], shape: np.ndarray,
+                 model: GestureModel) -> bool:
+        """Whether the window history[start:end] (whose DTW shape is shape) is the
+        motion of the window of equal length just before it going on (walking's steps,
+        say): as like it as the gesture's epochs are like each other (within its
+        limit), at about the same energy. A performance follows something else: rest,
+        a move, another gesture."""
         start, end = span
         if start - (end - start) < 0:
             return False
@@ -623,8 +625,7 @@ class VerifiedSpotter:
         ratio = _energy_per_sample(window) / max(_energy_per_sample(earlier), 1e-12)
         if not 1.0 / ONGOING_ENERGY <= ratio <= ONGOING_ENERGY:
             return False
-        distance = dtw.distances(dtw.shape(earlier, POINTS), dtw.shape(window, POINTS)[None],
-                                 RADIUS)[0]
+        distance = dtw.distances(dtw.shape(earlier, POINTS), shape[None], RADIUS)[0]
         return float(distance) <= model.limit
 
     def _declare(self, confirmation: Confirmation) -> GestureEvent:
