@@ -669,7 +669,7 @@ export class TrainingPage {
       </div>`;
     }).join('');
     this.el.report.innerHTML = `
-      <p class="tr-acc">Leave-one-out accuracy (${esc(set.method || 'paper')}${set.method === 'verified' ? ', its DTW check' : ''}): <b id="tr-accuracy">${acc}</b></p>
+      <p class="tr-acc">Leave-one-out accuracy (${esc(set.method || 'paper')}): <b id="tr-accuracy">${acc}</b></p>
       <div class="tr-methods">${columns}</div>
       <div><h3>Correlation with the original template <span class="fine">(yellow: threshold, grey dashed: null p99)</span></h3>${gestures}</div>`;
     this.el.use.textContent = `Use for rig (${set.participant || 'shared'})`;
@@ -714,7 +714,7 @@ export class TrainingPage {
     }).join(' · ')}</p>` : '';
     return `<section class="tr-method-col${own ? ' own' : ''}" data-method="${esc(method)}">
       <h3>${esc(METHODS[method] || method)}${method === 'paper' ? ' <span class="fine">baseline</span>' : ''}</h3>
-      <p class="tr-method-acc">Leave-one-out${method === 'verified' ? ' <span class="fine" title="each epoch against the others by the DTW check alone; the figures on the recording below are the whole recogniser, second opinion included">(DTW check)</span>' : ''}: <b data-role="method-accuracy">${acc}</b></p>
+      <p class="tr-method-acc">Leave-one-out${method === 'verified' ? ' <span class="fine" title="each epoch left out: named by the DTW check against the other epochs and by the second opinion fitted without it; the limits and clusters are from every epoch">(DTW check + second opinion)</span>' : ''}: <b data-role="method-accuracy">${acc}</b></p>
       ${grid}
       ${replay}
       ${perGesture}

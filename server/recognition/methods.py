@@ -115,19 +115,23 @@ def _method_figures(labels: list[str], confusion: np.ndarray, rejected: list[int
 
 
 def verified_loo(model: VerifiedModel) -> dict:
-    """Leave-one-out figures of the verification stage: each epoch to the gesture of its
-    nearest other epoch (banded DTW), rejected when beyond that gesture's limit."""
+    """Leave-one-out figures of the verified decision on each epoch's own span: the
+    gesture of its nearest other epoch (banded DTW) is declared when within that
+    gesture's limit and the second opinion, fitted without the epoch, names it too;
+    rejected otherwise. (The limits and the clusters were set with every epoch.)"""
     labels = [g.name for g in model.gestures]
     exemplars = np.concatenate([g.exemplars for g in model.gestures])
     owner = np.concatenate([np.full(len(g.exemplars), i) for i, g in enumerate(model.gestures)])
     pair = dtw.pairwise(exemplars, RADIUS)
     np.fill_diagonal(pair, np.inf)
+    opinions = model.left_out_opinions()
     confusion = np.zeros((len(labels), len(labels)), dtype=int)
     rejected = [0] * len(labels)
     for i, row in enumerate(pair):
         nearest = int(np.argmin(row))
         got = int(owner[nearest])
-        if row[nearest] > model.gestures[got].limit:
+        if row[nearest] > model.gestures[got].limit or (
+                opinions is not None and opinions[i] != labels[got]):
             rejected[int(owner[i])] += 1
         else:
             confusion[int(owner[i]), got] += 1
@@ -164,7 +168,10 @@ def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
         [e for e in every if e not in accepted]
         for (_, _, accepted), (_, _, every) in zip(streams, every_epoch, strict=True)]
     model, details = build_verified(epochs, rate_hz, null_stretches, streams, rejected)
-    figures = verified_loo(model)
+    verified_templates = with_method(model.to_templates(), VERIFIED)
+    # The stored set's own model: what the rig will load, and its second opinion fitted
+    # here is the one the replay and the rig then find ready.
+    figures = verified_loo(VerifiedModel.from_templates(verified_templates))
     report.update({
         "method": VERIFIED, "baseline": PAPER,
         "labels": figures["labels"], "confusion": figures["confusion"],
@@ -172,7 +179,6 @@ def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
         "verified": details,
     })
     report["methods"][VERIFIED] = figures
-    verified_templates = with_method(model.to_templates(), VERIFIED)
     if streams:
         figures["replay"] = replay(lambda: make_spotter(verified_templates, rate_hz), streams,
                                    rate_hz)

@@ -78,3 +78,26 @@ class RidgeClassifierLOO:
 
     def predict(self, F: np.ndarray) -> np.ndarray:
         return self.classes_[np.argmax(self.decision_function(F), axis=1)]
+
+    def leave_groups_out(self, F: np.ndarray, y: np.ndarray, groups: np.ndarray) -> np.ndarray:
+        """(n, classes) decision values of each row of the training data (F, y) as the
+        fit without its group would give them, at the fitted alpha and standardisation:
+        exact for that fixed design, from one n x n solve (e_-g = (I - H_gg)^-1 e_g for a
+        quadratic penalty, H the hat matrix). Rows that share a group are left out
+        together: an example and its crops, say, so that none of them vouches for it."""
+        Z = (np.asarray(F, dtype=np.float64) - self.mean_) / self.scale_
+        groups = np.asarray(groups)
+        n = len(Z)
+        # Z's columns are centred, so the intercept's hat 11'/n is orthogonal to ridge's.
+        hat = np.eye(n) - self.alpha_ * np.linalg.inv(Z @ Z.T + self.alpha_ * np.eye(n))
+        hat += 1.0 / n
+        labels = np.searchsorted(self.classes_, np.asarray(y))
+        Y = -np.ones((n, len(self.classes_)))
+        Y[np.arange(n), labels] = 1.0
+        residual = Y - hat @ Y
+        out = np.empty_like(Y)
+        for group in np.unique(groups):
+            rows = np.flatnonzero(groups == group)
+            block = np.eye(len(rows)) - hat[np.ix_(rows, rows)]
+            out[rows] = Y[rows] - np.linalg.solve(block, residual[rows])
+        return out

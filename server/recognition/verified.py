@@ -130,6 +130,24 @@ class GestureModel:
         return max(1, int(round(END_STEP * self.extents[len(self.extents) // 2])))
 
 
+def _opinion_rows(gestures: list[GestureModel], null_shapes: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The second opinion's training shapes (n, POINTS, channels), their names, and
+    their groups: each exemplar's with its crops, each null shape its own."""
+    rng = np.random.default_rng(0)
+    shapes, names, groups = [], [], []
+    exemplars = [(g.name, exemplar) for g in gestures for exemplar in g.exemplars]
+    for k, (name, exemplar) in enumerate(exemplars):
+        shapes += [exemplar] + [dtw.crop(exemplar, *rng.uniform(-CROP, CROP, 2))
+                                for _ in range(CROPS)]
+        names += [name] * (1 + CROPS)
+        groups += [k] * (1 + CROPS)
+    shapes += list(null_shapes)
+    names += [NULL] * len(null_shapes)
+    groups += range(len(exemplars), len(exemplars) + len(null_shapes))
+    return np.stack(shapes), np.array(names), np.array(groups)
+
+
 class ShapeClassifier:
     """The second opinion: MiniRocket features of DTW shapes (POINTS, channels) and a
     ridge classifier over the gestures and, when the set carries non-gesture shapes, a
@@ -137,19 +155,14 @@ class ShapeClassifier:
     by up to CROP of its length either way: a candidate's window is never cut exactly
     where the epoch was) and the null shapes."""
 
-    def __init__(self, gestures: list[GestureModel], null_shapes: np.ndarray) -> None:
-        rng = np.random.default_rng(0)
-        shapes, names = [], []
-        for g in gestures:
-            for exemplar in g.exemplars:
-                shapes += [exemplar] + [dtw.crop(exemplar, *rng.uniform(-CROP, CROP, 2))
-                                        for _ in range(CROPS)]
-                names += [g.name] * (1 + CROPS)
-        shapes += list(null_shapes)
-        names += [NULL] * len(null_shapes)
+    def __init__(self, gestures: list[GestureModel], null_shapes: np.ndarray,
+                 keep_training: bool = False) -> None:
+        """keep_training: keep what it was fitted from, for left_out_names."""
+        shapes, names, groups = _opinion_rows(gestures, null_shapes)
         self.rocket = MiniRocket(num_features=SECOND_OPINION_FEATURES, random_state=0)
-        self.ridge = RidgeClassifierLOO().fit(
-            self.rocket.fit_transform(np.stack(shapes).transpose(0, 2, 1)), np.array(names))
+        features = self.rocket.fit_transform(shapes.transpose(0, 2, 1))
+        self.ridge = RidgeClassifierLOO().fit(features, names)
+        self._training = (features, names, groups) if keep_training else None
         classes = [str(c) for c in self.ridge.classes_]
         self._null = classes.index(NULL) if NULL in classes else None
         self._gestures = [i for i, c in enumerate(classes) if c != NULL]
@@ -158,17 +171,41 @@ class ShapeClassifier:
     def name(self, shapes: np.ndarray) -> str | None:
         """The gesture (n, POINTS, channels) shapes of one candidate show, over all
         of them, or None when every one of them looks like non-gesture motion."""
-        scores = self.ridge.decision_function(
-            self.rocket.transform(np.asarray(shapes).transpose(0, 2, 1)))
+        return self._named(self.ridge.decision_function(
+            self.rocket.transform(np.asarray(shapes).transpose(0, 2, 1))))
+
+    def _named(self, scores: np.ndarray) -> str | None:
         gestures = scores[:, self._gestures]
         if self._null is not None and (scores[:, self._null] > gestures.max(axis=1)).all():
             return None
         return self._classes[self._gestures[int(np.argmax(gestures.max(axis=0)))]]
 
+    def left_out_names(self) -> list[str | None]:
+        """For every exemplar, gesture by gesture as fitted: the name it gets from this
+        opinion fitted without it and its crops, at the same features, standardisation
+        and regularisation (ridge.leave_groups_out). Once: it lets the training go."""
+        if self._training is None:
+            raise ValueError("fitted without keep_training")
+        features, names, groups = self._training
+        self._training = None  # a few MB that a cached opinion need not keep
+        scores = self.ridge.leave_groups_out(features, names, groups)
+        firsts = np.flatnonzero(np.r_[True, groups[1:] != groups[:-1]])
+        return [self._named(scores[[row]]) for row in firsts if names[row] != NULL]
+
 
 _second_opinions: OrderedDict[bytes, ShapeClassifier] = OrderedDict()
 # Reports build spotters in worker threads while the rigs do in the event loop.
 _second_opinions_lock = threading.Lock()
+
+
+def _remember(key: bytes, opinion: ShapeClassifier) -> ShapeClassifier:
+    """Caches a fitted opinion (the first fitted for a key stays, if two raced)."""
+    with _second_opinions_lock:
+        kept = _second_opinions.setdefault(key, opinion)
+        _second_opinions.move_to_end(key)
+        while len(_second_opinions) > SECOND_OPINIONS_KEPT:
+            _second_opinions.popitem(last=False)
+        return kept
 
 
 @dataclass
@@ -178,9 +215,9 @@ class VerifiedModel:
     # (n, POINTS, channels): candidates' shapes in the recordings' non-gesture stretches
     null_shapes: np.ndarray | None = None
 
-    def second_opinion(self) -> ShapeClassifier | None:
-        """The set's ShapeClassifier (None with a single gesture and no null shapes:
-        nothing to tell apart), fitted once per process for the same exemplars."""
+    def _opinion_input(self) -> tuple[bytes, np.ndarray] | None:
+        """(cache key, null shapes) of the set's second opinion; None with a single
+        gesture and no null shapes: nothing to tell apart."""
         null = self.null_shapes if self.null_shapes is not None else np.zeros((0, POINTS, 1))
         if len(self.gestures) + (len(null) > 0) < 2:
             return None
@@ -188,15 +225,33 @@ class VerifiedModel:
         for g in self.gestures:
             digest.update(g.name.encode() + b"\0" + np.ascontiguousarray(g.exemplars).tobytes())
         digest.update(b"\0null\0" + np.ascontiguousarray(null).tobytes())
-        key = digest.digest()
+        return digest.digest(), null
+
+    def second_opinion(self) -> ShapeClassifier | None:
+        """The set's ShapeClassifier (None: nothing to tell apart), fitted once per
+        process for the same exemplars."""
+        found = self._opinion_input()
+        if found is None:
+            return None
+        key, null = found
         with _second_opinions_lock:
             if key in _second_opinions:
                 _second_opinions.move_to_end(key)
-            else:
-                _second_opinions[key] = ShapeClassifier(self.gestures, null)
-                while len(_second_opinions) > SECOND_OPINIONS_KEPT:
-                    _second_opinions.popitem(last=False)
-            return _second_opinions[key]
+                return _second_opinions[key]
+        return _remember(key, ShapeClassifier(self.gestures, null))
+
+    def left_out_opinions(self) -> list[str | None] | None:
+        """For every exemplar, gesture by gesture: the second opinion's name for it when
+        fitted without it (ShapeClassifier.left_out_names); None when the set has no
+        second opinion. The opinion fitted on the way is kept as second_opinion's."""
+        found = self._opinion_input()
+        if found is None:
+            return None
+        key, null = found
+        opinion = ShapeClassifier(self.gestures, null, keep_training=True)
+        names = opinion.left_out_names()
+        _remember(key, opinion)
+        return names
 
     @property
     def templates(self) -> list[Template]:

@@ -72,8 +72,9 @@ def test_import_export_build_verified_and_download_the_confusion(browser, server
         assert accuracy.strip().endswith("%"), accuracy
         assert columns.nth(i).locator(".tr-conf-cell").count() == 4
         assert "found" in columns.nth(i).locator("[data-role='replay']").text_content()
-    # The verified method's leave-one-out is its DTW check's alone, and says so.
-    assert "(DTW check)" in columns.nth(1).locator(".tr-method-acc").text_content()
+    # The verified method's leave-one-out is its whole decision's, and says so.
+    assert "(DTW check + second opinion)" in \
+        columns.nth(1).locator(".tr-method-acc").text_content()
     assert "DTW" not in columns.nth(0).locator(".tr-method-acc").text_content()
     assert "verified method" in console.text_content("[data-role='set-state']")
     with server.client(admin=True) as c:

@@ -92,3 +92,24 @@ def test_ridge_solution_solves_the_regularised_normal_equations():
     centred = targets - targets.mean(axis=0)
     np.testing.assert_allclose((z.T @ z + 2.0 * np.eye(8)) @ ridge.coef_, z.T @ centred,
                                atol=1e-8)
+
+
+@pytest.mark.parametrize("rows, features", [(60, 200), (80, 10)])
+def test_leaving_groups_out_gives_what_refitting_without_them_gives(rows, features):
+    """Both sides of the dual/primal switch: each group's decision values equal those
+    of a ridge refitted without the group (same standardisation and alpha), and they
+    differ from the fit that saw it."""
+    rng = np.random.default_rng(8)
+    data = rng.normal(size=(rows, features))
+    y = rng.choice(["a", "b", "c"], rows)
+    data[y == "a", :3] += 1.5
+    groups = np.arange(rows) // 4
+    ridge = RidgeClassifierLOO().fit(data, y)
+    left_out = ridge.leave_groups_out(data, y, groups)
+    z = (data - ridge.mean_) / ridge.scale_
+    for group in (0, 7, groups[-1]):
+        out = groups == group
+        refit = RidgeClassifierLOO(alphas=np.array([ridge.alpha_]), standardise=False).fit(
+            z[~out], y[~out])
+        np.testing.assert_allclose(left_out[out], refit.decision_function(z[out]), atol=1e-9)
+    assert np.abs(left_out - ridge.decision_function(data)).max() > 0.05

@@ -18,6 +18,7 @@ from server.recognition.methods import (
     build_set,
     make_spotter,
     method_of,
+    verified_loo,
     with_method,
 )
 from server.recognition.replay import Labelled, replay
@@ -25,7 +26,7 @@ from server.recognition.spotter import Spotter
 from server.recognition.starters import load_starters
 from server.recognition.synthetic import gesture_duration, synth_gesture, synth_stream
 from server.recognition.template import Template
-from server.recognition.verified import VerifiedSpotter
+from server.recognition.verified import VerifiedModel, VerifiedSpotter
 
 RATE = 50.0
 NAMES = ("up", "down", "circle")
@@ -122,6 +123,29 @@ def test_marking_a_method_is_what_the_store_does_on_loading(built):
 
 
 # The report -----------------------------------------------------------------------------
+
+
+def test_a_verified_sets_leave_one_out_is_its_whole_decision(built, monkeypatch):
+    """An epoch counts as recognised only when its nearest other epoch's gesture is
+    within its limit and the second opinion, fitted without it, names that gesture too:
+    an epoch the left-out opinion names otherwise, or takes for non-gesture motion, is
+    rejected, whatever the DTW check says."""
+    templates, _ = built["verified"]
+    model = VerifiedModel.from_templates(templates)
+    names = [g.name for g in model.gestures for _ in g.exemplars]
+    assert model.left_out_opinions() is not None
+    monkeypatch.setattr(VerifiedModel, "left_out_opinions", lambda self: list(names))
+    agreeing = verified_loo(model)
+    wrong = list(names)
+    wrong[0] = "down" if names[0] != "down" else "up"
+    wrong[-1] = None
+    monkeypatch.setattr(VerifiedModel, "left_out_opinions", lambda self: list(wrong))
+    disagreeing = verified_loo(model)
+    first, last = NAMES.index(names[0]), NAMES.index(names[-1])
+    assert np.array(agreeing["confusion"]).sum() == 18  # these epochs all pass the DTW check
+    assert disagreeing["rejected"][first] == agreeing["rejected"][first] + 1
+    assert disagreeing["rejected"][last] == agreeing["rejected"][last] + 1
+    assert disagreeing["loo_accuracy"] == pytest.approx(agreeing["loo_accuracy"] - 2 / 18)
 
 
 def test_a_verified_report_shows_both_methods_the_original_first(built):

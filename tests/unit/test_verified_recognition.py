@@ -13,8 +13,17 @@ from server.recognition import dtw
 from server.recognition.clustering import choose_clusters, k_medoids, silhouette
 from server.recognition.datasets import read_ucr
 from server.recognition.replay import Labelled
+from server.recognition.ridge import RidgeClassifierLOO
 from server.recognition.synthetic import min_jerk, synth_gesture, synth_stream
-from server.recognition.verified import NULL_KEPT, VerifiedModel, VerifiedSpotter, build_verified
+from server.recognition.verified import (
+    CROPS,
+    NULL_KEPT,
+    POINTS,
+    ShapeClassifier,
+    VerifiedModel,
+    VerifiedSpotter,
+    build_verified,
+)
 
 RATE = 50.0
 UCR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ucr"
@@ -294,6 +303,32 @@ def test_the_second_opinion_turns_away_wrong_names_on_real_recordings(pebble):
     # It trades a few right names for many wrong ones (40 and 25 alone; 38 and 14).
     assert right >= 0.9 * right_alone
     assert wrong <= 0.6 * wrong_alone
+
+
+def test_left_out_the_second_opinion_names_each_epoch_as_refitted_without_it(pebble):
+    """The Training report's leave-one-out for a verified set includes the second
+    opinion: each epoch is named by the opinion as fitted without it and its crops. It
+    names fewer rightly than the fit that saw them, and for the epochs checked here
+    exactly what refitting without them names."""
+    built, _, _ = pebble
+    opinion = ShapeClassifier(built.gestures, np.zeros((0, POINTS, 1)), keep_training=True)
+    features, names, groups = opinion._training
+    truth = [g.name for g in built.gestures for _ in g.exemplars]
+    seen = [opinion.name(e[None]) for g in built.gestures for e in g.exemplars]
+    left_out = opinion.left_out_names()
+    assert len(left_out) == len(truth)
+    right_seen = np.mean([a == b for a, b in zip(seen, truth, strict=True)])
+    right_left_out = np.mean([a == b for a, b in zip(left_out, truth, strict=True)])
+    assert right_seen >= 0.95
+    assert 0.6 <= right_left_out < right_seen
+    z = (features - opinion.ridge.mean_) / opinion.ridge.scale_
+    for k in (0, 50, len(truth) - 1):
+        out = groups == k
+        assert out.sum() == 1 + CROPS and set(names[out]) == {truth[k]}
+        refit = RidgeClassifierLOO(alphas=np.array([opinion.ridge.alpha_]),
+                                   standardise=False).fit(z[~out], names[~out])
+        assert list(refit.classes_) == list(opinion.ridge.classes_)
+        assert opinion._named(refit.decision_function(z[np.flatnonzero(out)[:1]])) == left_out[k]
 
 
 def test_the_second_opinion_is_fitted_once_per_set(model):
