@@ -88,8 +88,14 @@ class RidgeClassifierLOO:
         Z = (np.asarray(F, dtype=np.float64) - self.mean_) / self.scale_
         groups = np.asarray(groups)
         n = len(Z)
-        # Z's columns are centred, so the intercept's hat 11'/n is orthogonal to ridge's.
-        hat = np.eye(n) - self.alpha_ * np.linalg.inv(Z @ Z.T + self.alpha_ * np.eye(n))
+        # H = I - alpha (ZZ' + alpha I)^-1, in place (n is a few thousand at most); Z's
+        # columns are centred, so the intercept's hat 11'/n is orthogonal to ridge's.
+        diagonal = np.diag_indices(n)
+        hat = Z @ Z.T
+        hat[diagonal] += self.alpha_
+        hat = np.linalg.inv(hat)
+        hat *= -self.alpha_
+        hat[diagonal] += 1.0
         hat += 1.0 / n
         labels = np.searchsorted(self.classes_, np.asarray(y))
         Y = -np.ones((n, len(self.classes_)))

@@ -1,8 +1,9 @@
 """The database locked during a running trial (another program holding SQLite's write
-lock, as a backup tool might) or the disk filling up (a real small filesystem filled to
-ENOSPC): requests that change the study get 503 and change nothing, the robot keeps
-being controlled, and once the lock goes or space is freed the telemetry that could not
-be written is written, with no gap."""
+lock, as a backup tool might), the disk filling up (a real small filesystem filled to
+ENOSPC), or the PostgreSQL server going down and coming back: requests that change the
+study get 503 and change nothing, the robot keeps being controlled, and once the lock
+goes, space is freed or the server is back, the telemetry that could not be written is
+written, with no gap."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import in_ci
+from tests.support.postgres import PostgresCluster, PostgresUnavailable
 from tests.support.server import ServerProcess
 
 
@@ -133,3 +135,49 @@ def test_a_full_disk_mid_trial_loses_nothing(tmp_path, small_disk):
     # The database is whole after a full disk: SQLite's own check, on the file.
     with sqlite3.connect(data_dir / "wristpilot.db") as db:
         assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+
+
+@pytest.fixture
+def own_postgres() -> Iterator[PostgresCluster]:
+    """A PostgreSQL server of the test's own, which it may halt."""
+    try:
+        cluster = PostgresCluster().start()
+    except PostgresUnavailable as exc:
+        if in_ci():
+            pytest.fail(f"PostgreSQL is required in CI: {exc}", pytrace=False)
+        pytest.skip(f"PostgreSQL tests skipped: {exc}")
+    try:
+        yield cluster
+    finally:
+        cluster.stop()
+
+
+def test_postgresql_going_down_mid_trial_loses_nothing(tmp_path, own_postgres):
+    """The database server crashes (or is restarted) during a trial: while it is down,
+    requests that change the study get 503 and the robot keeps being controlled; once
+    it is back, the server reconnects by itself and writes the telemetry it kept."""
+    url = own_postgres.create_database("study")
+    server = ServerProcess(tmp_path / "data", extra_args=["--database-url", url]).start()
+    try:
+        with server.client(admin=True) as api:
+            trial = start_a_trial(api, "Database down")
+            own_postgres.halt()
+            try:
+                refused = api.patch(f"/api/study/trials/{trial['id']}", json={"pins": 3})
+                assert refused.status_code == 503, refused.text
+                assert "nothing was changed" in refused.json()["detail"]
+                assert refused.headers["retry-after"] == "2"
+                assert server.rig()["driver"]["status"] == "connected"  # the loop runs on
+                time.sleep(2.5)  # flushes fail and keep their rows
+                assert api.get(f"/api/study/trials/{trial['id']}").status_code == 503
+            finally:
+                own_postgres.resume()
+            assert api.get(f"/api/study/trials/{trial['id']}").json()["pins"] == 0
+            assert api.patch(f"/api/study/trials/{trial['id']}", json={"pins": 3}
+                             ).status_code == 200
+            stop_and_check_telemetry(api, trial)
+        log = server.log()
+        assert "telemetry not written yet" in log
+        assert "Traceback" not in log
+    finally:
+        server.stop()

@@ -158,6 +158,15 @@ class PostgresCluster:
             conn.execute(sql.SQL("DROP DATABASE IF EXISTS {} WITH (FORCE)")
                          .format(sql.Identifier(name)))
 
+    def halt(self) -> None:
+        """Stops the server at once, as a crash or a power cut would, keeping its data."""
+        self._run("pg_ctl", "-D", str(self.data_dir), "-m", "immediate", "-w", "stop")
+
+    def resume(self, timeout: float = 60.0) -> None:
+        """Starts the halted server again on its port (crash recovery runs first)."""
+        self._pg_ctl_start(timeout)
+        self._wait_ready(timeout)
+
     def stop(self) -> None:
         if self._running:
             self._running = False
