@@ -50,6 +50,12 @@ naming the test examples cut from the same stream at their true spans. No spotte
 more gestures rightly than a classifier told exactly where each one is, so a recall
 target above it cannot be met by spotting better alone.
 
+Decision on the true spans: the verified set's decision tests (within its gesture's DTW
+limit, no other gesture's exemplar nearer, the second opinion naming it;
+VerifiedSpotter.tests_on) on the same test examples cut at their true spans, and the
+share passing all three: how much of what the decision itself turns away is left to the
+candidate stage and the window guessing to lose.
+
 Scoring, event level: a detection is true when its label is the gesture's and it is
 declared between the gesture's start and 0.5 s after its end; each gesture takes at
 most one detection; every other detection is false (wrong label, duplicate, or in
@@ -408,6 +414,8 @@ def evaluate(dataset: Dataset, method: str, seed: int = 0,
     result["found_tp"] = found["tp"]
     null_detections, null_costs = run(spotter(), null)
     gesture_samples = sum(t.end - t.start for t in truths)
+    if method == VERIFIED and second_opinion:
+        result["decision"] = decision_on_true_spans(first, stream, truths)
     result.update({
         "null_fp": len(null_detections), "null_minutes": len(null) / RATE_HZ / 60,
         "gap_fp_minutes": (len(stream) - gesture_samples) / RATE_HZ / 60,
@@ -449,6 +457,16 @@ def naming_ceiling(dataset: Dataset, seed: int = 0) -> float:
     return float(np.mean([n == t.label for n, t in zip(named, truths, strict=True)]))
 
 
+def decision_on_true_spans(spotter: VerifiedSpotter, stream: np.ndarray,
+                           truths: list[Truth]) -> dict[str, float]:
+    """The share of test examples, cut from the stream at their true spans, that pass
+    each of the verified decision's tests, and all of them (VerifiedSpotter.tests_on)."""
+    passed = [spotter.tests_on(stream[t.start: t.end], t.label) for t in truths]
+    shares = {test: float(np.mean([p[test] for p in passed])) for test in passed[0]}
+    shares["all three"] = float(np.mean([all(p.values()) for p in passed]))
+    return shares
+
+
 def main() -> None:
     if not UCR.exists():
         raise SystemExit(f"no shared data at {UCR}")
@@ -458,7 +476,7 @@ def main() -> None:
           f"{'lat p50':>8}{'lat p90':>8}{'us p50':>8}{'us p99':>8}{'build s':>8}"
           f"{'any prec':>9}{'any rec':>8}")
     runs = [(method, method, True) for method in METHODS] + [("DTW only", VERIFIED, False)]
-    ceilings, per_gesture = {}, {}
+    ceilings, per_gesture, decisions = {}, {}, {}
     for dataset in datasets():
         ceilings[dataset.name] = naming_ceiling(dataset)
         for label, method, second_opinion in runs:
@@ -475,6 +493,7 @@ def main() -> None:
                   f"{found_precision:>9.3f}{r['found_tp'] / r['gestures']:>8.3f}")
             if method == VERIFIED and second_opinion:
                 per_gesture[dataset.name] = r["per_gesture"]
+                decisions[dataset.name] = r["decision"]
     print(f"targets: precision and recall >= 0.95, at most 1 false detection per 10 min of "
           f"non-gesture motion ({NULL_MINUTES_PER_KIND * len(KINDS):.0f} min per set); "
           "latency in s after the gesture's last sample; 'any': a detection of any "
@@ -483,6 +502,11 @@ def main() -> None:
     print("naming ceiling (the best offline method on the test examples cut from the "
           "stream at their true spans): " + ", ".join(f"{name} {value:.3f}" for name, value
                                                      in ceilings.items()))
+    print("verified decision on the test examples cut at their true spans (no candidate "
+          "stage, no window to guess; share passing each test):")
+    for name, shares in decisions.items():
+        print(f"  {name:<18}" + "  ".join(f"{test} {share:.3f}" for test, share
+                                        in shares.items()))
     print("verified, named rightly per gesture (gesture right/performed):")
     for name, counts in per_gesture.items():
         print(f"  {name:<18}" + "  ".join(f"{label} {right}/{total}"

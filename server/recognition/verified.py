@@ -493,6 +493,11 @@ def _explained(t: float, gesture: str, accepted: list[Labelled],
 # Recognising -----------------------------------------------------------------------------
 
 
+def _ratio(distance: float, limit: float) -> float:
+    """A DTW distance over the gesture's limit: within it at 1 or less."""
+    return distance / limit if limit > 0 else math.inf
+
+
 @dataclass(frozen=True)
 class Confirmation:
     gesture: str
@@ -649,20 +654,39 @@ class VerifiedSpotter:
             self.unverified.append((model.name, float(nearest[best])))
             self.unverified_shapes.append(queries)
             return None
-        ratio = float(nearest[best]) / model.limit if model.limit > 0 else math.inf
+        ratio = _ratio(float(nearest[best]), model.limit)
         if ratio > 1.0:
             return None  # most candidates end here, after the cheaper comparison
         # Close enough to its own gesture; confirmed if no other gesture's epoch is nearer
         # and the second opinion names it too (not another, nor non-gesture motion).
-        others = self._exemplar_gesture != g
-        if others.any() and dtw.distances(queries[best], self._all_exemplars[others],
-                                          RADIUS).min() < nearest[best]:
+        if self._nearer_elsewhere(g, queries[best], float(nearest[best])):
             return None
         if self._ongoing(history, spans[best], queries[best], model):
             return None
         if self._second is not None and self._second.name(queries) != model.name:
             return None
         return Confirmation(model.name, ratio, score, t_peak)
+
+    def _nearer_elsewhere(self, g: int, query: np.ndarray, distance: float) -> bool:
+        """Whether another gesture's exemplar is nearer the query than distance."""
+        others = self._exemplar_gesture != g
+        return bool(others.any()) and float(dtw.distances(
+            query, self._all_exemplars[others], RADIUS).min()) < distance
+
+    def tests_on(self, segment: np.ndarray, gesture: str) -> dict[str, bool]:
+        """The decision's tests on one whole segment taken as a performance of gesture,
+        with no candidate stage and no window to guess (the going-on check, which needs
+        the stream before it, is left out): within the gesture's limit, no other
+        gesture's exemplar nearer, the second opinion naming it. Measures which test
+        turns true performances away (bench/bench_spotting.py)."""
+        g = self.names.index(gesture)
+        model = self.model.gestures[g]
+        query = dtw.shape(np.asarray(segment, dtype=float), POINTS)
+        nearest = float(dtw.distances(query, model.exemplars, RADIUS).min())
+        return {"within its limit": _ratio(nearest, model.limit) <= 1.0,
+                "nearest is its own": not self._nearer_elsewhere(g, query, nearest),
+                "second opinion": self._second is None
+                or self._second.name(query[None]) == gesture}
 
     @staticmethod
     def _ongoing(history: list, span: tuple[int, int], shape: np.ndarray,

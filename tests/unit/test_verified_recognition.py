@@ -331,6 +331,21 @@ def test_left_out_the_second_opinion_names_each_epoch_as_refitted_without_it(peb
         assert opinion._named(refit.decision_function(z[np.flatnonzero(out)[:1]])) == left_out[k]
 
 
+def test_the_decisions_tests_on_a_whole_performance(model):
+    """What the bench measures on true spans: a fresh performance passes each of the
+    decision's tests as its own gesture, and taken for another it is turned away by
+    the nearest-exemplar test and by the second opinion."""
+    built, _ = model
+    spotter = VerifiedSpotter(built, RATE)
+    up = performances("up", 1, np.random.default_rng(40))[0]
+    assert spotter.tests_on(up, "up") == {"within its limit": True,
+                                          "nearest is its own": True,
+                                          "second opinion": True}
+    taken_for_circle = spotter.tests_on(up, "circle")
+    assert not taken_for_circle["nearest is its own"]
+    assert not taken_for_circle["second opinion"]
+
+
 def test_the_second_opinion_is_fitted_once_per_set(model):
     """The rig makes a spotter from the stored templates at every watch connection: the
     classifier is fitted the first time only; a single gesture without non-gesture
