@@ -22,18 +22,23 @@ def in_ci() -> bool:
     return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
 
 
+def started_postgres() -> PostgresCluster:
+    """A PostgreSQL server of its own; a test without one fails in CI, else is skipped."""
+    problem = None
+    try:
+        return PostgresCluster().start()
+    except PostgresUnavailable as exc:
+        problem = str(exc)
+    # Outside the except block: no chained traceback in the report.
+    if in_ci():
+        pytest.fail(f"PostgreSQL is required in CI: {problem}", pytrace=False)
+    pytest.skip(f"PostgreSQL tests skipped: {problem}")
+
+
 @pytest.fixture(scope="session")
 def postgres_cluster() -> Iterator[PostgresCluster]:
     """The session's PostgreSQL server."""
-    problem = None
-    try:
-        cluster = PostgresCluster().start()
-    except PostgresUnavailable as exc:
-        problem = str(exc)
-    if problem is not None:  # outside the except block: no chained traceback in the report
-        if in_ci():
-            pytest.fail(f"PostgreSQL is required in CI: {problem}", pytrace=False)
-        pytest.skip(f"PostgreSQL tests skipped: {problem}")
+    cluster = started_postgres()
     try:
         yield cluster
     finally:

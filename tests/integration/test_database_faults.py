@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import in_ci
-from tests.support.postgres import PostgresCluster, PostgresUnavailable
+from tests.conftest import in_ci, started_postgres
+from tests.support.postgres import PostgresCluster
 from tests.support.server import ServerProcess
 
 
@@ -140,12 +140,7 @@ def test_a_full_disk_mid_trial_loses_nothing(tmp_path, small_disk):
 @pytest.fixture
 def own_postgres() -> Iterator[PostgresCluster]:
     """A PostgreSQL server of the test's own, which it may halt."""
-    try:
-        cluster = PostgresCluster().start()
-    except PostgresUnavailable as exc:
-        if in_ci():
-            pytest.fail(f"PostgreSQL is required in CI: {exc}", pytrace=False)
-        pytest.skip(f"PostgreSQL tests skipped: {exc}")
+    cluster = started_postgres()
     try:
         yield cluster
     finally:
