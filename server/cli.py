@@ -54,7 +54,8 @@ def _study_parser(sub: argparse._SubParsersAction) -> None:
     study = sub.add_parser("study", help="study data: import, export and report")
     study_sub = study.add_subparsers(dest="study_command", required=True)
     commands = {
-        "import": "import trials from a long CSV (all or nothing; a new study is created)",
+        "import": "import trials from a long CSV into a study, all or nothing (a study "
+                  "of that name is created if there is none)",
         "export": "write the study's trials as CSV (long: a row per trial; wide: the "
                   "paper's table per course)",
         "report": "print the study's results per course; --json writes them as JSON",
@@ -324,7 +325,7 @@ def _print_report(report: dict) -> None:
         result = report["courses"][course]
         print(f"\n{course}: {result['n_pairs']} paired participants")
         print(f"{'participant':>12}" + "".join(
-            f"{iface[:10] + ' ' + col:>18}" for iface in interfaces
+            f"{iface[:10] + ' ' + col:>20}" for iface in interfaces
             for col in ("travel s", "pins", "total s")))
         rows = [(row["participant"], row["interfaces"]) for row in result["table"]["rows"]]
         rows.append(("Mean", result["table"]["mean"]))
@@ -332,7 +333,7 @@ def _print_report(report: dict) -> None:
             line = f"{name:>12}"
             for iface in interfaces:
                 cell = cells.get(iface) or {}
-                line += "".join(f"{_fmt(cell.get(key), '.2f'):>18}" for key in columns)
+                line += "".join(f"{_fmt(cell.get(key), '.2f'):>20}" for key in columns)
             print(line)
         ci = result.get("ci95") or [None, None]
         t, w = result.get("paired_t") or {}, result.get("wilcoxon") or {}
@@ -382,7 +383,9 @@ def _study_command(args: argparse.Namespace, sessions) -> int:  # noqa: ANN001
     try:
         if args.study_command == "import":
             try:
-                text = args.file.read_text(encoding="utf-8-sig")
+                # bytes, not read_text: its newline translation would rewrite the line
+                # ends inside quoted notes (an import must keep them as they were)
+                text = args.file.read_bytes().decode("utf-8-sig")
             except (OSError, UnicodeDecodeError) as exc:
                 raise StudyError(f"{args.file}: {exc}") from None
             result = store.import_long(text, args.study)
@@ -394,6 +397,9 @@ def _study_command(args: argparse.Namespace, sessions) -> int:  # noqa: ANN001
         if found is None:
             raise StudyError(f"--study: no study called {args.study!r}")
         if args.study_command == "export":
+            if args.include_identities and args.format != "long":
+                raise StudyError("--include-identities: only the long format has names and "
+                                 "contacts")
             if args.format == "long":
                 text = store.export_long(found["id"], args.include_identities)
             else:

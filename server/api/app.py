@@ -34,7 +34,7 @@ from server.control.rig import Rig
 from server.recognition.datasets import DatasetError
 from server.robots.factory import make_driver
 from server.study.csv_format import CsvImportError
-from server.study.db import default_url, make_engine, session_factory
+from server.study.db import TextError, default_url, make_engine, session_factory
 from server.study.questionnaires import QuestionnaireError
 from server.study.recordings import RecordingError, RecordingNotFound
 from server.study.study_store import StudyConflict, StudyError, StudyNotFound
@@ -136,6 +136,10 @@ def create_app(config: ServerConfig) -> FastAPI:
         status = 404 if isinstance(exc, StudyNotFound) else 409 if isinstance(
             exc, StudyConflict) else 422
         return JSONResponse(status_code=status, content={"detail": str(exc)})
+
+    @app.exception_handler(TextError)
+    async def text_error(_request: Request, exc: TextError) -> JSONResponse:
+        return JSONResponse(status_code=422, content={"detail": str(exc)})
 
     @app.exception_handler(OperationalError)
     async def database_unavailable(_request: Request, exc: OperationalError) -> JSONResponse:

@@ -29,6 +29,7 @@ from server.study.questionnaires import (
     TLX_SUBSCALES,
     pair_key,
 )
+from server.study.study_store import StudyError
 
 router = APIRouter(prefix="/api/study", dependencies=[Depends(require_admin)])
 
@@ -139,6 +140,8 @@ async def export_study(study_id: int, state: State,
                        format: Literal["long", "wide"] = "long",
                        identities: bool = False) -> PlainTextResponse:
     study = await asyncio.to_thread(state.study.get_study, study_id)
+    if identities and format != "long":
+        raise StudyError("identities: only the long format has names and contacts")
     if format == "long":
         text = await asyncio.to_thread(state.study.export_long, study_id, identities)
     else:

@@ -41,6 +41,7 @@ __all__ = [
     "LONG_COLUMNS",
     "REQUIRED_COLUMNS",
     "IDENTITY_COLUMNS",
+    "STUDY_COLUMNS",
     "STATES",
     "CsvImportError",
     "ImportedTrial",
@@ -73,6 +74,16 @@ LONG_COLUMNS: tuple[str, ...] = (
 )
 REQUIRED_COLUMNS: tuple[str, ...] = ("participant", "interface", "course", "travel_time_s")
 IDENTITY_COLUMNS: tuple[str, ...] = ("name", "contact")
+# The study's own definition, the same on every row of an export: a new study imported
+# from the file gets the interfaces and courses in the order the report compares them
+# (first minus second), the penalty the totals were scored with, and the scheme that plans
+# its next participants. Interfaces and courses are separated by spaces.
+STUDY_COLUMNS: tuple[str, ...] = ("study_interfaces", "study_courses",
+                                  "study_penalty_per_pin_s", "study_counterbalancing")
+# Free text: kept exactly as written (leading spaces, line ends), never stripped.
+TEXT_COLUMNS = frozenset({"abort_reason", "reorder_reason", "notes", "name", "contact"})
+MAX_PINS = 1000
+MAX_NUMBER = 1_000_000  # trial numbers and attempts
 STATES: tuple[str, ...] = ("planned", "running", "completed", "aborted", "interrupted")
 
 _TRUE = {"1", "true", "yes", "y"}
@@ -160,13 +171,15 @@ def _parse_time(text: str, row: int, column: str, decimal_comma: bool) -> float:
 
 
 def _parse_count(text: str, row: int, column: str, decimal_comma: bool,
-                 minimum: int) -> int:
+                 minimum: int, maximum: int) -> int:
     # Tools such as pandas write integer columns with gaps as "3.0": accept those.
     value = _parse_decimal(text, row, column, decimal_comma)
     if not value.is_integer():
         raise CsvImportError(row, column, f"{text!r} is not a whole number")
     if value < minimum:
         raise CsvImportError(row, column, f"{text!r} is less than {minimum}")
+    if value > maximum:
+        raise CsvImportError(row, column, f"{text!r} is more than {maximum}")
     return int(value)
 
 
@@ -235,7 +248,8 @@ def _header_columns(header: list[str], extra_columns: Collection[str]) -> dict[s
 
 
 def parse_long_csv(
-    text: str, penalty_per_pin_s: float, *, extra_columns: Collection[str] = IDENTITY_COLUMNS
+    text: str, penalty_per_pin_s: float, *,
+    extra_columns: Collection[str] = (*STUDY_COLUMNS, *IDENTITY_COLUMNS),
 ) -> list[ImportedTrial]:
     """All trials of a long-format CSV, or :class:`CsvImportError` for the first bad row.
 
@@ -248,7 +262,10 @@ def parse_long_csv(
     ``total_time_s`` travel + penalty_s. A given total is kept as it is (it may include
     other penalties); it must be >= 0 like every time.
 
-    Checks: times finite and >= 0; pins whole and >= 0; a completed or counted trial has
+    Cells are read without their surrounding spaces, except the free text of
+    :data:`TEXT_COLUMNS`, which is kept exactly.
+
+    Checks: times finite and >= 0; pins whole, 0 to 1000; a completed or counted trial has
     a travel time; a counted trial is completed; (study, participant, trial) unique;
     at most one counted trial per (study, participant, interface, course); ended_at not
     before started_at.
@@ -278,6 +295,7 @@ def parse_long_csv(
     counted_rows: dict[tuple[str | None, str, str, str], int] = {}
 
     for row, record in records[1:]:
+        raw = record
         cells = [c.strip() for c in record]
         if not any(cells):
             continue
@@ -289,10 +307,12 @@ def parse_long_csv(
             if cell and not header[position].strip():
                 raise CsvImportError(row, "", f"a value {cell!r} under a nameless column")
 
-        def get(name: str, _cells: list[str] = cells) -> str:
+        def get(name: str, _cells: list[str] = cells, _raw: list[str] = raw) -> str:
             position = columns.get(name)
             if position is None or position >= len(_cells):
                 return ""
+            if name in TEXT_COLUMNS:
+                return _raw[position]
             return _cells[position]
 
         participant = get("participant")
@@ -318,7 +338,8 @@ def parse_long_csv(
         # Computed defaults fill in completed trials only: the empty times of a planned
         # or aborted trial mean "no value" and must come back empty from a round trip.
         complete = state == "completed"
-        pins = _parse_count(get("pins"), row, "pins", decimal_comma, 0) if get("pins") else 0
+        pins = (_parse_count(get("pins"), row, "pins", decimal_comma, 0, MAX_PINS)
+                if get("pins") else 0)
         if get("penalty_s"):
             penalty: float | None = _parse_time(get("penalty_s"), row, "penalty_s",
                                                 decimal_comma)
@@ -345,7 +366,7 @@ def parse_long_csv(
         person = (study, participant)
         used = trial_numbers.setdefault(person, set())
         if get("trial"):
-            trial = _parse_count(get("trial"), row, "trial", decimal_comma, 1)
+            trial = _parse_count(get("trial"), row, "trial", decimal_comma, 1, MAX_NUMBER)
         else:
             trial = max(used, default=0) + 1
         if trial in used:
@@ -356,7 +377,8 @@ def parse_long_csv(
 
         condition = (study, participant, interface, course)
         if get("attempt"):
-            attempt = _parse_count(get("attempt"), row, "attempt", decimal_comma, 1)
+            attempt = _parse_count(get("attempt"), row, "attempt", decimal_comma, 1,
+                                   MAX_NUMBER)
         else:
             attempt = attempts.get(condition, 0) + 1
         attempts[condition] = max(attempts.get(condition, 0), attempt)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from alembic import command
 from alembic.config import Config
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Engine, create_engine, event, inspect
 from sqlalchemy.orm import Session, sessionmaker
 
 MIGRATIONS = Path(__file__).resolve().parents[2] / "migrations"
@@ -79,5 +79,24 @@ def upgrade(url: str) -> None:
     command.upgrade(alembic_config(url), "head")
 
 
+class TextError(ValueError):
+    """Text the database cannot keep as given; the message names the field (HTTP 422)."""
+
+
+def _refuse_nul_characters(session: Session, _context: object, _instances: object) -> None:
+    """PostgreSQL refuses text holding a NUL character (a failed request, after the
+    change was half made), where SQLite keeps it: both refuse it here, before anything
+    is written, naming the field."""
+    for row in (*session.new, *session.dirty):
+        state = inspect(row)
+        for attribute in state.mapper.column_attrs:
+            value = state.dict.get(attribute.key)
+            if isinstance(value, str) and "\x00" in value:
+                raise TextError(f"{attribute.key}: text may not contain the NUL character "
+                                "(\\x00)")
+
+
 def session_factory(engine: Engine) -> sessionmaker[Session]:
-    return sessionmaker(engine, expire_on_commit=False)
+    sessions = sessionmaker(engine, expire_on_commit=False)
+    event.listen(sessions, "before_flush", _refuse_nul_characters)
+    return sessions

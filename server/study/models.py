@@ -12,11 +12,13 @@ from sqlalchemy import (
     DateTime,
     Float,
     ForeignKey,
+    Index,
     Integer,
     LargeBinary,
     String,
     Text,
     UniqueConstraint,
+    text,
 )
 from sqlalchemy.engine import Dialect
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
@@ -213,7 +215,14 @@ class Trial(Base):
     counted marks the attempt the analysis uses (the latest completed one)."""
 
     __tablename__ = "trials"
-    __table_args__ = (UniqueConstraint("participant_id", "number"),)
+    __table_args__ = (
+        UniqueConstraint("participant_id", "number"),
+        # One running trial per rig, kept by the database itself: two Starts at the same
+        # moment both pass the store's check, and the second must fail, not run too.
+        Index("uq_trials_running_rig", "rig", unique=True,
+              sqlite_where=text("state = 'running'"),
+              postgresql_where=text("state = 'running'")),
+    )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     participant_id: Mapped[int] = mapped_column(

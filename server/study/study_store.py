@@ -8,19 +8,25 @@ a new attempt is added. Synchronous; the API calls it in a worker thread.
 
 from __future__ import annotations
 
+import random
 import re
-from collections.abc import Iterable, Sequence
+import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
+from typing import TypeVar
 
 import numpy as np
 from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.study import telemetry
 from server.study.counterbalance import plan_trials
 from server.study.csv_format import (
     IDENTITY_COLUMNS,
+    STUDY_COLUMNS,
+    CsvImportError,
     ImportedTrial,
     parse_long_csv,
     write_long_csv,
@@ -43,6 +49,8 @@ ENDED_STATES = ("completed", "aborted", "interrupted")
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.\-]{0,99}$")
 CONDITION_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_\-]{0,31}$")
 CODE_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]{0,31}$")
+WRITE_ATTEMPTS = 8
+T = TypeVar("T")
 
 
 class StudyError(ValueError):
@@ -101,15 +109,34 @@ def check_conditions(kind: str, names: Sequence[str]) -> list[str]:
 class StudyStore:
     sessions: sessionmaker[Session]
 
+    def _write(self, work: Callable[[Session], T]) -> T:
+        """Run work in a transaction of its own, again from the start if it collides
+        with another one committed meanwhile (two participants added at once both take
+        the next number; the database refuses the second, whose retry then sees the
+        first). Past WRITE_ATTEMPTS, a StudyConflict: nothing of it was saved."""
+        attempt = 1
+        while True:
+            try:
+                with self.sessions.begin() as session:
+                    return work(session)
+            except IntegrityError as exc:
+                if attempt >= WRITE_ATTEMPTS:
+                    raise StudyConflict("the change collided with others made at the same "
+                                        "time and was not saved; try again") from exc
+                # apart, at random: writers that collided would collide again in step
+                time.sleep(random.uniform(0.0, 0.01 * attempt))
+                attempt += 1
+
     # Studies --------------------------------------------------------------------------
 
     def create_study(self, name: str, interfaces: Sequence[str], courses: Sequence[str],
                      penalty_per_pin_s: float = 5.0, counterbalancing: str = "blocked",
                      notes: str = "") -> dict:
-        with self.sessions.begin() as session:
+        def work(session: Session) -> dict:
             study = self._insert_study(session, name, interfaces, courses, penalty_per_pin_s,
                                        counterbalancing, notes)
             return self._describe_study(session, study)
+        return self._write(work)
 
     @staticmethod
     def _insert_study(session: Session, name: str, interfaces: Sequence[str],
@@ -188,7 +215,7 @@ class StudyStore:
                         name: str = "", contact: str = "", notes: str = "") -> dict:
         """A participant with the next free number (code P01, P02, ... unless given) and
         the run sheet planned from the counterbalancing scheme."""
-        with self.sessions.begin() as session:
+        def work(session: Session) -> dict:
             study = self._study(session, study_id)
             participant = self._new_participant(session, study, code)
             participant.age_band = age_band or None
@@ -209,6 +236,7 @@ class StudyStore:
                                   attempt=1, state="planned"))
             session.flush()
             return self._describe_participant(session, participant)
+        return self._write(work)
 
     @staticmethod
     def _new_participant(session: Session, study: Study, code: str | None) -> Participant:
@@ -387,7 +415,7 @@ class StudyStore:
                     "server_time": _iso(_now())}
 
     def start_trial(self, trial_id: int, rig: str) -> dict:
-        with self.sessions.begin() as session:
+        def work(session: Session) -> dict:
             trial = self._trial(session, trial_id)
             participant = session.get(Participant, trial.participant_id)
             if trial.state != "planned":
@@ -415,6 +443,7 @@ class StudyStore:
             session.flush()
             return {**self._describe_trial(trial, participant.code),
                     "server_time": _iso(_now())}
+        return self._write(work)
 
     def stop_trial(self, trial_id: int, pins: int | None = None,
                    travel_time_s: float | None = None, notes: str | None = None) -> dict:
@@ -459,7 +488,7 @@ class StudyStore:
     def redo_trial(self, trial_id: int) -> dict:
         """A new planned attempt of the same interface and course, right after this one
         on the run sheet; the earlier attempt is kept as it is."""
-        with self.sessions.begin() as session:
+        def work(session: Session) -> dict:
             trial = self._trial(session, trial_id)
             if trial.state not in ENDED_STATES:
                 raise StudyConflict(f"trial {trial.number}: it is {trial.state}; only an "
@@ -478,6 +507,7 @@ class StudyStore:
             session.flush()
             participant = session.get(Participant, trial.participant_id)
             return self._describe_trial(redo, participant.code)
+        return self._write(work)
 
     def update_trial(self, trial_id: int, *, pins: int | None = None,
                      notes: str | None = None, travel_time_s: float | None = None) -> dict:
@@ -489,11 +519,15 @@ class StudyStore:
             if travel_time_s is not None and trial.state != "completed":
                 raise StudyConflict(f"trial {trial.number}: only a completed trial's travel "
                                     "time can be corrected")
+            rescore = trial.state == "completed" and (
+                (pins is not None and pins != trial.pins) or travel_time_s is not None)
             if pins is not None:
                 trial.pins = pins
             if notes is not None:
                 trial.notes = notes
-            if trial.state == "completed":
+            # Notes alone leave the score as it is: an imported total may hold penalties
+            # of its own, and the study's penalty may not be the one it was scored with.
+            if rescore:
                 self._score(trial, self._study_of(session, trial),
                             travel_time_s if travel_time_s is not None else trial.travel_time_s)
             participant = session.get(Participant, trial.participant_id)
@@ -703,6 +737,9 @@ class StudyStore:
                 select(Trial, Participant).join(Participant)
                 .where(Participant.study_id == study.id)
                 .order_by(Participant.number, Trial.order_index, Trial.number)).all()
+            definition = dict(zip(STUDY_COLUMNS, (
+                " ".join(study.interfaces), " ".join(study.courses), study.penalty_per_pin_s,
+                study.counterbalancing), strict=True))
             out = []
             for trial, participant in rows:
                 record = {"study": study.name, "participant": participant.code,
@@ -713,13 +750,15 @@ class StudyStore:
                           "travel_time_s": trial.travel_time_s, "pins": trial.pins,
                           "penalty_s": trial.penalty_s, "total_time_s": trial.total_time_s,
                           "counted": trial.counted, "abort_reason": trial.abort_reason,
-                          "reorder_reason": trial.reorder_reason, "notes": trial.notes}
+                          "reorder_reason": trial.reorder_reason, "notes": trial.notes,
+                          **definition}
                 if include_identities:
                     identity = session.get(ParticipantIdentity, participant.id)
                     record["name"] = identity.name if identity else ""
                     record["contact"] = identity.contact if identity else ""
                 out.append(record)
-        return write_long_csv(out, IDENTITY_COLUMNS if include_identities else ())
+        return write_long_csv(out, (*STUDY_COLUMNS,
+                                    *(IDENTITY_COLUMNS if include_identities else ())))
 
     def export_wide(self, study_id: int) -> str:
         report = self.report(study_id)
@@ -727,10 +766,12 @@ class StudyStore:
 
     def import_long(self, text: str, study_name: str) -> dict:
         """Import trials from a long CSV into a study, all or nothing. A new study takes
-        the interfaces and courses found in the file, in order of first appearance; an
-        existing one refuses unknown ones. Unknown participants are created; a trial that
-        is already there (same participant and trial number) is not added again."""
-        with self.sessions.begin() as session:
+        its definition from the file's study columns (an export's), else the interfaces
+        and courses in order of first appearance; an existing one refuses unknown ones.
+        Unknown participants are created; a trial that is already there (same participant
+        and trial number) is not added again. A trial exported while it ran comes in
+        interrupted: it did not end where it ran, and cannot end here."""
+        def work(session: Session) -> dict:
             study = session.scalar(select(Study).where(Study.name == study_name))
             penalty = study.penalty_per_pin_s if study is not None else 5.0
             imported = parse_long_csv(text, penalty)
@@ -741,23 +782,34 @@ class StudyStore:
                 raise StudyError(f"column study: the file holds trials of several studies "
                                  f"({', '.join(named)}); import them one at a time")
             if study is None:
-                interfaces = list(dict.fromkeys(row.interface for row in imported))
-                courses = list(dict.fromkeys(row.course for row in imported))
-                study = self._insert_study(session, study_name, interfaces, courses)
-            else:
-                for row in imported:
-                    for kind, value, known in (("interface", row.interface, study.interfaces),
-                                               ("course", row.course, study.courses)):
-                        if value not in known:
-                            raise StudyError(f"row {row.row}, column {kind}: {value!r} is "
-                                             f"not one of the study's {kind}s {list(known)}")
+                definition = _study_definition(imported)
+                interfaces = (definition["study_interfaces"].split()
+                              if "study_interfaces" in definition
+                              else list(dict.fromkeys(row.interface for row in imported)))
+                courses = (definition["study_courses"].split() if "study_courses" in definition
+                           else list(dict.fromkeys(row.course for row in imported)))
+                if "study_penalty_per_pin_s" in definition:
+                    penalty = float(definition["study_penalty_per_pin_s"])
+                    imported = parse_long_csv(text, check_penalty(penalty))
+                study = self._insert_study(
+                    session, study_name, interfaces, courses, penalty,
+                    definition.get("study_counterbalancing", "blocked"))
+            for row in imported:
+                for kind, value, known in (("interface", row.interface, study.interfaces),
+                                           ("course", row.course, study.courses)):
+                    if value not in known:
+                        raise CsvImportError(row.row, kind, f"{value!r} is not one of the "
+                                             f"study's {kind}s {list(known)}")
             participants = {p.code: p for p in session.scalars(
                 select(Participant).where(Participant.study_id == study.id))}
             added = skipped = created = 0
             for row in imported:
                 participant = participants.get(row.participant)
                 if participant is None:
-                    participant = self._new_participant(session, study, row.participant)
+                    try:
+                        participant = self._new_participant(session, study, row.participant)
+                    except StudyError as exc:
+                        raise CsvImportError(row.row, "participant", str(exc)) from None
                     participants[row.participant] = participant
                     created += 1
                     identity = {key: row.extra.get(key) or "" for key in IDENTITY_COLUMNS}
@@ -768,17 +820,23 @@ class StudyStore:
                 if target is None:
                     skipped += 1
                     continue
-                for name in ("state", "attempt", "started_at", "ended_at", "travel_time_s",
+                for name in ("attempt", "started_at", "ended_at", "travel_time_s",
                              "pins", "penalty_s", "total_time_s", "counted"):
                     setattr(target, name, getattr(row, name))
                 for name in ("abort_reason", "reorder_reason", "notes"):
                     setattr(target, name, getattr(row, name) or "")
+                target.state = row.state
+                if row.state == "running":
+                    target.state = "interrupted"
+                    target.abort_reason = (row.abort_reason
+                                           or "running when exported; imported as interrupted")
                 target.source = "import"
                 added += 1
             session.flush()
             self._check_counted(session, study, participants.values())
             return {"study": self._describe_study(session, study), "added": added,
                     "skipped": skipped, "participants_created": created}
+        return self._write(work)
 
     @staticmethod
     def _import_target(session: Session, participant: Participant, row: ImportedTrial
@@ -824,3 +882,28 @@ class StudyStore:
                     raise StudyError(f"counted: {participant.code} has more than one counted "
                                      f"trial for {trial.interface}/{trial.course}")
                 seen.add(cell)
+
+
+def _study_definition(imported: Sequence[ImportedTrial]) -> dict[str, str]:
+    """The study columns of a file (an export's), which every row that has them must
+    agree on: a file holds one study."""
+    found: dict[str, tuple[int, str]] = {}
+    for row in imported:
+        for column in STUDY_COLUMNS:
+            value = row.extra.get(column, "")
+            if not value:
+                continue
+            first = found.setdefault(column, (row.row, value))
+            if first[1] != value:
+                raise CsvImportError(row.row, column, f"{value!r} differs from row "
+                                     f"{first[0]}'s {first[1]!r}: a file holds one study")
+    definition = {column: value for column, (_, value) in found.items()}
+    if "study_penalty_per_pin_s" in definition:
+        row, value = found["study_penalty_per_pin_s"]
+        try:
+            float(value.replace(",", "."))
+        except ValueError:
+            raise CsvImportError(row, "study_penalty_per_pin_s",
+                                 f"{value!r} is not a number") from None
+        definition["study_penalty_per_pin_s"] = value.replace(",", ".")
+    return definition

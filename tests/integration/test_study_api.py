@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import threading
 import time
 
 import pytest
@@ -265,6 +266,43 @@ def test_study_input_errors_name_the_problem(api):
     assert api.post("/api/study/trials/1/start", json={"rig": "nope"}).status_code == 404
     unauthorised = api.get("/api/study/studies", headers={"Authorization": "Bearer wrong"})
     assert unauthorised.status_code == 401
+    nul = api.post(f"/api/study/studies/{make_study(api, 'Nul')['id']}/participants",
+                   json={"consent": True, "notes": "a\u0000b"})
+    assert nul.status_code == 422 and "notes" in nul.json()["detail"]
+    wide = api.get("/api/study/studies/1/export", params={"format": "wide",
+                                                           "identities": "true"})
+    assert wide.status_code == 422 and "identities" in wide.json()["detail"]
+
+
+def test_two_starts_on_one_rig_at_once_run_one_trial_and_record_one(api, server):
+    study = make_study(api, "Race")
+    trials = [run_sheet(api, add_participant(api, study["id"])["id"])["trials"][0]
+              for _ in range(2)]
+    barrier = threading.Barrier(2)
+    codes: dict[int, int] = {}
+
+    def start(trial_id: int) -> None:
+        with server.client(admin=True) as client:
+            barrier.wait()
+            codes[trial_id] = client.post(f"/api/study/trials/{trial_id}/start",
+                                          json={"rig": "sim"}).status_code
+
+    threads = [threading.Thread(target=start, args=(t["id"],)) for t in trials]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert sorted(codes.values()) == [200, 409]
+    running = next(t for t, code in codes.items() if code == 200)
+    refused = next(t for t, code in codes.items() if code == 409)
+    assert api.get(f"/api/study/trials/{refused}").json()["state"] == "planned"
+    time.sleep(1.0)
+    assert api.post(f"/api/study/trials/{running}/stop", json={}).status_code == 200
+    # Stopped means recorded no more: no recorder of a second trial left writing.
+    after_stop = api.get(f"/api/study/trials/{running}/telemetry").json()["rows"]
+    time.sleep(1.5)
+    assert api.get(f"/api/study/trials/{running}/telemetry").json()["rows"] == after_stop
+    assert api.get(f"/api/study/trials/{refused}/telemetry").json()["rows"] == 0
 
 
 def test_identities_stay_out_of_exports_unless_asked_for(api):

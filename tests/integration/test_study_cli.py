@@ -4,6 +4,8 @@ files refused whole with the row and column named."""
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import subprocess
 import sys
@@ -97,3 +99,24 @@ def test_bad_files_are_refused_with_row_and_column_and_nothing_is_saved(tmp_path
     absent = wristpilot("study", "import", str(tmp_path / "nope.csv"), "--study", "V",
                         data_dir=data)
     assert absent.returncode == 2 and "nope.csv" in absent.stderr
+
+
+def test_the_cli_keeps_line_ends_inside_notes_and_refuses_identities_in_wide(tmp_path):
+    data = tmp_path / "data"
+    source = tmp_path / "notes.csv"
+    notes = "first line\r\nsecond\rthird\n"
+    source.write_bytes(("participant,interface,course,travel_time_s,notes\r\n"
+                        "P01,smartwatch,slalom,30.5,\"" + notes + "\"\r\n"
+                        "P01,remote,slalom,33.0,\r\n").encode())
+    imported = wristpilot("study", "import", str(source), "--study", "Ends", data_dir=data)
+    assert imported.returncode == 0, imported.stderr
+    out = tmp_path / "back.csv"
+    exported = wristpilot("study", "export", "--study", "Ends", "-o", str(out), data_dir=data)
+    assert exported.returncode == 0, exported.stderr
+    rows = list(csv.DictReader(io.StringIO(out.read_bytes().decode(), newline="")))
+    assert [row["notes"] for row in rows] == [notes, ""]
+    assert rows[0]["study_interfaces"] == "smartwatch remote"
+    wide = wristpilot("study", "export", "--study", "Ends", "--format", "wide",
+                      "--include-identities", data_dir=data)
+    assert wide.returncode == 2
+    assert "--include-identities: only the long format" in wide.stderr
