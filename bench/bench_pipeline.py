@@ -91,7 +91,8 @@ def run_fast(templates, times, samples) -> list[int]:
         start = clock()
         for event in pipeline.push(t, row):
             controller.on_gesture(event.gesture, t, t)
-        controller.on_attitude(t, pipeline.up, pipeline.angular_rate, t)
+        controller.on_attitude(t, pipeline.up, pipeline.angular_rate, pipeline.attitude_error,
+                               t)
         controller.tick(t, 0.02)
         costs.append(clock() - start)
     return costs
@@ -109,7 +110,7 @@ def run_naive(templates, times, samples) -> list[int]:
         tilt.update(t, *row)
         for _, resampled in resampler.push(t, row):
             naive.push(np.asarray(resampled))
-        controller.on_attitude(t, tilt.up, 0.0, t)
+        controller.on_attitude(t, tilt.up, 0.0, tilt.error, t)
         controller.tick(t, 0.02)
         costs.append(clock() - start)
     return costs

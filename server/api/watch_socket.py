@@ -4,7 +4,10 @@ hello must come first (within HELLO_TIMEOUT) with a device token from pairing; t
 imu batches go to the rig. Bad frames are answered with an error frame and dropped,
 the connection stays; a bad token, a wrong protocol version, a missing hello or a rig
 another watch controls end it with the documented close codes. More than
-RATE_LIMIT frames per second (sustained) are answered rate_limited and dropped.
+RATE_LIMIT frames per second (sustained) are answered rate_limited and dropped; a client
+that goes on far beyond it (DROP_BURST dropped frames, then more than RATE_LIMIT dropped a
+second) is disconnected, which stops the robot: answering it would starve the event loop
+that runs the dead man and the E-stop.
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ HELLO_TIMEOUT = 10.0
 KNOWN_TYPES = frozenset({"imu", "ping", "hello"})
 RATE_LIMIT = 100.0  # frames per second, sustained; the watch sends about 25
 RATE_BURST = 200.0
+DROP_BURST = 400.0  # frames dropped as rate_limited before a flood ends the connection
+CLOSE_FLOOD = 1008  # policy violation (RFC 6455): the watch app reconnects after a pause
 
 
 class TokenBucket:
@@ -135,12 +140,20 @@ async def watch_socket(websocket: WebSocket) -> None:
 
 async def _serve(websocket: WebSocket, send, rig, session) -> None:  # noqa: ANN001
     bucket = TokenBucket(RATE_LIMIT, RATE_BURST)
+    drops = TokenBucket(RATE_LIMIT, DROP_BURST)
     last_t_ms = float("-inf")
     metrics = rig.metrics
     while True:
         raw = await receive_text(websocket)
         try:
             if not bucket.take():
+                if not drops.take():
+                    flood = ProtocolError("rate_limited", f"far more than {RATE_LIMIT:.0f} "
+                                          "frames per second, for too long: disconnected")
+                    metrics.error(flood.code)
+                    await send(flood.frame())
+                    await websocket.close(CLOSE_FLOOD, flood.code)
+                    return
                 raise ProtocolError("rate_limited", f"more than {RATE_LIMIT:.0f} frames per "
                                                     "second; frame dropped")
             message = parse_frame(raw)

@@ -12,6 +12,7 @@ never block another command source.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -22,7 +23,13 @@ from server.control.mapping import (
     stick_centred,
 )
 from server.control.modes import Mode, ModeMachine, Transition
-from server.control.safety import Arming, DeadMan, Interlock, SafetySettings
+from server.control.safety import (
+    ATTITUDE_AGREEMENT,
+    Arming,
+    DeadMan,
+    Interlock,
+    SafetySettings,
+)
 from server.sensing.wrist import WristAngles, WristSettings
 
 Vector3 = tuple[float, float, float]
@@ -59,6 +66,7 @@ class Controller:
         self.mapping = self._make_mapping()
         self.up: Vector3 = (0.0, 0.0, 1.0)
         self.angular_rate = 0.0
+        self.attitude_error = math.inf
         self.roll = 0.0
         self.pitch = 0.0
         self.watch_connected = False
@@ -94,13 +102,16 @@ class Controller:
         return self.modes.mode
 
     def on_attitude(self, sample_time: float, up: Vector3, angular_rate: float,
-                    now: float) -> None:
-        """The latest attitude; samples older than the dead-man timeout are not acted on."""
+                    attitude_error: float, now: float) -> None:
+        """The latest attitude (attitude_error: rad between the estimate and the
+        accelerometer's gravity, TiltFilter.error); samples older than the dead-man
+        timeout are not acted on."""
         if not self.dead_man.is_fresh(sample_time, now):
             return
         self.dead_man.feed(sample_time)
         self.up = up
         self.angular_rate = angular_rate
+        self.attitude_error = attitude_error
 
     def on_gesture(self, gesture: str, sample_time: float, now: float) -> Transition | None:
         """A recognised gesture; None when it is too old to act upon."""
@@ -229,10 +240,14 @@ class Controller:
     def _teleoperate(self, now: float, dt: float) -> Command:
         self._stop_pending = False
         settling = self.interlock.state is Arming.SETTLING
-        if settling and self.interlock.settle(now, self.angular_rate):
+        caught_up = self.attitude_error <= ATTITUDE_AGREEMENT
+        # An estimate that has not caught up is not still: no neutral taken from it.
+        rate = self.angular_rate if caught_up else math.inf
+        if settling and self.interlock.settle(now, rate):
             self.wrist.set_neutral(self.up)
         self.roll, self.pitch = self.wrist.relative(self.up)
-        self.interlock.check_neutral(self.mapping.near_neutral(self.roll, self.pitch))
+        self.interlock.check_neutral(caught_up
+                                     and self.mapping.near_neutral(self.roll, self.pitch))
         if not self.interlock.armed:
             self.limiter.reset()
             return Command(0.0, 0.0, True, False)

@@ -38,6 +38,10 @@ class SamplePipeline:
     def up(self) -> tuple[float, float, float]:
         return self.tilt.up
 
+    @property
+    def attitude_error(self) -> float:
+        return self.tilt.error
+
     def push(self, t: float, sample: Sequence[float]) -> list[GestureEvent]:
         """One raw sample: t in s (device clock), sample = (ax, ay, az, gx, gy, gz) in SI."""
         ax, ay, az, gx, gy, gz = sample

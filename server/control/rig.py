@@ -199,6 +199,15 @@ class Rig:
         newest = rows[-1][0] / 1000.0
         # The newest sample of a batch is the least delayed: it bounds the clock offset.
         session.clock.observe(newest, now)
+        if session.clock.runs_fast:
+            # Its samples' ages cannot be told: none is acted upon (the dead man stops the
+            # robot), none is recorded.
+            self.metrics.error("clock_fast")
+            await session.send({"type": "error", "code": "clock_fast", "detail": (
+                f"t_ms: the watch's clock has gained {session.clock.gain:.1f} s on the "
+                "server's since it connected (milliseconds expected); samples are not "
+                "acted upon")})
+            return
         transitions: list[tuple[Transition, float]] = []
         pipeline = session.pipeline
         recording = self.recording
@@ -213,7 +222,7 @@ class Rig:
                 if transition is not None:
                     transitions.append((self._without_robot(transition), event.score))
         self.controller.on_attitude(session.clock.to_server(newest), pipeline.up,
-                                    pipeline.angular_rate, now)
+                                    pipeline.angular_rate, pipeline.attitude_error, now)
         for transition, score in transitions:
             await self._acknowledge(session, transition, score)
         self._wake.set()

@@ -6,12 +6,17 @@
   entering Teleoperated the neutral itself is captured first, when the wrist has been
   still for `settle_time` (so it is not taken in the middle of the Circle that switched
   mode); after a stale period motion resumes only once the wrist is back near neutral.
+  Both judge the wrist by the tilt filter's estimate, so both wait for it to agree with
+  the accelerometer's gravity (within ATTITUDE_AGREEMENT): after a gap in the stream, or
+  a jolt, the estimate may not have caught up with a wrist that moved meanwhile.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import StrEnum
+
+ATTITUDE_AGREEMENT = 0.05  # rad (3 degrees) between the estimate and the accelerometer
 
 
 class Arming(StrEnum):

@@ -5,11 +5,22 @@ over a sliding horizon: the least-delayed samples bound it, and queueing on a co
 network only ever adds delay. Sliding (rather than all-time) minimum lets clock drift
 through. A sample is then as old as now - (t_device + offset): one delayed by a stalled
 network reads old and is never acted upon.
+
+That holds only for a watch clock that runs at the server's rate. One that runs fast
+(a page stamping microseconds as milliseconds, a broken clock) makes every sample after
+a stall look fresh. So after its first CALIBRATION_S, the offset may fall at most
+MAX_GAIN_S (plus DRIFT of the elapsed time) below where it settled: an honest clock's
+offset falls only when a sample arrives less delayed than all in the first seconds, by
+far less; a fast one's falls without end. Past that, `runs_fast` is set and stays set.
 """
 
 from __future__ import annotations
 
 from collections import deque
+
+CALIBRATION_S = 2.0  # arrival time in which the offset may settle freely
+MAX_GAIN_S = 1.0  # how far it may fall after that (a first congested second, say)
+DRIFT = 0.01  # of the elapsed time: far more than any quartz clock drifts
 
 
 class DeviceClock:
@@ -17,9 +28,22 @@ class DeviceClock:
         self.bucket_span = horizon / buckets
         self._buckets: deque[tuple[float, float]] = deque(maxlen=buckets)  # (start, min)
         self.offset: float | None = None
+        self._first_arrival: float | None = None
+        self._settled = float("inf")  # the lowest offset of the first CALIBRATION_S
+        self.gain = 0.0  # s the device clock has gained on the server's since then
+        self.runs_fast = False
 
     def observe(self, device_time: float, arrival: float) -> None:
         candidate = arrival - device_time
+        if self._first_arrival is None:
+            self._first_arrival = arrival
+        elapsed = arrival - self._first_arrival
+        if elapsed <= CALIBRATION_S:
+            self._settled = min(self._settled, candidate)
+        else:
+            self.gain = max(self.gain, self._settled - candidate)
+            if self.gain > MAX_GAIN_S + DRIFT * elapsed:
+                self.runs_fast = True
         if self._buckets and arrival - self._buckets[-1][0] < self.bucket_span:
             start, low = self._buckets[-1]
             self._buckets[-1] = (start, min(low, candidate))

@@ -137,14 +137,58 @@ def test_gap_in_time_is_capped_at_max_dt_for_the_gyro():
     assert roll == pytest.approx(0.1, rel=0.01)
 
 
-def test_gap_in_time_is_capped_at_max_dt_for_the_accelerometer():
+def test_after_a_gap_the_estimate_restarts_from_gravity_when_the_accelerometer_tells_it():
+    # The wrist was rolled while the stream paused (the page slept): the estimate from
+    # before the gap says nothing any more. Until December 2026 one capped step moved it
+    # a sixth of the way, and the safety layer took the wrist for near neutral.
     filt = TiltFilter(time_constant=0.5, max_dt=0.1)
     filt.update(0.0, 0.0, 0.0, G, 0.0, 0.0, 0.0)
     tilted = (0.0, G * math.sin(0.8), G * math.cos(0.8))
     filt.update(5.0, *tilted, 0.0, 0.0, 0.0)
     roll, _ = roll_pitch_from_up(*filt.up)
-    # One capped step moves the estimate about max_dt / (tau + max_dt) = 1/6 of the way.
-    assert 0.05 < roll < 0.3
+    assert roll == pytest.approx(0.8)
+    assert filt.error == pytest.approx(0.0, abs=1e-6)
+
+
+def test_after_a_gap_in_mid_motion_one_capped_step_is_taken_and_no_agreement_claimed():
+    filt = TiltFilter(time_constant=0.5, max_dt=0.1)
+    filt.update(0.0, 0.0, 0.0, G, 0.0, 0.0, 0.0)
+    swinging = (0.0, 1.5 * G * math.sin(0.8), 1.5 * G * math.cos(0.8))  # 1.5 g: a gesture
+    filt.update(5.0, *swinging, 0.0, 0.0, 0.0)
+    roll, _ = roll_pitch_from_up(*filt.up)
+    assert roll == pytest.approx(0.0, abs=1e-9)  # the accelerometer is not trusted at 1.5 g
+    assert filt.error == math.inf
+
+
+@pytest.mark.parametrize("gap", [0.02, 0.1])
+def test_one_wild_gyro_sample_is_never_integrated(gap):
+    filt = TiltFilter()
+    t = run(filt, 0.0, 1.0, (0.0, 0.0, G), (0.0, 0.0, 0.0))
+    filt.update(t + gap, 0.0, 0.0, G, 0.0, 35.0, 0.0)  # one glitch, the wrist still
+    worst = 0.0
+    for k in range(1, 50):
+        filt.update(t + gap + 0.02 * k, 0.0, 0.0, G, 0.0, 0.0, 0.0)
+        worst = max(worst, abs(roll_pitch_from_up(*filt.up)[1]))
+    assert worst < 1e-9
+
+
+def test_a_real_rotation_is_followed_through_the_median():
+    filt = TiltFilter()
+    t = run(filt, 0.0, 0.5, (0.0, 0.0, G), (0.0, 0.0, 0.0))
+    for k in range(1, 26):  # 0.5 s at 1 rad/s about x, accelerometer left flat
+        filt.update(t + 0.02 * k, 0.0, 0.0, G, 1.0, 0.0, 0.0)
+    roll, _ = roll_pitch_from_up(*filt.up)
+    assert 0.25 < roll < 0.48  # 0.48 integrated one sample late, less the pull to flat
+
+
+def test_error_is_the_angle_to_the_accelerometers_gravity():
+    filt = TiltFilter()
+    t = run(filt, 0.0, 1.0, (0.0, 0.0, G), (0.0, 0.0, 0.0))
+    assert filt.error == pytest.approx(0.0, abs=1e-9)
+    filt.update(t + 0.02, 0.0, G * math.sin(0.3), G * math.cos(0.3), 0.0, 0.0, 0.0)
+    assert 0.2 < filt.error < 0.3  # one step of the pull towards 0.3 rad
+    filt.update(t + 0.04, 0.0, 0.0, 2 * G, 0.0, 0.0, 0.0)
+    assert filt.error == math.inf
 
 
 @pytest.mark.parametrize("dt", [0.0, -0.5])

@@ -66,3 +66,27 @@ def test_offset_follows_drift_after_the_horizon():
             # Within the horizon the old minimum still holds.
             assert clock.offset == pytest.approx(TRUE_OFFSET + 0.001)
     assert clock.offset == pytest.approx(TRUE_OFFSET + 0.201)
+
+
+def test_an_honest_clock_is_never_taken_for_a_fast_one_through_stalls_and_jitter():
+    rng = np.random.default_rng(1)
+    clock = DeviceClock()
+    device = np.arange(0.0, 120.0, 0.04)
+    delays = rng.uniform(0.002, 0.06, len(device))
+    delays[:40] += 0.8  # connected through a congested second
+    for stall in (10.0, 30.0, 31.5, 80.0):  # 1.2 s stalls, one soon after another
+        queued = (device >= stall) & (device < stall + 1.2)
+        delays[queued] = stall + 1.2 - device[queued]
+    observe_batch(clock, device, delays)
+    assert not clock.runs_fast
+    assert clock.gain < 1.0
+
+
+def test_a_clock_that_runs_fast_is_found_within_seconds():
+    for rate, within in ((1000.0, 2.1), (2.0, 3.2), (1.25, 7.1)):
+        clock = DeviceClock()
+        for arrival in np.arange(0.0, 20.0, 0.04):
+            clock.observe(rate * arrival, arrival + TRUE_OFFSET)
+            if clock.runs_fast:
+                break
+        assert clock.runs_fast and arrival < within, (rate, arrival)

@@ -48,16 +48,17 @@ class Harness:
         if connect:
             self.ctl.set_watch_connected(True)
 
-    def step(self, up=None, rate=STILL, sample_age=0.0):
+    def step(self, up=None, rate=STILL, sample_age=0.0, error=0.0):
         self.now += TICK
         if up is not None:
-            self.ctl.on_attitude(self.now - sample_age, up, rate, self.now)
+            self.ctl.on_attitude(self.now - sample_age, up, rate, error, self.now)
         command = self.ctl.tick(self.now, TICK)
         self.commands.append(command)
         return command
 
-    def run(self, seconds, up=None, rate=STILL, sample_age=0.0):
-        return [self.step(up, rate, sample_age) for _ in range(int(round(seconds / TICK)))]
+    def run(self, seconds, up=None, rate=STILL, sample_age=0.0, error=0.0):
+        return [self.step(up, rate, sample_age, error)
+                for _ in range(int(round(seconds / TICK)))]
 
     def gesture(self, name, age=0.0):
         return self.ctl.on_gesture(name, self.now - age, self.now)
@@ -183,6 +184,30 @@ def test_dead_man_stop_then_wait_for_neutral_then_drive_again():
     commands = h.run(1.0, rolled(30))
     assert commands[0].v == pytest.approx(1.0 * TICK)  # ramps up again from zero
     assert commands[-1].v == pytest.approx(K_R * math.radians(24.0), rel=1e-6)
+
+
+def test_after_a_stall_an_estimate_that_has_not_caught_up_does_not_re_arm():
+    h = Harness().armed()
+    h.run(0.7)  # samples stop: stale, waiting for neutral
+    assert h.ctl.status()["arming"] == "wait_neutral"
+    # The estimate reads neutral but disagrees with the accelerometer's gravity (the
+    # filter restarting after the gap, the wrist in fact rolled): no motion.
+    for command in h.run(1.0, up_of(NEUTRAL), error=0.3):
+        assert (command.v, command.omega) == (0.0, 0.0)
+    assert h.ctl.status()["arming"] == "wait_neutral"
+    h.run(0.1, up_of(NEUTRAL), error=0.01)  # caught up, and at neutral
+    assert h.ctl.status()["armed"]
+
+
+def test_no_neutral_is_taken_from_an_estimate_that_has_not_caught_up():
+    h = Harness()
+    h.run(0.2, up_of(NEUTRAL))
+    assert h.gesture("circle").mode is Mode.TELEOPERATED
+    h.run(2.0, up_of(FLAT), error=0.3)  # the gyro still, the estimate lagging
+    assert h.ctl.status()["arming"] == "settling"
+    h.run(0.4, up_of(NEUTRAL), error=0.0)
+    assert h.ctl.status()["armed"]
+    assert h.ctl.wrist.neutral_up == pytest.approx(up_of(NEUTRAL))
 
 
 def test_old_samples_are_not_acted_upon():
