@@ -11,14 +11,14 @@ import zipfile
 from pathlib import Path
 from urllib.parse import urlparse
 
-from server.config import ServerConfig, default_data_dir, env, rig_specs
+from server.config import ServerConfig, default_data_dir, env, env_flag, rig_specs
 
 
 def _serve_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="serve the watch page, the console and the rig")
     p.add_argument("--host", default=env("HOST", "0.0.0.0"))
     p.add_argument("--port", type=int, default=int(env("PORT", "8443")))
-    p.add_argument("--http", action="store_true", default=env("HTTP") == "1",
+    p.add_argument("--http", action="store_true", default=env_flag("HTTP"),
                    help="plain HTTP, for localhost development and tests")
     p.add_argument("--cert", type=Path, default=env("CERT"),
                    help="certificate file (e.g. made with mkcert)")
@@ -47,7 +47,8 @@ def _serve_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--log-format", choices=("text", "json"),
                    default=env("LOG_FORMAT", "text"),
                    help="json: one JSON object per log line, for a log collector")
-    p.add_argument("--no-qr", action="store_true", help="do not print the QR code")
+    p.add_argument("--no-qr", action="store_true", default=env_flag("NO_QR"),
+                   help="do not print the QR code")
 
 
 def _study_parser(sub: argparse._SubParsersAction) -> None:

@@ -19,6 +19,11 @@ def env(name: str, default: str | None = None) -> str | None:
     return os.environ.get(f"WRISTPILOT_{name}", default)
 
 
+def env_flag(name: str) -> bool:
+    """A WRISTPILOT_* switch: 1, true, yes or on (any case) turn it on."""
+    return (env(name) or "").strip().lower() in {"1", "true", "yes", "on"}
+
+
 RIG_NAME = re.compile(r"^[a-z0-9][a-z0-9_\-]{0,31}$")
 
 

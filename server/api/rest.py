@@ -140,7 +140,8 @@ async def set_mode(body: ModeRequest, rig: Annotated[Rig, Depends(get_rig)]) -> 
                                         f"{rig.robot_reason or 'the robot is not connected'}")
     if not await rig.request_mode(mode):
         reason = ("the e-stop is engaged" if rig.controller.modes.estop
-                  else "no watch is connected")
+                  else "a gesture recording is running on this rig" if rig.recording
+                  is not None else "no watch is connected")
         raise HTTPException(409, detail=f"mode: cannot switch to {mode}: {reason}")
     return rig.state()
 

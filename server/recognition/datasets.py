@@ -77,7 +77,8 @@ def _series(where: str, fields: list[str]) -> np.ndarray:
         raise DatasetError(f"{where}: fewer than two values")
     data = data[: finite[-1] + 1]
     if np.isnan(data).any() or np.isinf(data).any():
-        raise DatasetError(f"{where}: NaN or infinity inside the series")
+        raise DatasetError(f"{where}: NaN, ? or infinity inside the series (missing values "
+                           "are accepted only as padding at its end)")
     return data
 
 

@@ -30,6 +30,7 @@ def test_prompted_recording_is_saved_with_proposed_epochs_and_round_trips_as_csv
             teleop = await asyncio.to_thread(server.post, "/api/rigs/sim/mode",
                                              {"mode": "teleoperated"})
             assert teleop.status_code == 409
+            assert "recording is running" in teleop.json()["detail"]  # not "no watch"
             performed: list = []
 
             def finished() -> bool:

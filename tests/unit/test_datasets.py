@@ -46,7 +46,7 @@ def test_axis_files_that_do_not_align_are_refused(tmp_path, x_text, y_text, mess
 
 
 @pytest.mark.parametrize(("text", "message"), [
-    ("1\t0.1\tNaN\t0.3\n", "NaN or infinity inside the series"),
+    ("1\t0.1\tNaN\t0.3\n", r"NaN, \? or infinity inside the series"),
     ("1\t0.1\tabc\n", ":1: not a number"),
     ("1\t0.5\n", "a label and at least two values"),
     ("", "no examples"),
@@ -110,7 +110,7 @@ def test_ts_files_become_multichannel_examples_without_padding(tmp_path):
     (TS.replace("8,9,10,11:", ""), ":12: 1 dimension(s), the first example has 2"),
     (TS.replace("8,9,10,11", "8,9,10"), ":12: its dimensions have different lengths (4, 3)"),
     (TS.replace("8,9,10,11", "8,x,10,11"), ":12: dimension 2: not a number: 'x'"),
-    (TS.replace("0.1,0.2,0.3,?", "0.1,?,0.3,?"), ":10: dimension 1: NaN or infinity inside"),
+    (TS.replace("0.1,0.2,0.3,?", "0.1,?,0.3,?"), r":10: dimension 1: NaN, \? or infinity inside"),
     (TS.replace("@problemName Toy", "Toy"), ":2: data before the @data line"),
     (TS.split("@data")[0] + "@data\n", "no examples after @data"),
 ])
