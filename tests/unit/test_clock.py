@@ -90,3 +90,20 @@ def test_a_clock_that_runs_fast_is_found_within_seconds():
             if clock.runs_fast:
                 break
         assert clock.runs_fast and arrival < within, (rate, arrival)
+
+
+def test_a_clock_far_off_is_found_within_a_few_batches():
+    clock = DeviceClock()
+    for k in range(5):  # batches spanning 10 s of device time each, 0.2 s apart
+        assert not clock.runs_fast
+        clock.observe(10.0 * k, TRUE_OFFSET + 0.2 * k)
+    assert clock.runs_fast and clock.gain == pytest.approx(40.0 - 0.8)
+
+
+def test_what_a_reconnecting_watch_queued_is_not_taken_for_a_fast_clock():
+    clock = DeviceClock()
+    device = np.arange(0.0, 30.0, 0.1)  # 10 Hz: the first 200 samples span 20 s
+    arrival = np.maximum(device, 20.0) + TRUE_OFFSET + 0.01  # queued ones arrive at once
+    for d, a in zip(device, arrival, strict=True):
+        clock.observe(d, a)
+    assert not clock.runs_fast
