@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import math
 
 from tests.support.server import ADMIN_TOKEN, FIRST_PAIRING_CODE
@@ -112,6 +113,9 @@ def test_settings_round_trip_and_validation(server):
         assert too_big.status_code == 422 and too_big.json()["detail"].startswith("max_roll")
         band = c.put("/api/rigs/sim/settings", json={**settings, "dead_band": 0.5})
         assert band.status_code == 422 and "dead_band" in band.json()["detail"]
+        endless = c.put("/api/rigs/sim/settings", content=json.dumps(
+            {**settings, "max_linear": math.inf}), headers={"Content-Type": "application/json"})
+        assert endless.status_code == 422 and "max_linear" in endless.json()["detail"]
         bad_hand = c.put("/api/rigs/sim/settings", json={**settings, "hand": "both"})
         assert bad_hand.status_code == 422 and "hand" in bad_hand.json()["detail"]
         assert settings["gesture_actions"]["circle"] == "toggle_mode"
