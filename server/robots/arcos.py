@@ -370,8 +370,14 @@ def wrapped_delta(new: int, old: int, modulus: int) -> int:
     return (new - old + half) % modulus - half
 
 
+SIP_PERIOD_S = 0.1  # a standard SIP every 100 ms once open (reference/p2os.md)
+
+
 class Odometry:
-    """The robot's pose from its SIPs, accumulating the wrapping counters.
+    """The robot's pose from its SIPs, accumulating the wrapping counters, and its turn
+    rate from the heading's change (the firmware's own calibrated heading: a skid steer's
+    wheel speeds give a turn rate only through an effective track wider than the real
+    one, which the protocol does not say).
 
     Each connection is a session: its first SIP is the reference (the robot's counters
     may start anywhere), and the session's motion is composed onto the pose reached
@@ -386,24 +392,36 @@ class Odometry:
         self._dx = 0  # accumulated position units since the session's first SIP
         self._dy = 0
         self._dth = 0  # accumulated heading units
+        self._last_at: float | None = None
         self.pose = Pose()
+        self.turn_rate = 0.0  # rad/s, over the last SIP interval
 
     def new_session(self, params: RobotParams | None = None) -> None:
         if params is not None:
             self.params = params
         self.origin = self.pose
         self._last = None
+        self._last_at = None
         self._dx = self._dy = self._dth = 0
+        self.turn_rate = 0.0
 
-    def update(self, sip: Sip) -> Pose:
+    def update(self, sip: Sip, at: float | None = None) -> Pose:
+        """Fold in one SIP; at: its arrival (monotonic s), for the turn rate."""
         last = self._last
         if last is None:
             self._first_heading = sip.heading
         else:
             self._dx += wrapped_delta(sip.x, last.x, POSITION_MODULUS)
             self._dy += wrapped_delta(sip.y, last.y, POSITION_MODULUS)
-            self._dth += wrapped_delta(sip.heading, last.heading, HEADING_MODULUS)
+            turned = wrapped_delta(sip.heading, last.heading, HEADING_MODULUS)
+            self._dth += turned
+            if at is not None and self._last_at is not None:
+                # SIPs leave every SIP_PERIOD_S; arrival jitter, and a SIP lost to noise,
+                # would skew a rate taken over the measured interval.
+                periods = max(1, round((at - self._last_at) / SIP_PERIOD_S))
+                self.turn_rate = turned * self.params.angle_conv / (periods * SIP_PERIOD_S)
         self._last = sip
+        self._last_at = at
         p = self.params
         # Displacements are in the robot's frame at its first SIP's heading; turn them
         # into the session frame, where the robot started at the origin's heading.

@@ -4,7 +4,7 @@
     p2os:<serial device or socket://host:port>[?baud=9600&max_v=0.7&max_omega=3.5
          &accel=1.0&decel=2.0&rot_accel=3.0&rot_decel=6.0]
     rosbridge:<ws:// or wss:// URL>[?cmd_vel=/cmd_vel&odom=/odom&stamped=0
-         &max_v=0.7&max_omega=3.5&ca=<certificate file>]
+         &max_v=0.7&max_omega=3.5&ca=<certificate file>&check_name=1]
 
 Options are query parameters in SI units (m/s, rad/s, m/s^2, rad/s^2); `odom=none`
 turns odometry off. Building a driver opens nothing: cli.serve builds one just to check
@@ -101,7 +101,8 @@ def make_rosbridge(spec: str, target: str) -> RosbridgeDriver:
         parts.port  # noqa: B018 (raises on a malformed port)
     except ValueError as exc:
         raise ValueError(f"--robot {spec}: {exc}") from None
-    options = _query(spec, query, {"cmd_vel", "odom", "stamped", "ca", *ROSBRIDGE_FLOATS})
+    options = _query(spec, query, {"cmd_vel", "odom", "stamped", "ca", "check_name",
+                                   *ROSBRIDGE_FLOATS})
     values: dict = {}
     for key, value in options.items():
         if key == "cmd_vel":
@@ -109,14 +110,16 @@ def make_rosbridge(spec: str, target: str) -> RosbridgeDriver:
         elif key == "odom":
             values["odom"] = None if value.lower() in ("", "none") else _topic(spec, key,
                                                                                  value)
-        elif key == "stamped":
-            values["stamped"] = _flag(spec, key, value)
+        elif key in ("stamped", "check_name"):
+            values[key] = _flag(spec, key, value)
         elif key == "ca":
             if not Path(value).is_file():
                 raise ValueError(f"--robot {spec}: ca: no such file {value!r}")
             values["ca"] = value
         else:
             values[ROSBRIDGE_FLOATS[key]] = _positive(spec, key, value)
+    if values.get("check_name") is False and "ca" not in values:
+        raise ValueError(f"--robot {spec}: check_name=0 needs ca=<the certificate to trust>")
     return RosbridgeDriver(url, RosbridgeOptions(**values))
 
 

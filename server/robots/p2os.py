@@ -27,7 +27,7 @@ import serial
 
 from server.robots import arcos
 from server.robots.base import DriverStatus, LimitsFromOptions, RobotDriver
-from server.sim.kinematics import P3AT, DiffDriveGeometry, Pose, limit_to_wheels
+from server.sim.kinematics import P3AT, DiffDriveGeometry, Pose, limit_velocity
 
 log = logging.getLogger(__name__)
 
@@ -87,8 +87,10 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
         self.backoff = backoff
         self.motors_grace = motors_grace
         # Commands keep the curvature when a wheel would exceed the limit, as the sim does.
+        # The wheels' limit is the robot's (or a faster max_v's): a lower max_v caps speed,
+        # not the turn rate, which max_omega caps.
         self.limits = DiffDriveGeometry(geometry.wheel_radius, geometry.wheel_separation,
-                                        self.options.max_linear)
+                                        max(geometry.max_wheel_speed, self.options.max_linear))
         self._geometry = geometry
 
         self._cond = threading.Condition()
@@ -148,7 +150,8 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
         self._state, self._detail = "disconnected", "closed"
 
     async def _send(self, v: float, omega: float) -> None:
-        v, omega = limit_to_wheels(v, omega, self.limits)
+        v, omega = limit_velocity(v, omega, self.limits, self.options.max_linear,
+                                  self.options.max_angular)
         now = time.monotonic()
         with self._cond:
             self._pending_vel = _Velocity(v, omega, now)
@@ -178,8 +181,7 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
         if sip is None or self._state != "connected":
             return 0.0, 0.0
         left, right = arcos.wheel_velocities(sip, self._params)
-        # Skid steer: the turning rate from the wheels is an estimate.
-        return (right + left) / 2.0, (right - left) / self._geometry.wheel_separation
+        return (right + left) / 2.0, self._odometry.turn_rate
 
     @property
     def status(self) -> DriverStatus:
@@ -277,6 +279,12 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
                 self._state, self._detail = "fault", reason
             return reason, ran
         finally:
+            if ran and not self._closing.is_set():
+                # The robot may still hear us when we no longer hear it (a broken receive
+                # wire, noise on the line): stop it now, not at the reconnect's first SYNC.
+                with contextlib.suppress(Exception):
+                    self._write(port, arcos.STOP_PACKET + arcos.vel(0.0) + arcos.rvel(0.0))
+                    self._record("STOP", 0.0, 0.0)
             self._sip = None
             self._wire_moving = False
             stop_reader.set()
@@ -471,5 +479,5 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
             self._cond.notify_all()
 
     def _on_sip(self, sip: arcos.Sip) -> None:
-        self._odometry.update(sip)
+        self._odometry.update(sip, time.monotonic())
         self._sip = sip

@@ -29,7 +29,7 @@ from typing import Any
 from websockets.asyncio.client import ClientConnection, connect
 
 from server.robots.base import DriverStatus, LimitsFromOptions, RobotDriver
-from server.sim.kinematics import P3AT, DiffDriveGeometry, Pose, limit_to_wheels
+from server.sim.kinematics import P3AT, DiffDriveGeometry, Pose, limit_velocity
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +38,9 @@ TWIST_STAMPED = "geometry_msgs/TwistStamped"
 ODOMETRY = "nav_msgs/Odometry"
 MAX_FRAME = 1 << 20  # bytes; an Odometry message is about 1 KB
 ODOM_FRESH_S = 1.0  # odometry older than this no longer says how fast the robot goes
+# Odometry that stops while the socket stays up (rosbridge or the robot hung, a link that
+# passes nothing): after this long the robot is taken for not answering, a fault.
+ODOM_LOST_S = 1.0
 
 
 # Messages ---------------------------------------------------------------------------
@@ -136,6 +139,9 @@ class RosbridgeOptions:
     max_linear: float = P3AT.max_linear_speed  # m/s
     max_angular: float = P3AT.max_angular_speed  # rad/s
     ca: str | None = None  # certificate (authority) file to trust for wss://
+    # False: trust ca's certificate whatever name it was made for (a self-signed one made
+    # without subjectAltName matches none); the certificate itself is still checked.
+    check_name: bool = True
     throttle_ms: int = 50  # odometry at most this often
 
     @property
@@ -153,7 +159,7 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
     def __init__(self, url: str, options: RosbridgeOptions | None = None, *,
                  command_timeout: float = 0.5, watchdog: float = 0.5,
                  backoff: tuple[float, float] = (0.5, 5.0), open_timeout: float = 5.0,
-                 ping_interval: float = 2.0, ping_timeout: float = 2.0,
+                 ping_interval: float = 1.0, ping_timeout: float = 1.0,
                  geometry: DiffDriveGeometry = P3AT) -> None:
         super().__init__(command_timeout)
         self.url = url
@@ -163,8 +169,9 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
         self.open_timeout = open_timeout
         self.ping_interval = ping_interval
         self.ping_timeout = ping_timeout
+        # As the Pioneer driver: max_v caps speed, max_omega the turn rate.
         self.limits = DiffDriveGeometry(geometry.wheel_radius, geometry.wheel_separation,
-                                        self.options.max_linear)
+                                        max(geometry.max_wheel_speed, self.options.max_linear))
         self._task: asyncio.Task | None = None
         self._wake: asyncio.Event | None = None
         self._closing = False
@@ -212,7 +219,8 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
         self._state, self._detail = "disconnected", "closed"
 
     async def _send(self, v: float, omega: float) -> None:
-        v, omega = limit_to_wheels(v, omega, self.limits)
+        v, omega = limit_velocity(v, omega, self.limits, self.options.max_linear,
+                                  self.options.max_angular)
         now = time.monotonic()
         self._pending_vel = (v, omega, now)
         self._last_request = now
@@ -263,7 +271,10 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
     def _ssl(self) -> ssl.SSLContext | None:
         if not self.url.lower().startswith("wss:"):
             return None
-        return ssl.create_default_context(cafile=self.options.ca)
+        context = ssl.create_default_context(cafile=self.options.ca)
+        if not self.options.check_name:
+            context.check_hostname = False
+        return context
 
     async def _run(self) -> None:
         attempt = 0
@@ -324,6 +335,7 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
         self._stop_sent = True
         self._state, self._detail, self._note = "connected", "", ""
         log.info("rosbridge %s: connected", self.url)
+        started = time.monotonic()
         reader = asyncio.create_task(self._read(ws), name="rosbridge-reader")
         reader.add_done_callback(lambda _task: self._wake.set())
         try:
@@ -339,6 +351,12 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
                     code = ws.close_code
                     return f"connection lost (close code {code})" if code else \
                         "connection lost"
+                silent = time.monotonic() - self._odom_at
+                if o.odom and self._odom_at > started and silent > ODOM_LOST_S:
+                    with contextlib.suppress(Exception):
+                        await self._publish(ws, 0.0, 0.0)
+                    return f"no odometry on {o.odom} for {silent:.1f} s: the robot does not " \
+                        "answer"
                 await self._step(ws)
         finally:
             reader.cancel()

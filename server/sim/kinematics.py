@@ -66,6 +66,17 @@ def limit_to_wheels(v: float, omega: float, geometry: DiffDriveGeometry) -> tupl
     return v * scale, omega * scale
 
 
+def limit_velocity(v: float, omega: float, geometry: DiffDriveGeometry, max_linear: float,
+                   max_angular: float) -> tuple[float, float]:
+    """(v, omega) within the wheels' limit and within |v| <= max_linear and |omega| <=
+    max_angular, scaled by one factor so that the curvature is kept. A speed cap below
+    the wheels' limit caps the speed only: it does not cap turning on the spot."""
+    v, omega = limit_to_wheels(v, omega, geometry)
+    scale = min(1.0, max_linear / abs(v) if v else 1.0,
+                max_angular / abs(omega) if omega else 1.0)
+    return v * scale, omega * scale
+
+
 def integrate_pose(pose: Pose, v: float, omega: float, dt: float) -> Pose:
     """Exact integration over dt of constant (v, omega): a straight segment or a circular arc."""
     theta = pose.theta

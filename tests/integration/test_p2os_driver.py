@@ -94,6 +94,49 @@ def test_connects_with_the_documented_sequence(transport):
     run(scenario())
 
 
+def test_a_lower_top_speed_caps_speed_and_not_the_turn_rate():
+    async def scenario() -> None:
+        with ArcosEmulator("pty") as emu:
+            driver = await connect(emu, options=P2osOptions(max_linear=0.3))
+            try:
+                assert driver.max_angular == pytest.approx(P2osOptions().max_angular)
+                since = time.monotonic()
+                await stream(driver, 0.0, 3.5, 0.2)  # full pitch: a spin at max_omega
+                assert ("RVEL", round(math.degrees(3.5))) in motion(emu.commands(since=since))
+                since = time.monotonic()
+                await stream(driver, 0.3, 1.0, 0.2)  # full roll and a turn
+                sent = motion(emu.commands(since=since))
+                assert ("VEL", 300) in sent and ("RVEL", round(math.degrees(1.0))) in sent
+                since = time.monotonic()
+                await stream(driver, 0.6, 1.0, 0.2)  # beyond max_v: both scaled, same arc
+                sent = motion(emu.commands(since=since))
+                assert ("VEL", 300) in sent and ("RVEL", round(math.degrees(0.5))) in sent
+            finally:
+                await driver.close()
+
+    run(scenario())
+
+
+def test_the_turn_rate_read_back_is_the_robots_whatever_its_effective_track():
+    """A skid steer turns slower than its wheel speeds say over the real track (a P3-AT's
+    effective track is about 0.59 m, not 0.4): the rate comes from the heading."""
+    async def scenario() -> tuple[float, float]:
+        with ArcosEmulator("pty", track_mm=588) as emu:
+            driver = await connect(emu)
+            try:
+                await stream(driver, 0.0, 1.0, 1.0)
+                turning = driver.velocity
+                await stream(driver, 0.2, 0.0, 1.0)
+                return turning, driver.velocity
+            finally:
+                await driver.close()
+
+    (v_turning, omega), (v_straight, omega_straight) = run(scenario())
+    assert omega == pytest.approx(1.0, abs=0.08)
+    assert v_turning == pytest.approx(0.0, abs=0.02)
+    assert v_straight == pytest.approx(0.2, abs=0.02) and abs(omega_straight) < 0.05
+
+
 def test_keep_alive_spacing_stays_below_500_ms_while_idle():
     async def scenario() -> list[Received]:
         with ArcosEmulator("pty") as emu:
@@ -326,6 +369,32 @@ def test_a_dropped_tcp_link_is_reported_and_reconnected_with_zero_first():
                 assert driver.pose.x == pytest.approx(pose_before.x, abs=0.05)
                 await stream(driver, 0.2, 0.0, 0.2)
                 assert ("VEL", 200) in motion(emu.commands(session=2))
+            finally:
+                await driver.close()
+
+    run(scenario())
+
+
+def test_a_robot_that_still_hears_us_when_we_no_longer_hear_it_is_stopped_at_once():
+    """A broken receive wire: the robot obeys, but every status packet arrives corrupt.
+    When the link is given up, the robot gets STOP and zero then, not at the reconnect's
+    first SYNC half a second later."""
+    async def scenario() -> None:
+        with ArcosEmulator("pty") as emu:
+            driver = await connect(emu)
+            try:
+                await stream(driver, 0.3, 0.0, 0.3)
+                assert emu.vel_sp == 300
+                emu.corrupt = lambda framed: framed[:-1] + bytes([framed[-1] ^ 0xFF])
+                cut = time.monotonic()
+                assert await until(lambda: driver.status.status == "fault", timeout=5.0)
+                assert await until(lambda: emu.vel_sp == 0, timeout=5.0)
+                after = [(r.name, r.arg) for r in emu.commands(since=cut)
+                         if r.name not in ("PULSE", "VEL", "RVEL") or r.arg == 0]
+                names = [name for name, _ in after]
+                assert "STOP" in names
+                if "SYNC0" in names:  # the reconnect came after the stop, not before
+                    assert names.index("STOP") < names.index("SYNC0")
             finally:
                 await driver.close()
 

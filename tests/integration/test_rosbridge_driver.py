@@ -5,6 +5,7 @@ and before close, odometry, reconnection with backoff, wss://, and junk from the
 from __future__ import annotations
 
 import asyncio
+import datetime
 import json
 import ssl
 import time
@@ -233,6 +234,85 @@ def test_wss_with_the_robots_certificate(tmp_path):
                 assert "certificate" in untrusted.status.detail.lower()
             finally:
                 await untrusted.close()
+
+    run(scenario())
+
+
+def self_signed_without_names(directory, common_name: str) -> tuple[str, str]:
+    """A certificate made as `openssl req -x509 -subj /CN=...` makes it: no
+    subjectAltName, so it matches no host name."""
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import NameOID
+
+    key = ec.generate_private_key(ec.SECP256R1())
+    name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, common_name)])
+    now = datetime.datetime.now(datetime.UTC)
+    cert = (x509.CertificateBuilder().subject_name(name).issuer_name(name)
+            .public_key(key.public_key()).serial_number(x509.random_serial_number())
+            .not_valid_before(now - datetime.timedelta(days=1))
+            .not_valid_after(now + datetime.timedelta(days=30))
+            .add_extension(x509.BasicConstraints(ca=True, path_length=None), critical=True)
+            .sign(key, hashes.SHA256()))
+    cert_path, key_path = directory / "nosan.pem", directory / "nosan.key"
+    cert_path.write_bytes(cert.public_bytes(serialization.Encoding.PEM))
+    key_path.write_bytes(key.private_bytes(serialization.Encoding.PEM,
+                                           serialization.PrivateFormat.PKCS8,
+                                           serialization.NoEncryption()))
+    return str(cert_path), str(key_path)
+
+
+def test_wss_with_a_certificate_made_without_names_needs_check_name_0(tmp_path):
+    cert, key = self_signed_without_names(tmp_path, "127.0.0.1")
+    context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+    context.load_cert_chain(cert, key)
+
+    async def scenario() -> None:
+        with RosbridgePeer(ssl_context=context) as peer:
+            strict = make_driver(f"rosbridge:{peer.url}?ca={cert}")
+            strict.backoff = (0.1, 0.2)
+            await strict.start()
+            try:
+                assert await until(lambda: strict.status.status == "fault")
+                assert "mismatch" in strict.status.detail.lower()
+            finally:
+                await strict.close()
+            driver = make_driver(f"rosbridge:{peer.url}?ca={cert}&check_name=0")
+            await connect(driver)
+            try:
+                await stream(driver, 0.2, 0.0, 0.2)
+                assert await until(lambda: peer.v == 0.2)
+            finally:
+                await driver.close()
+
+    run(scenario())
+    with pytest.raises(ValueError, match="check_name=0 needs ca"):
+        make_driver("rosbridge:wss://127.0.0.1:9090?check_name=0")
+
+
+def test_odometry_that_stops_while_the_socket_stays_up_is_a_fault():
+    async def scenario() -> None:
+        with RosbridgePeer() as peer:
+            driver = make_driver(f"rosbridge:{peer.url}")
+            driver.backoff = (0.1, 0.2)
+            await connect(driver)
+            try:
+                await stream(driver, 0.3, 0.0, 0.3)
+                assert await until(lambda: peer.v == 0.3)
+                peer.odom_paused = True  # the robot hung; rosbridge's socket is still up
+                driving = asyncio.create_task(stream(driver, 0.3, 0.0, 5.0))
+                assert await until(lambda: driver.status.status == "fault", timeout=5.0)
+                driving.cancel()
+                assert "no odometry on /odom" in driver.status.detail
+                published = [m for m in ops(peer, 1) if m["op"] == "publish"]
+                assert published[-2]["msg"]["linear"]["x"] == 0.3
+                assert published[-1]["msg"] == ZERO  # the last word to the hung robot
+                assert driver.velocity == (0.0, 0.0)
+                peer.odom_paused = False
+                assert await until(lambda: driver.status.status == "connected", timeout=5.0)
+            finally:
+                await driver.close()
 
     run(scenario())
 

@@ -70,6 +70,7 @@ class RosbridgePeer:
         self.attempts = 0  # connection attempts, refused ones included
         self.attempt_times: list[float] = []
         self.refuse = False
+        self.odom_paused = False  # the robot (or rosbridge) hung: the socket stays up
         self.x = self.y = self.theta = 0.0
         self.v = self.omega = 0.0
         self._last_cmd = 0.0
@@ -305,6 +306,8 @@ class RosbridgePeer:
             await asyncio.sleep(self.odom_period)
             now = time.monotonic()
             self._advance(now)
+            if self.odom_paused:
+                continue
             frame = None
             for client in list(self._clients.values()):
                 throttle = client.subscribed.get(self.odom_topic)

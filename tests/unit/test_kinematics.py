@@ -13,6 +13,7 @@ from server.sim.kinematics import (
     body_velocity,
     integrate_pose,
     limit_to_wheels,
+    limit_velocity,
     wheel_speeds,
 )
 
@@ -143,3 +144,12 @@ def test_many_small_steps_agree_with_one_big_step(v, omega):
         small = integrate_pose(small, v, omega, 0.01)
     assert (small.x, small.y) == pytest.approx((big.x, big.y), abs=1e-9)
     assert math.cos(small.theta - big.theta) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_a_speed_cap_below_the_wheels_caps_speed_and_keeps_the_arc():
+    assert limit_velocity(0.0, 3.5, P3AT, 0.3, 3.5) == pytest.approx((0.0, 3.5))
+    assert limit_velocity(0.6, 1.0, P3AT, 0.3, 3.5) == pytest.approx((0.3, 0.5))
+    assert limit_velocity(0.2, -5.0, P3AT, 0.3, 2.0) == pytest.approx((0.08, -2.0))
+    v, omega = limit_velocity(0.7, 3.5, P3AT, 0.7, 3.5)  # the wheels' limit applies too
+    assert max(abs(v + omega * 0.2), abs(v - omega * 0.2)) == pytest.approx(0.7)
+    assert v / omega == pytest.approx(0.2)
