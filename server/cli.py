@@ -307,7 +307,11 @@ def gestures_eval(args: argparse.Namespace) -> int:
     for label, row in zip(result["labels"], result["confusion"], strict=True):
         print(f"{label:>{width}}" + "".join(f"{v:>{width}d}" for v in row))
     if args.json:
-        args.json.write_text(json.dumps(result, indent=1) + "\n")
+        try:
+            args.json.write_text(json.dumps(result, indent=1) + "\n")
+        except OSError as exc:
+            print(f"wristpilot: --json {args.json}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
     return 0
 
 
@@ -413,7 +417,10 @@ def _study_command(args: argparse.Namespace, sessions) -> int:  # noqa: ANN001
         report = store.report(found["id"])
         _print_report(report)
         if args.json:
-            args.json.write_text(json.dumps(report, indent=1, allow_nan=False) + "\n")
+            try:
+                args.json.write_text(json.dumps(report, indent=1, allow_nan=False) + "\n")
+            except OSError as exc:
+                raise StudyError(f"--json {args.json}: {exc.strerror or exc}") from None
         return 0
     except (StudyError, CsvImportError, ValueError) as exc:
         print(f"wristpilot: {exc}", file=sys.stderr)

@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from server.sensing.ranges import MAX_ACCEL, MAX_RATE
+
 PROTOCOL_VERSION = 1
 MAX_FRAME_BYTES = 16 * 1024  # a full batch of 50 samples is about 5 KB
 MAX_SAMPLES = 50
-MAX_ACCEL = 16 * 9.80665  # m/s^2: beyond any watch accelerometer's range
-MAX_RATE = 35.0  # rad/s: about 2000 deg/s, a gyroscope's widest range
 MAX_DEVICE_TEXT = 200
 # t_ms is a monotonic clock (performance.now(): ms since the page loaded; epoch ms pass
 # too). Far larger times (near 1e17 ms a float's spacing reaches the 20 ms sample period)

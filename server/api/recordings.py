@@ -6,7 +6,7 @@ or file a 422 (the app's handlers for RecordingError and DatasetError)."""
 from __future__ import annotations
 
 import asyncio
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.responses import PlainTextResponse
@@ -18,6 +18,7 @@ from server.api.state import AppState
 from server.api.uploads import read_text_body
 from server.control.recording import RecordingPlan
 from server.control.rig import RecordingRefused, Rig
+from server.recognition.starters import load_starters
 
 router = APIRouter(prefix="/api", dependencies=[Depends(require_admin)])
 
@@ -44,7 +45,10 @@ class EpochChanges(BaseModel):
 @router.post("/rigs/{rig}/recording", status_code=201)
 async def start_recording(body: RecordingRequest,
                           rig: Annotated[Rig, Depends(get_rig)]) -> dict:
-    known = {t.name for t in rig.templates_for(rig.watch.hand if rig.watch else "right")}
+    # The standard gestures can always be recorded (a participant's set may have only
+    # some of them), and so can the active set's own.
+    known = {t.name for t in load_starters()} | {
+        t.name for t in rig.templates_for(rig.watch.hand if rig.watch else "right")}
     unknown = [g for g in body.gestures if g not in known]
     if unknown:
         raise HTTPException(422, detail=f"gestures: unknown gesture {unknown[0]!r}; known: "
@@ -106,8 +110,9 @@ async def export_recording(recording_id: int,
 @router.post("/recordings/import", status_code=201)
 async def import_recording(request: Request, state: Annotated[AppState, Depends(app_state)],
                            participant: Annotated[str | None, Query(max_length=64)] = None,
-                           rig: str = "sim") -> dict:
+                           rig: str = "sim",
+                           hand: Literal["right", "left"] = "right") -> dict:
     text = await read_text_body(request)
     recording_id = await asyncio.to_thread(state.recordings.import_csv, text, rig,
-                                           participant)
+                                           participant, hand)
     return await asyncio.to_thread(state.recordings.get, recording_id, False)

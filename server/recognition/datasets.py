@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from server.sensing.ranges import MAX_ACCEL, MAX_RATE
 from server.sensing.resample import FixedRateResampler
 
 CSV_COLUMNS = ("example", "label", "t_ms", "ax", "ay", "az", "gx", "gy", "gz")
@@ -213,6 +214,9 @@ def parse_recordings_csv(text: str, source: str = "CSV"
     if missing:
         raise DatasetError(f"{source}: missing column(s) {', '.join(missing)}; expected "
                            f"{','.join(CSV_COLUMNS)}")
+    twice = [c for c in CSV_COLUMNS if header.count(c) > 1]
+    if twice:
+        raise DatasetError(f"{source}: column(s) {', '.join(twice)} appear more than once")
     index = [header.index(c) for c in CSV_COLUMNS]
     rows: dict[str, tuple[str, list[list[float]]]] = {}
     for number, row in enumerate(reader, start=2):
@@ -231,6 +235,14 @@ def parse_recordings_csv(text: str, source: str = "CSV"
                                "numbers") from None
         if not all(math.isfinite(v) for v in values):
             raise DatasetError(f"{source}:{number}: NaN or infinity")
+        for column, value, limit, unit in (
+                *((c, v, MAX_ACCEL, "m/s^2") for c, v in zip(("ax", "ay", "az"), values[1:4],
+                                                              strict=True)),
+                *((c, v, MAX_RATE, "rad/s") for c, v in zip(("gx", "gy", "gz"), values[4:],
+                                                             strict=True))):
+            if abs(value) > limit:
+                raise DatasetError(f"{source}:{number}: {column} {value:g} {unit} is beyond "
+                                   f"a watch's range ({limit:g}): not SI units?")
         known = rows.setdefault(example, (label, []))
         if known[0] != label:
             raise DatasetError(f"{source}:{number}: example {example} has two labels, "
@@ -245,6 +257,9 @@ def parse_recordings_csv(text: str, source: str = "CSV"
         if len(samples) < 3:
             raise DatasetError(f"{source}: example {example} has only {len(samples)} "
                                "samples")
+        if samples[-1][0] <= samples[0][0]:
+            raise DatasetError(f"{source}: example {example}: all its samples have the same "
+                               "t_ms (a duration is needed)")
     return [(example, label, samples) for example, (label, samples) in rows.items()]
 
 

@@ -54,6 +54,7 @@ def propose_epochs(times_ms: np.ndarray, samples: np.ndarray,
     proposals = []
     for i, (gesture, at) in enumerate(prompts):
         slot_end = prompts[i + 1][1] if i + 1 < len(prompts) else float(times_ms[-1])
+        slot_end = max(slot_end, at)  # stopped right after a prompt: an empty slot
         inside = np.nonzero((times_ms >= at) & (times_ms < slot_end))[0]
         if inside.size < 3:
             proposals.append(EpochProposal(gesture, at, slot_end, False))

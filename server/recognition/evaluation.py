@@ -87,8 +87,15 @@ def _is_number(text: str) -> bool:
     return True
 
 
+def _check_classes(labels: Sequence[str]) -> None:
+    if len(set(labels)) < 2:
+        raise ValueError(f"labels: examples of at least two classes are needed to tell "
+                         f"them apart, found {len(set(labels))}")
+
+
 def evaluate(method: str, train_x: Sequence[np.ndarray], train_y: Sequence[str],
              test_x: Sequence[np.ndarray], test_y: Sequence[str]) -> dict:
+    _check_classes(train_y)
     classifier = make_classifier(method)
     classifier.fit(train_x, train_y)
     start = time.perf_counter()
@@ -99,6 +106,7 @@ def evaluate(method: str, train_x: Sequence[np.ndarray], train_y: Sequence[str],
 
 def cross_validate(method: str, examples: Sequence[np.ndarray], labels: Sequence[str],
                    folds: int, seed: int = 0) -> dict:
+    _check_classes(labels)
     true, predicted, elapsed, n_train = [], [], 0.0, 0
     for test_index in stratified_folds(list(labels), folds, seed):
         test = set(test_index.tolist())

@@ -121,7 +121,10 @@ class RecordingStore:
                 if status not in EPOCH_STATES:
                     raise RecordingError(f"epochs[{n}].status: must be one of "
                                          f"{', '.join(EPOCH_STATES)}")
-                if not first <= start < end <= last:
+                moved = "start_ms" in change or "end_ms" in change
+                # Boundaries are checked when they change: a status alone (rejecting an
+                # empty slot's epoch, say) is always allowed.
+                if moved and not first <= start < end <= last:
                     raise RecordingError(f"epochs[{n}]: start_ms < end_ms within the "
                                          f"recording ({first:.0f} to {last:.0f} ms) needed")
                 epoch.start_ms, epoch.end_ms, epoch.status = start, end, status
@@ -143,14 +146,20 @@ class RecordingStore:
                 inside = samples[(samples[:, 0] >= epoch.start_ms)
                                  & (samples[:, 0] <= epoch.end_ms)]
                 for row in inside:
+                    # repr: the shortest text that reads back as the same float. t_ms
+                    # from performance.now() is large (8e7 after a day's session): six
+                    # digits would round away the sample spacing.
                     writer.writerow([f"{recording_id}-{epoch.index}", epoch.gesture,
-                                     *(f"{v:.6g}" for v in row)])
+                                     *(repr(float(v)) for v in row)])
             return out.getvalue()
 
     def import_csv(self, text: str, rig: str, participant: str | None,
                    hand: str = "right") -> int:
-        """A recording of accepted epochs from CSV; a bad file saves nothing."""
-        parsed = parse_recordings_csv(text)
+        """A recording of accepted epochs from CSV; a bad file saves nothing. Labels are
+        gesture names, compared without case or surrounding spaces ("Circle" is the
+        circle)."""
+        parsed = [(example, label.strip().lower(), samples)
+                  for example, label, samples in parse_recordings_csv(text)]
         for example, label, _ in parsed:
             if len(label) > GESTURE_NAME_MAX:
                 raise RecordingError(f"label: example {example}: {label[:40]!r}... is longer "

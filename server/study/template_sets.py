@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from sqlalchemy import select
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.recognition.datasets import resample_rows
@@ -64,6 +64,10 @@ class TemplateSetStore:
             check_method(method)
         except ValueError as exc:
             raise RecordingError(str(exc)) from None
+        repeated = sorted({r for r in recording_ids if recording_ids.count(r) > 1})
+        if repeated:
+            # Its epochs would count twice, and leave-one-out would leave only one copy out.
+            raise RecordingError(f"recordings: recording {repeated[0]} is listed more than once")
         epochs: dict[str, list[np.ndarray]] = {}
         null: list[np.ndarray] = []
         streams: list = []
@@ -73,15 +77,23 @@ class TemplateSetStore:
                 recording = session.get(Recording, recording_id)
                 if recording is None:
                     raise RecordingNotFound(f"recordings: recording {recording_id} not found")
+                if recording.hand != hand:
+                    raise RecordingError(f"hand: recording {recording_id} was made on the "
+                                         f"{recording.hand} wrist; a {hand}-wrist set is built "
+                                         f"from {hand}-wrist recordings")
                 samples = unpack(recording.samples)
                 for epoch in recording.epochs:
                     if epoch.status != "accepted":
                         continue
                     inside = samples[(samples[:, 0] >= epoch.start_ms)
                                      & (samples[:, 0] <= epoch.end_ms)]
-                    if len(inside) >= 3:
-                        epochs.setdefault(epoch.gesture, []).append(
-                            resample_rows(inside.tolist(), RATE_HZ))
+                    if len(inside) < 3:
+                        raise RecordingError(
+                            f"recording {recording_id}, epoch {epoch.index + 1} "
+                            f"({epoch.gesture}): only {len(inside)} sample(s) between its "
+                            "boundaries; widen it or reject it")
+                    epochs.setdefault(epoch.gesture, []).append(
+                        resample_rows(inside.tolist(), RATE_HZ))
                 null += _null_stretches(samples, [(e.start_ms, e.end_ms)
                                                   for e in recording.epochs])
                 if len(samples) >= 3:
@@ -133,12 +145,16 @@ class TemplateSetStore:
             row = session.get(TemplateSet, set_id)
             if row is None:
                 raise RecordingNotFound(f"template set {set_id}: not found")
-            same = select(TemplateSet).where(TemplateSet.hand == row.hand,
-                                             TemplateSet.participant.is_(None)
-                                             if row.participant is None
-                                             else TemplateSet.participant == row.participant)
-            for other in session.scalars(same):
-                other.active = other.id == row.id
+            # One statement, not a loop over the rows read: two activations at once would
+            # each leave their own set active (found by a review, 17 times in 40).
+            session.execute(
+                update(TemplateSet)
+                .where(TemplateSet.hand == row.hand,
+                       TemplateSet.participant.is_(None) if row.participant is None
+                       else TemplateSet.participant == row.participant)
+                .values(active=TemplateSet.id == row.id)
+                .execution_options(synchronize_session=False))
+            session.refresh(row)
             return self._describe(row)
 
     def active_sets(self, participant: str | None, hand: str) -> list[StoredSet]:

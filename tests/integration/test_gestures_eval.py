@@ -60,6 +60,15 @@ def test_eval_errors_name_the_problem(tmp_path):
     bad_csv.write_text("example,label,t_ms,ax\n1,up,0,0\n")
     columns = run("--train", str(bad_csv), "--folds", "3")
     assert columns.returncode == 2 and "missing column(s) ay, az, gx, gy, gz" in columns.stderr
+    one_class = tmp_path / "one.tsv"
+    one_class.write_text("".join(f"1\t{i}\t{i + 1}\t{i + 2}\n" for i in range(6)))
+    for method in ("paper", "best"):
+        single = run("--train", str(one_class), "--test", str(one_class), "--method", method)
+        assert single.returncode == 2 and "at least two classes" in single.stderr
+    unwritable = run("--train", str(pebble), "--folds", "2", "--method", "paper", "--json",
+                     str(tmp_path / "no" / "such" / "dir.json"))
+    assert unwritable.returncode == 2 and "--json" in unwritable.stderr
+    assert "Traceback" not in unwritable.stderr
 
 
 def test_best_method_beats_the_targets_loosely_on_pebble(tmp_path):

@@ -6,6 +6,9 @@ from __future__ import annotations
 import asyncio
 import time
 
+import numpy as np
+import pytest
+
 from server.recognition.datasets import parse_recordings_csv
 from server.recognition.synthetic import gesture_duration
 from tests.support.prompts import perform_prompts
@@ -135,3 +138,23 @@ def test_recording_needs_a_watch_and_known_gestures_and_survives_a_disconnect(se
     assert recording["status"] == "aborted"
     assert len(recording["data"]) > 100  # what was streamed is kept
     assert 1 <= len(recording["prompts"]) < 20
+
+
+def test_an_export_keeps_a_live_clocks_timing_and_labels_are_gesture_names(server):
+    """performance.now() is 8e7 ms after a day's session: six digits would keep the
+    samples' time only to 100 ms."""
+    base = 82_404_600.0
+    lines = ["example,label,t_ms,ax,ay,az,gx,gy,gz"]
+    for example, label in ((1, "Circle "), (2, "UP")):
+        for i in range(40):
+            lines.append(f"{example},{label},{base + 1000.0 * example + 20.0 * i + 0.125},"
+                         f"0.1,0.2,9.7,{0.01 * i},0,0")
+    with server.client(admin=True) as c:
+        imported = c.post("/api/recordings/import", content="\n".join(lines) + "\n").json()
+        assert imported["gestures"] == ["circle", "up"]
+        exported = c.get(f"/api/recordings/{imported['id']}/export").text
+    rows = [line.split(",") for line in exported.strip().splitlines()[1:]]
+    times = [float(row[2]) for row in rows if row[1] == "circle"]
+    assert len(times) == 40 and len(set(times)) == 40
+    assert np.diff(times) == pytest.approx(np.full(39, 20.0))
+    assert [float(row[6]) for row in rows[:40]] == pytest.approx([0.01 * i for i in range(40)])

@@ -4,6 +4,7 @@ activate it for a participant, and the rig recognises with it."""
 from __future__ import annotations
 
 import asyncio
+import threading
 
 import numpy as np
 
@@ -206,3 +207,56 @@ def test_a_set_this_version_cannot_use_is_refused_at_activation_and_passed_over(
     assert [a["gesture"] for a in asyncio.run(acks_of_an_up(server, token))] == ["up"]
     templates = server.rig()["templates"]
     assert templates["source"] == "shared" and len(templates["problems"]) == 1
+
+
+def test_builds_refuse_what_would_give_a_wrong_set_and_name_it(server):
+    with server.client(admin=True) as c:
+        text = _csv_of_performances(5)
+        right = c.post("/api/recordings/import", params={"participant": "P02"},
+                       content=text).json()["id"]
+        left = c.post("/api/recordings/import", params={"participant": "P02", "hand": "left"},
+                      content=text).json()
+        assert left["hand"] == "left"
+        twice = c.post("/api/template-sets", json={"recordings": [right, right],
+                                                   "participant": "P02"})
+        assert twice.status_code == 422 and "listed more than once" in twice.json()["detail"]
+        mixed = c.post("/api/template-sets", json={"recordings": [right, left["id"]],
+                                                   "participant": "P02"})
+        assert mixed.status_code == 422 and "left wrist" in mixed.json()["detail"]
+        # An accepted epoch narrowed to almost nothing is named, not silently dropped.
+        epoch = c.get(f"/api/recordings/{right}").json()["epochs"][0]
+        narrowed = c.put(f"/api/recordings/{right}/epochs", json={"epochs": [
+            {"id": epoch["id"], "start_ms": epoch["start_ms"],
+             "end_ms": epoch["start_ms"] + 10.0}]})
+        assert narrowed.status_code == 200, narrowed.text
+        short = c.post("/api/template-sets", json={"recordings": [right], "participant": "P02"})
+        assert short.status_code == 422
+        assert "epoch 1 (up): only 1 sample(s)" in short.json()["detail"]
+        assert c.get("/api/template-sets").json()["template_sets"] == []  # none saved
+
+
+def test_two_activations_at_once_leave_one_set_active(server):
+    with server.client(admin=True) as c:
+        recording = c.post("/api/recordings/import", params={"participant": "P03"},
+                           content=_csv_of_performances(6)).json()["id"]
+        sets = [c.post("/api/template-sets", json={"recordings": [recording],
+                                                   "participant": "P03"}).json()["id"]
+                for _ in range(4)]
+    for k in range(24):
+        barrier = threading.Barrier(2)
+        pair = (sets[k % 4], sets[(k + 1) % 4])
+
+        def activate(set_id: int, together: threading.Barrier) -> None:
+            with server.client(admin=True) as client:
+                together.wait()
+                client.post(f"/api/template-sets/{set_id}/activate")
+
+        threads = [threading.Thread(target=activate, args=(s, barrier)) for s in pair]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        with server.client(admin=True) as c:
+            active = [s["id"] for s in c.get("/api/template-sets").json()["template_sets"]
+                      if s["active"]]
+        assert len(active) == 1, active

@@ -156,6 +156,12 @@ def test_recordings_csv_groups_examples_and_resamples_to_50_hz(tmp_path):
     (HEADER + "1,up,0,0,0,9.8,0,0,0\n", "only 1 samples"),
     (HEADER, "no samples"),
     ("", "empty file"),
+    ("example,label,t_ms,ax,ax,ay,az,gx,gy,gz\n1,up,0,999,0,0,9.8,0,0,0\n",
+     "column(s) ax appear more than once"),
+    (HEADER + "1,up,0,0,0,1e300,0,0,0\n", ":2: az .* m/s.2 is beyond a watch's range"),
+    (HEADER + "1,up,0,0,0,9.8,0,-40,0\n", ":2: gy -40 rad/s is beyond a watch's range"),
+    (HEADER + "1,up,5,0,0,9.8,0,0,0\n" * 4,
+     "example 1: all its samples have the same t_ms"),
 ])
 def test_bad_recording_csv_names_the_problem(tmp_path, body, message):
     path = write(tmp_path / "bad.csv", body)

@@ -54,3 +54,11 @@ def test_proposals_hold_over_tilting_and_walking():
             assert proposal.start_ms <= true_start + 100.0, (kind, proposal, true_start)
             assert proposal.end_ms >= true_end - 200.0, (kind, proposal, true_end)
             assert proposal.end_ms - proposal.start_ms <= (true_end - true_start) + 800.0
+
+
+def test_a_prompt_after_the_last_sample_gets_an_empty_slot_never_a_reversed_one():
+    stream = synth_stream(3.0, "rest", rng=np.random.default_rng(4))
+    times = np.arange(len(stream)) * 20.0
+    proposals = propose_epochs(times, stream, [("up", 500.0), ("down", times[-1] + 300.0)])
+    last = proposals[-1]
+    assert last.start_ms <= last.end_ms and not last.found
