@@ -211,10 +211,16 @@ def test_junk_from_rosbridge_is_ignored():
     run(scenario())
 
 
-def test_wss_with_the_robots_certificate(tmp_path):
-    cert, key = ensure_self_signed(tmp_path, "127.0.0.1")
+def serving(cert, key) -> ssl.SSLContext:
+    """The TLS context of a rosbridge serving wss:// with that certificate."""
     context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
     context.load_cert_chain(cert, key)
+    return context
+
+
+def test_wss_with_the_robots_certificate(tmp_path):
+    cert, key = ensure_self_signed(tmp_path, "127.0.0.1")
+    context = serving(cert, key)
 
     async def scenario() -> None:
         with RosbridgePeer(ssl_context=context) as peer:
@@ -265,8 +271,7 @@ def self_signed_without_names(directory, common_name: str) -> tuple[str, str]:
 
 def test_wss_with_a_certificate_made_without_names_needs_check_name_0(tmp_path):
     cert, key = self_signed_without_names(tmp_path, "127.0.0.1")
-    context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
-    context.load_cert_chain(cert, key)
+    context = serving(cert, key)
 
     async def scenario() -> None:
         with RosbridgePeer(ssl_context=context) as peer:

@@ -15,7 +15,7 @@ import numpy as np
 from websockets.exceptions import ConnectionClosed
 
 from tests.support.streams import rest_stream
-from tests.support.watch import WatchClient
+from tests.support.watch import WatchClient, arm_at_rest
 
 G = 9.80665
 
@@ -24,15 +24,6 @@ def still_at(roll: float, seconds: float, rate_hz: float = 50.0) -> np.ndarray:
     """The wrist held still, rolled by roll (rad) about the watch's x axis."""
     row = [0.0, G * math.sin(roll), G * math.cos(roll), 0.0, 0.0, 0.0]
     return np.tile(row, (int(round(seconds * rate_hz)), 1))
-
-
-async def arm_flat(watch: WatchClient, server) -> None:
-    await watch.stream(rest_stream(0.3))
-    response = await asyncio.to_thread(server.post, "/api/rigs/sim/mode",
-                                       {"mode": "teleoperated"})
-    assert response.status_code == 200, response.text
-    await watch.stream(rest_stream(0.6))
-    assert (await asyncio.to_thread(server.rig))["armed"] is True
 
 
 async def stream_watching(watch: WatchClient, server, samples: np.ndarray) -> list[dict]:
@@ -53,7 +44,7 @@ def test_samples_resuming_after_a_pause_with_the_wrist_rolled_never_move_the_rob
 
     async def scenario() -> tuple[dict, list[dict]]:
         async with WatchClient(server.ws_url, token) as watch:
-            await arm_flat(watch, server)
+            await arm_at_rest(watch, server)
             before = await asyncio.to_thread(server.rig)
             await asyncio.sleep(1.0)  # the page slept; the wrist rolled 20 degrees meanwhile
             return before, await stream_watching(watch, server,
@@ -91,7 +82,7 @@ def test_one_gyroscope_glitch_never_turns_the_robot(server):
 
     async def scenario() -> tuple[dict, list[dict]]:
         async with WatchClient(server.ws_url, token) as watch:
-            await arm_flat(watch, server)
+            await arm_at_rest(watch, server)
             before = await asyncio.to_thread(server.rig)
             glitch = still_at(0.0, 1.5)
             glitch[10, 4] = 35.0  # one sample at the protocol's limit, the wrist still
@@ -144,7 +135,7 @@ def test_a_flood_far_beyond_the_rate_limit_ends_the_connection_and_stops_the_rob
 
     async def scenario() -> tuple[int | None, dict, dict]:
         async with WatchClient(server.ws_url, token) as watch:
-            await arm_flat(watch, server)
+            await arm_at_rest(watch, server)
             await watch.stream(still_at(math.radians(30), 1.0))
             driving = await asyncio.to_thread(server.rig)
             try:

@@ -13,7 +13,7 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
 from tests.support.streams import rest_stream
-from tests.support.watch import WatchClient
+from tests.support.watch import WatchClient, arm_at_rest
 
 G = 9.80665
 ROLLED = [0.0, G * math.sin(0.7), G * math.cos(0.7), 0.0, 0.0, 0.0]  # 40 degrees of roll
@@ -72,17 +72,6 @@ BAD_FRAMES = {
 }
 
 
-async def _arm(watch: WatchClient, server) -> None:
-    """Teleoperated (switched from the console) and armed at a flat neutral."""
-    await watch.stream(rest_stream(0.3))
-    response = await asyncio.to_thread(server.post, "/api/rigs/sim/mode",
-                                       {"mode": "teleoperated"})
-    assert response.status_code == 200, response.text
-    await watch.stream(rest_stream(0.6))
-    state = await asyncio.to_thread(server.rig)
-    assert state["armed"] is True, state
-
-
 @pytest.mark.parametrize("name", list(BAD_FRAMES))
 def test_bad_frame_gets_documented_error_and_never_moves_the_robot(server, name):
     make, code, detail = BAD_FRAMES[name]
@@ -90,7 +79,7 @@ def test_bad_frame_gets_documented_error_and_never_moves_the_robot(server, name)
 
     async def scenario() -> tuple[dict, dict, dict]:
         async with WatchClient(server.ws_url, token) as watch:
-            await _arm(watch, server)
+            await arm_at_rest(watch, server)
             before = await asyncio.to_thread(server.rig)
             errors = []
             for _ in range(5):  # for 0.5 s, bad frames between fresh neutral ones
@@ -123,7 +112,7 @@ def test_accepted_rolled_frames_do_move_the_robot(server):
 
     async def scenario() -> dict:
         async with WatchClient(server.ws_url, token) as watch:
-            await _arm(watch, server)
+            await arm_at_rest(watch, server)
             for _ in range(40):
                 t_ms = watch.last_send_monotonic * 1000.0 + 20.0
                 watch.seq += 1
@@ -211,7 +200,7 @@ def test_samples_queued_behind_a_network_stall_never_move_the_robot(server):
 
     async def scenario() -> tuple[dict, dict, dict]:
         async with WatchClient(server.ws_url, token) as watch:
-            await _arm(watch, server)
+            await arm_at_rest(watch, server)
             before = await asyncio.to_thread(server.rig)
             start = time.monotonic()
             queued = []

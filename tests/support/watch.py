@@ -9,6 +9,8 @@ import time
 import numpy as np
 from websockets.asyncio.client import ClientConnection, connect
 
+from tests.support.streams import rest_stream
+
 
 class WatchClient:
     def __init__(self, ws_url: str, token: str, hand: str = "right") -> None:
@@ -82,3 +84,14 @@ class WatchClient:
             await self.send_samples(rows)
             if on_batch is not None:
                 await on_batch(i + len(chunk))
+
+
+async def arm_at_rest(watch: WatchClient, server) -> None:
+    """Teleoperated (switched from the console) and armed at a flat neutral."""
+    await watch.stream(rest_stream(0.3))
+    response = await asyncio.to_thread(server.post, "/api/rigs/sim/mode",
+                                       {"mode": "teleoperated"})
+    assert response.status_code == 200, response.text
+    await watch.stream(rest_stream(0.6))
+    state = await asyncio.to_thread(server.rig)
+    assert state["armed"] is True, state
