@@ -16,7 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
-ATTITUDE_AGREEMENT = 0.05  # rad (3 degrees) between the estimate and the accelerometer
+# rad (6 degrees) between the estimate and the accelerometer. Not tighter: a gyroscope
+# bias b leaves the filter b * tau off gravity when still (0.05 rad at 0.1 rad/s), and a
+# wrist that could never be "caught up" would never arm.
+ATTITUDE_AGREEMENT = 0.1
 
 
 class Arming(StrEnum):

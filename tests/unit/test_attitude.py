@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from server.control.safety import ATTITUDE_AGREEMENT
 from server.sensing.attitude import STANDARD_GRAVITY, TiltFilter, roll_pitch_from_up
 
 G = STANDARD_GRAVITY
@@ -208,3 +209,9 @@ def test_reset_forgets_the_estimate():
     assert filt.up == (0.0, 0.0, 1.0)
     up = filt.update(3.0, 0.0, 0.0, -G, 0.0, 0.0, 0.0)
     assert up == pytest.approx((0.0, 0.0, -1.0))
+
+
+def test_a_biased_gyro_still_agrees_with_gravity_well_enough_to_arm():
+    filt = TiltFilter()
+    run(filt, 0.0, 5.0, (0.0, 0.0, G), (0.15, -0.1, 0.05))  # an uncalibrated gyroscope
+    assert filt.error < ATTITUDE_AGREEMENT
