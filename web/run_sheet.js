@@ -15,7 +15,7 @@ import {
 } from './study_util.js';
 
 const TICK_MS = 100;
-const WATCH_MS = 4000;        // while a trial runs: how often to check it still does
+const WATCH_MS = 1500;        // while a trial runs: how often to check it (state, pins)
 const STATE_LABELS = {
   planned: 'planned', running: 'running', completed: 'completed', aborted: 'aborted', interrupted: 'interrupted',
 };
@@ -103,6 +103,7 @@ export class RunSheetView {
         this.running = { trial: source, baseMs: elapsedAtAnswer(source, serverTime), baseAt: performance.now() };
         this.pins = source.pins || 0;
       } else {
+        if (!this.pinsPending) this.pins = mine.pins || 0;
         this.running.trial = { ...this.running.trial, ...mine, pins: this.pins };
       }
       if (this.rigTrial && this.rigTrial.id === mine.id) this.rigTrial = mine;
@@ -303,6 +304,18 @@ export class RunSheetView {
       const trial = await api(`/api/study/trials/${id}`);
       if (!this.alive || !this.running || this.running.trial.id !== id) return;
       this.ctx.reached();
+      if (trial.state === 'running' && !this.pinsPending && trial.pins !== this.pins) {
+        this.pins = trial.pins;  // touched pins the course counted by itself
+        this.showPins();
+      }
+      if (trial.state === 'completed') {
+        this.ctx.notify(`Trial ${trial.number} completed (at the course's finish, or from ` +
+          `another console): total ${secs(trial.total_time_s, 2)}.`);
+        this.running = null;
+        this.lastResult = trial;
+        await this.load();
+        return;
+      }
       if (trial.state !== 'running') {
         this.ctx.notify(`Trial ${trial.number} is no longer running: it is ${trial.state}.`, 'error');
         this.running = null;
@@ -363,7 +376,9 @@ export class RunSheetView {
     } catch (err) { this.ctx.fail('Run sheet not refreshed', err); }
   }
 
-  /** +1 / -1 pin: shown at once, saved at once (in order, one request after another). */
+  /** +1 / -1 pin: shown at once, saved at once (in order, one request after another).
+   *  Sent as a change to the stored count, not a count: a course that scores by itself
+   *  adds the pins it sees there too, and neither may overwrite the other. */
   changePins(delta) {
     if (!this.running) return;
     const value = Math.max(0, this.pins + delta);
@@ -375,13 +390,18 @@ export class RunSheetView {
     this.showPinState('saving');
     this.pinQueue = this.pinQueue.then(async () => {
       let failed = false;
+      let stored = null;
       try {
-        await api(`/api/study/trials/${id}`, { method: 'PATCH', body: { pins: value } });
+        stored = await api(`/api/study/trials/${id}`, { method: 'PATCH', body: { add_pins: delta } });
       } catch (err) {
         failed = true;
-        this.ctx.fail(`Pins (${value}) not saved`, err);
+        this.ctx.fail(`Pin change (${delta > 0 ? '+' : ''}${delta}) not saved`, err);
       }
       this.pinsPending -= 1;
+      if (stored && !this.pinsPending && this.running && this.running.trial.id === id) {
+        this.pins = stored.pins;  // the server's count, the course's touches included
+        this.showPins();
+      }
       if (failed) this.showPinState('error');
       else if (!this.pinsPending) this.showPinState('saved');
     });
@@ -402,8 +422,10 @@ export class RunSheetView {
       await this.pinQueue;
       let stopped;
       try {
+        // No pins: every change is stored as it is made, and the course's own count with
+        // them; sending this page's count would overwrite what it has not seen yet.
         stopped = await api(`/api/study/trials/${trial.id}/stop`, { method: 'POST',
-          body: { pins: this.pins, notes: this.notesEl ? this.notesEl.value : undefined } });
+          body: { notes: this.notesEl ? this.notesEl.value : undefined } });
       } catch (err) {
         showError(this.runnerError, err);
         if (err.status === 0) this.ctx.fail('', err);

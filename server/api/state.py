@@ -176,8 +176,9 @@ class AppState:
         recorder.start()
         scorer = start_auto_scoring(
             rig, trial,
-            lambda pins: asyncio.to_thread(self.study.update_trial, trial_id, pins=pins),
-            lambda pins, travel: self.stop_trial(trial_id, pins, travel_time_s=travel),
+            lambda touched: asyncio.to_thread(self.study.update_trial, trial_id,
+                                              add_pins=touched),
+            lambda travel: self.stop_trial(trial_id, None, travel_time_s=travel),
             record_event=recorder.record_event)
         if scorer is not None:
             self.auto_scorers[rig.name] = scorer

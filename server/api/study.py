@@ -91,6 +91,8 @@ class AbortRequest(BaseModel):
 
 class TrialChange(BaseModel):
     pins: int | None = Field(default=None, ge=0, le=1000)
+    add_pins: int | None = Field(default=None, ge=-1000, le=1000,
+                                 description="count pins on from the stored count (+1, -1)")
     notes: str | None = Field(default=None, max_length=5000)
     travel_time_s: float | None = Field(default=None, ge=0, lt=86400)
 
@@ -261,7 +263,8 @@ async def redo_trial(trial_id: int, state: State) -> dict:
 @router.patch("/trials/{trial_id}")
 async def update_trial(trial_id: int, body: TrialChange, state: State) -> dict:
     return await asyncio.to_thread(lambda: state.study.update_trial(
-        trial_id, pins=body.pins, notes=body.notes, travel_time_s=body.travel_time_s))
+        trial_id, pins=body.pins, notes=body.notes, travel_time_s=body.travel_time_s,
+        add_pins=body.add_pins))
 
 
 @router.get("/trials/{trial_id}/telemetry")

@@ -73,13 +73,15 @@ def reset_course(rig: Rig) -> bool:
     return moved
 
 
-PinsWriter = Callable[[int], Awaitable[object]]
-Finisher = Callable[[int | None, float], Awaitable[object]]
+PinsWriter = Callable[[int], Awaitable[object]]  # pins newly touched, added to the trial's
+Finisher = Callable[[float], Awaitable[object]]  # the travel time; the pins are counted
 EventRecorder = Callable[[dict], object]  # TrialRecorder.record_event
 
 
 class AutoScorer:
-    """Writes a course's score into a running trial; ends it at the finish."""
+    """Writes a course's score into a running trial; ends it at the finish. Pins are added
+    to the trial's count as they are touched, never written over it: the experimenter
+    counts there too (a pin the simulation did not see, a touch taken back)."""
 
     def __init__(self, run: CourseRun, trial_id: int, write_pins: PinsWriter,
                  finish: Finisher, poll: float = POLL_S,
@@ -123,9 +125,9 @@ class AutoScorer:
                 return
             self._report_events()
             pins = current.pins_touched
-            if pins is not None and pins != written:
+            if pins is not None and pins > written:
                 try:
-                    await self.write_pins(pins)
+                    await self.write_pins(pins - written)
                     written = pins
                 except Exception:  # retried at the next poll; the trial goes on
                     log.exception("trial %s: could not save the pin count", self.trial_id)
@@ -136,7 +138,7 @@ class AutoScorer:
                                            "travel_time_s": round(current.travel_time_s, 4),
                                            "pins_touched": pins})
                 try:
-                    await self.finish(pins, current.travel_time_s)
+                    await self.finish(current.travel_time_s)
                 except Exception:  # e.g. the experimenter stopped it a moment before
                     log.warning("trial %s: not stopped at the finish", self.trial_id,
                                 exc_info=True)

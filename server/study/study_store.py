@@ -17,7 +17,7 @@ from datetime import UTC, datetime
 from typing import TypeVar
 
 import numpy as np
-from sqlalchemy import func, select
+from sqlalchemy import case, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -510,11 +510,24 @@ class StudyStore:
         return self._write(work)
 
     def update_trial(self, trial_id: int, *, pins: int | None = None,
-                     notes: str | None = None, travel_time_s: float | None = None) -> dict:
+                     notes: str | None = None, travel_time_s: float | None = None,
+                     add_pins: int | None = None) -> dict:
         """The pin counter while a trial runs; pins, notes and a corrected travel time
-        after it ended. Each change is committed at once."""
+        after it ended. Each change is committed at once. add_pins counts pins on from
+        the stored count, in the database itself, so that the experimenter's taps and the
+        course's automatic count never overwrite each other."""
+        if add_pins is not None and (pins is not None or isinstance(add_pins, bool)
+                                     or not isinstance(add_pins, int)):
+            raise StudyError("add_pins: a whole number, and not together with pins")
         with self.sessions.begin() as session:
             trial = self._trial(session, trial_id)
+            if add_pins is not None:
+                counted = Trial.pins + add_pins
+                session.execute(update(Trial).where(Trial.id == trial.id).values(
+                    pins=case((counted < 0, 0), (counted > 1000, 1000), else_=counted))
+                    .execution_options(synchronize_session=False))
+                session.refresh(trial)
+                pins = trial.pins
             self._check_result(pins, travel_time_s)
             if travel_time_s is not None and trial.state != "completed":
                 raise StudyConflict(f"trial {trial.number}: only a completed trial's travel "

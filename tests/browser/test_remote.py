@@ -443,3 +443,46 @@ def test_hold_button_joystick_and_losing_focus(browser, slalom_server):
         assert given["input"] == "watch" and given["mode"] == "autonomous"
     finally:
         context.close()
+
+
+def test_course_and_experimenter_pins_add_up_on_the_run_sheet_and_stop_keeps_them(
+        browser, slalom_server):
+    server = slalom_server
+    reset_course(server)
+    with server.client(admin=True) as api:
+        study = api.post("/api/study/studies", json={
+            "name": "Auto pins", "interfaces": ["remote", "smartwatch"],
+            "courses": ["slalom", "targets"]}).json()
+        participant = api.post(f"/api/study/studies/{study['id']}/participants",
+                               json={"consent": True}).json()
+    sheet_context = browser.new_context(viewport={"width": 1024, "height": 768})
+    sheet = sheet_context.new_page()
+    sheet.goto(f"{server.base_url}/console/")
+    sheet.click("#token-fields summary")
+    sheet.fill("#admin-token", ADMIN_TOKEN)
+    sheet.click("#sign-in")
+    sheet.wait_for_selector("#live[data-state='live']", timeout=10000)
+    sheet.goto(f"{server.base_url}/console/#/study/{study['id']}/p/{participant['id']}")
+    expect(sheet.locator("#sr-trials tr.sr-next")).to_contain_text("Slalom")
+    sheet.click("#sr-start")
+    expect(sheet.locator("#sr-rec")).to_have_text("REC")
+    trial_id = sheet.locator("#sr-runner").get_attribute("data-trial-id")
+    sheet.click("#sr-pin-plus")  # the experimenter saw one the course will not
+    expect(sheet.locator("#sr-pins")).to_have_text("1")
+    context, remote = open_remote(browser, server)
+    try:
+        take_control(remote)
+        remote.keyboard.down("ArrowUp")  # straight down the centre line: into pin 0
+        touched = server.wait_for(lambda s: (s.get("course") or {}).get("pins_touched"), 15.0)
+        remote.keyboard.up("ArrowUp")
+        assert touched["course"]["pins_touched"] == 1, touched["course"]
+        expect(sheet.locator("#sr-pins")).to_have_text("2", timeout=10000)
+        remote.click("#rm-release")
+    finally:
+        context.close()
+    sheet.click("#sr-stop")
+    expect(sheet.locator("#sr-result")).to_be_visible()
+    with server.client(admin=True) as api:
+        trial = api.get(f"/api/study/trials/{trial_id}").json()
+    assert (trial["state"], trial["pins"], trial["penalty_s"]) == ("completed", 2, 10.0)
+    sheet_context.close()

@@ -294,3 +294,21 @@ def test_import_errors_name_their_row_and_column(store, cells, column, message):
         store.import_long(text + "\n", "Bad rows")
     assert (caught.value.row, caught.value.column) == (2, column)
     assert store.find_study("Bad rows") is None
+
+
+def test_pins_counted_by_the_course_and_by_the_experimenter_add_up(store):
+    study = store.create_study("Pins", ["smartwatch", "remote"], ["slalom"])
+    participant = store.add_participant(study["id"], consent=True)
+    trial = store.run_sheet(participant["id"])["trials"][0]
+    store.start_trial(trial["id"], "sim")
+    # The course's touches and the experimenter's taps, all at the same moment.
+    outcomes = at_the_same_moment(*[lambda: store.update_trial(trial["id"], add_pins=1)] * 6)
+    assert [o for o in outcomes if isinstance(o, Exception)] == []
+    assert store.get_trial(trial["id"])["pins"] == 6
+    assert store.update_trial(trial["id"], add_pins=-1)["pins"] == 5  # one taken back
+    assert store.update_trial(trial["id"], add_pins=-50)["pins"] == 0  # never below zero
+    store.update_trial(trial["id"], add_pins=2)
+    stopped = store.stop_trial(trial["id"], travel_time_s=30.0)  # Stop sends no pins
+    assert (stopped["pins"], stopped["penalty_s"], stopped["total_time_s"]) == (2, 10.0, 40.0)
+    with pytest.raises(StudyError, match="add_pins"):
+        store.update_trial(trial["id"], pins=1, add_pins=1)

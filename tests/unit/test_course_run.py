@@ -118,8 +118,8 @@ def test_the_auto_scorer_writes_pins_as_touched_and_stops_at_the_goal():
     slalom = COURSES["slalom"]
     install_course(rig, slalom)
     world = rig.course.world
-    written: list[int] = []
-    finished: list[tuple] = []
+    written: list[int] = []  # pins newly touched, as the scorer adds them to the trial
+    finished: list[float] = []
 
     async def scenario():
         scorer = None
@@ -127,8 +127,8 @@ def test_the_auto_scorer_writes_pins_as_touched_and_stops_at_the_goal():
         async def write(pins):
             written.append(pins)
 
-        async def finish(pins, travel):
-            finished.append((pins, travel))
+        async def finish(travel):
+            finished.append(travel)
             await scorer.stop()  # as AppState.stop_trial does, from within
 
         world.step(driver.pose, 0.0, 0.0, 1.0)  # some practice before the trial...
@@ -146,11 +146,9 @@ def test_the_auto_scorer_writes_pins_as_touched_and_stops_at_the_goal():
         await asyncio.wait_for(scorer._task, 2.0)
 
     asyncio.run(scenario())
-    assert written == [1]
+    assert written == [1]  # one pin, added once: the trial's count is the store's
     assert len(finished) == 1
-    pins, travel = finished[0]
-    assert pins == 1
-    assert travel == pytest.approx(3.0 + 2.0 - 1.0, abs=0.011)
+    assert finished[0] == pytest.approx(3.0 + 2.0 - 1.0, abs=0.011)
 
 
 def test_the_auto_scorer_can_be_stopped_before_the_finish():
