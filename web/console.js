@@ -3,7 +3,7 @@
 // small hash router. Pages are classes with mount(el) / unmount(), listed in PAGES;
 // the study-management pages get added there.
 
-import { api, getToken, setToken, clearToken, onUnauthorized, setCsrfToken } from './api.js';
+import { api, getToken, setToken, clearToken, onUnauthorized, setCsrfToken, rigPath } from './api.js';
 import { LivePage } from './live.js';
 import { TrainingPage } from './training.js';
 import { StudyPage } from './study.js';
@@ -22,6 +22,10 @@ const PAGES = {
   devices: { title: 'Devices', needsRig: false, create: (ctx) => new DevicesPage(ctx) },
 };
 const DEFAULT_PAGE = 'live';
+// Pages with a big E-STOP of their own (which also releases it); on the others the
+// header's E-STOP and Esc engage it, and the banner follows the rig's state.
+const OWN_ESTOP = new Set(['live', 'remote']);
+const ESTOP_POLL_MS = 2000;
 
 const $ = (id) => document.getElementById(id);
 const el = {
@@ -31,6 +35,7 @@ const el = {
   appView: $('app-view'), nav: $('nav'), rig: $('rig'), rigPick: $('rig-pick'), rigName: $('rig-name'),
   live: $('live'), liveText: $('live-text'), signOut: $('sign-out'),
   banner: $('estop-banner'), page: $('page'), notices: $('notices'),
+  shellEstop: $('shell-estop'),
 };
 
 // token: the admin token when signed in with it; '' for an account's session (the
@@ -179,6 +184,29 @@ function setEstop(engaged) {
   document.body.classList.toggle('estop-engaged', engaged);
 }
 
+function shellEstopShown() {
+  return shell.signedIn && !!shell.rig && !OWN_ESTOP.has(shell.pageName);
+}
+
+async function engageEstop() {
+  if (!shellEstopShown()) return;
+  try {
+    await api(rigPath(shell.rig, '/estop'), { method: 'POST', body: { engaged: true } });
+    setEstop(true);
+    notify('E-STOP engaged: the robot is held at zero. Release it on the Live page.', 'error');
+  } catch (err) {
+    notify(`E-STOP FAILED: ${err.message || err}`, 'error');
+  }
+}
+
+async function followEstop() {
+  if (!shellEstopShown()) return;
+  try {
+    const state = await api(rigPath(shell.rig));
+    if (shellEstopShown()) setEstop(state.estop === true);
+  } catch (err) { /* the page reports the server's absence itself */ }
+}
+
 function notify(text, kind = 'info') {
   const item = document.createElement('div');
   item.className = `notice ${kind}`;
@@ -226,6 +254,8 @@ function route() {
     return;
   }
   shell.pageName = name;
+  el.shellEstop.hidden = !shellEstopShown();
+  followEstop();
   shell.page = def.create({
     rig: shell.rig,
     token: shell.token,
@@ -239,7 +269,7 @@ function route() {
 
 function boot() {
   renderNav();
-  onUnauthorized(() => signOut('The server refused the admin token (wrong token). Sign in again.'));
+  onUnauthorized(() => signOut('Signed out: the server no longer accepts this sign-in (a wrong or changed admin token, or the account\'s password changed). Sign in again.'));
   el.signinForm.addEventListener('submit', (e) => {
     e.preventDefault();
     if (el.tokenFields.open) {
@@ -256,6 +286,11 @@ function boot() {
     (el.tokenFields.open ? el.tokenInput : el.username).focus();
   });
   el.signOut.addEventListener('click', () => signOut());
+  el.shellEstop.addEventListener('click', () => engageEstop());
+  document.addEventListener('keydown', (e) => {
+    if (e.key === 'Escape' && !e.repeat) engageEstop();
+  });
+  setInterval(followEstop, ESTOP_POLL_MS);
   el.rig.addEventListener('change', () => {
     shell.rig = el.rig.value;
     try { localStorage.setItem(RIG_KEY, shell.rig); } catch { /* ignore */ }

@@ -35,6 +35,9 @@ import { FirstPersonView } from './first_person.js';
 import { Joystick } from './joystick.js';
 import { CourseFeed, CourseCard, viewState, loadCatalogue } from './course_view.js';
 
+// After engaging, the E-STOP button does not release for this long (a double tap).
+const ESTOP_RELEASE_GUARD_MS = 1500;
+
 const SEND_MS = 40;              // 25 Hz while claimed
 const RUNNING_POLL_MS = 2000;
 const PAD_DEAD_ZONE = 0.12;      // of the stick's travel: a stick at rest is not at 0
@@ -116,6 +119,7 @@ export class RemotePage {
     this.ctx = ctx;
     this.rig = ctx.rig;
     this.state = null;
+    this.estopGuardTimer = null;
     this.claimed = false;
     this.claiming = false;
     this.keys = new Set();          // codes of the drive keys and Space held down
@@ -211,7 +215,7 @@ export class RemotePage {
       onMessage: (msg) => this.#message(msg),
       onError: (msg) => this.#serverError(msg),
       onClose: () => this.#lostSocket(),
-      onUnauthorized: () => this.ctx.signOut('The server refused the admin token (wrong token).'),
+      onUnauthorized: () => this.ctx.signOut('Signed out: the server no longer accepts this sign-in (a wrong or changed admin token, or the account\'s password changed).'),
     });
     this.socket.start();
     this.courseFeed.start();
@@ -585,6 +589,15 @@ export class RemotePage {
 
   async #postEstop(engaged) {
     if (!engaged && this.busy.has('estop')) return;
+    // A second tap of a panicked double press must not release what the first engaged:
+    // for a moment after engaging, the button does not release (and shows it).
+    if (!engaged && this.el.estop.dataset.guard === 'on') return;
+    if (engaged) {
+      this.el.estop.dataset.guard = 'on';
+      clearTimeout(this.estopGuardTimer);
+      this.estopGuardTimer = setTimeout(() => { delete this.el.estop.dataset.guard; },
+        ESTOP_RELEASE_GUARD_MS);
+    }
     this.busy.add('estop');
     this.el.estop.classList.add('pending');
     try {

@@ -15,6 +15,7 @@ import {
 } from './study_util.js';
 
 const TICK_MS = 100;
+const NOTES_SAVE_MS = 1000;   // a pause in typing a trial's notes saves them
 const WATCH_MS = 1500;        // while a trial runs: how often to check it (state, pins)
 const STATE_LABELS = {
   planned: 'planned', running: 'running', completed: 'completed', aborted: 'aborted', interrupted: 'interrupted',
@@ -67,6 +68,10 @@ export class RunSheetView {
     this.alive = false;
     clearInterval(this.tickTimer);
     clearTimeout(this.watchTimer);
+    if (this.notesTimer) {  // notes typed a moment ago: saved on the way out
+      clearTimeout(this.notesTimer);
+      this.saveNotes();
+    }
   }
 
   // ---------------------------------------------------------- loading
@@ -213,8 +218,15 @@ export class RunSheetView {
     const draft = this.notesDraft && this.notesDraft.trialId === t.id ? this.notesDraft.value : null;
     const notes = this.notesEl = h('textarea', { id: 'sr-notes', rows: 2, maxlength: 5000, value: draft ?? (t.notes || ''),
       placeholder: 'anything worth noting about this trial',
-      oninput: () => { this.notesDraft = { trialId: t.id, value: notes.value }; },
-      onchange: () => this.saveNotes() });
+      oninput: () => {
+        this.notesDraft = { trialId: t.id, value: notes.value };
+        // Saved while typing too (a pause of NOTES_SAVE_MS), not only on leaving the field:
+        // a reload or a crashed tablet must not lose what was written.
+        clearTimeout(this.notesTimer);
+        this.notesTimer = setTimeout(() => { this.notesTimer = null; this.saveNotes(); },
+          NOTES_SAVE_MS);
+      },
+      onchange: () => { clearTimeout(this.notesTimer); this.notesTimer = null; this.saveNotes(); } });
     this.pinStateEl = h('span', { className: 'sr-pin-state', id: 'sr-pin-state', role: 'status', dataset: { state: 'saved' } });
     const reason = h('input', { id: 'sr-abort-reason', type: 'text', maxlength: 1000, autocomplete: 'off',
       placeholder: 'why is the trial aborted?' });

@@ -43,7 +43,7 @@ export class StudyPage {
   }
 
   mount(el) {
-    onRawUnauthorized(() => this.ctx.signOut('The server refused the admin token (wrong token). Sign in again.'));
+    onRawUnauthorized(() => this.ctx.signOut('Signed out: the server no longer accepts this sign-in (a wrong or changed admin token, or the account\'s password changed). Sign in again.'));
     this.ctx.setLive('live');
     const route = parseStudyHash();
     const ctx = {
@@ -232,7 +232,8 @@ function showImportError(node, fileName, err) {
     const where = body.row === 0 ? 'Header row' : `Row ${body.row} (spreadsheet row ${body.row + 1})`;
     node.append(h('b', { dataset: { role: 'where' } }, `${where}, column ${body.column || '—'}: `));
   }
-  node.append(err.message || String(err));
+  // The server's message without its own "row N ..., column C:" prefix, shown above.
+  node.append(body.message || err.message || String(err));
   node.hidden = false;
 }
 

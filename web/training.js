@@ -231,6 +231,7 @@ export class TrainingPage {
     await this.busy(this.el.stop, async () => {
       try {
         await api(rigPath(this.rig, '/recording'), { method: 'DELETE' });
+        if (this.running) this.running.stopped = true;
       } catch (err) {
         if (err.status !== 404) this.showError(this.el.startError, err);
       }
@@ -262,8 +263,8 @@ export class TrainingPage {
     this.el.stop.hidden = true;
     this.el.start.hidden = false;
     if (finished) {
-      const state = progress ? progress.state : 'finished';
-      this.el.progress.textContent = `recording ${finished.recording}: ${state || 'finished'}, ${finished.done} / ${finished.total} prompts`;
+      const state = (progress && progress.state) || (finished.stopped ? 'stopped early' : 'finished');
+      this.el.progress.textContent = `recording ${finished.recording}: ${state}, ${finished.done} / ${finished.total} prompts`;
       await this.loadList();
       if (finished.recording != null) this.open(finished.recording);
     }

@@ -165,7 +165,8 @@ def create_app(config: ServerConfig) -> FastAPI:
     @app.exception_handler(CsvImportError)
     async def csv_error(_request: Request, exc: CsvImportError) -> JSONResponse:
         return JSONResponse(status_code=422, content={"detail": str(exc), "row": exc.row,
-                                                      "column": exc.column})
+                                                      "column": exc.column,
+                                                      "message": exc.message})
 
     app.include_router(rest.router)
     app.include_router(courses.router)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import io
 import re
+import time
 from pathlib import Path
 
 from playwright.sync_api import expect
@@ -176,4 +177,29 @@ def test_paired_plot_labels_do_not_overlap_when_totals_are_close(browser, server
     assert min(b - a for a, b in zip(ys, ys[1:], strict=False)) >= 10.5, positions
     for p in positions:
         assert abs(p["text"] - p["point"]) < 4 * 11, p
+    page.close()
+
+
+def test_trial_notes_are_saved_while_typing_and_survive_a_reload(browser, server):
+    with server.client(admin=True) as api:
+        study = api.post("/api/study/studies", json={"name": "Notes"}).json()
+        participant = api.post(f"/api/study/studies/{study['id']}/participants",
+                               json={"consent": True}).json()
+    page = open_console(browser, server)
+    page.goto(f"{server.base_url}/console/#/study/{study['id']}/p/{participant['id']}")
+    page.click("#sr-start")
+    expect(page.locator("#sr-rec")).to_have_text("REC")
+    trial_id = page.locator("#sr-runner").get_attribute("data-trial-id")
+    page.locator("#sr-notes").press_sequentially("pin 3 wobbled")  # focus stays in it
+
+    def stored() -> str:
+        with server.client(admin=True) as api:
+            return api.get(f"/api/study/trials/{trial_id}").json()["notes"]
+
+    deadline = time.monotonic() + 10.0
+    while stored() != "pin 3 wobbled" and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert stored() == "pin 3 wobbled"  # saved with the field still focused
+    page.reload()
+    expect(page.locator("#sr-notes")).to_have_value("pin 3 wobbled")
     page.close()

@@ -73,10 +73,37 @@ def test_console_estop_stops_and_blocks_teleoperation(browser, server):
     console.wait_for_selector("#estop-banner:not([hidden])", timeout=5000)
     assert server.rig()["estop"] is True
     assert console.text_content("#estop").strip() == "Release E-STOP"
+    # The second tap of a double press does not release it...
+    console.click("#estop")
+    assert server.rig()["estop"] is True
+    assert console.get_attribute("#estop", "data-guard") == "on"
+    # ...a tap once the button offers release does.
+    console.wait_for_selector("#estop:not([data-guard])", timeout=5000)
     console.click("#estop")
     console.wait_for_function("() => document.querySelector('#estop').textContent.trim()"
                               " === 'E-STOP'", timeout=5000)
     assert server.rig()["estop"] is False
+    console.close()
+
+
+def test_the_study_training_and_devices_pages_have_an_estop_and_esc(browser, server):
+    console = open_console(browser, server)
+    for page in ("study", "training", "devices"):
+        console.goto(f"{server.base_url}/console/#/{page}")
+        button = console.locator("#shell-estop")
+        button.wait_for(state="visible", timeout=5000)
+        if page == "training":
+            console.keyboard.press("Escape")
+        else:
+            button.click()
+        console.wait_for_selector("#estop-banner:not([hidden])", timeout=5000)
+        assert server.rig()["estop"] is True
+        with server.client(admin=True) as api:
+            assert api.post("/api/rigs/sim/estop", json={"engaged": False}).status_code == 200
+        console.wait_for_selector("#estop-banner[hidden]", state="attached", timeout=5000)
+    console.goto(f"{server.base_url}/console/#/live")
+    console.wait_for_selector("#estop")
+    assert console.locator("#shell-estop").is_hidden()  # the big one is there
     console.close()
 
 
