@@ -71,5 +71,11 @@ async def set_rig_course(body: CourseChoice, rig: Annotated[Rig, Depends(get_rig
         which = f"trial {running['id']}" if running else "a trial"
         raise HTTPException(409, detail=f"course: {which} is running on rig {rig.name}; "
                                         "stop or abort it before switching the course")
+    v, omega = rig.driver.velocity
+    if abs(v) > 1e-9 or abs(omega) > 1e-9:
+        # A course laid under a moving robot could put its walls across the robot, and
+        # the world lets a robot that overlaps something move on out of it: through it.
+        raise HTTPException(409, detail=f"course: the robot on rig {rig.name} is moving; "
+                                        "stop it before switching the course")
     moved = install_course(rig, course)
     return {**describe(rig), "robot_reset": moved}

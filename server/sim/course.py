@@ -76,6 +76,7 @@ NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_\-]{0,31}$")
 DEFAULT_PIN_RADIUS = 0.05
 PIN_RADIUS_RANGE = (0.01, 0.5)
 MAX_ITEMS = 1000  # per list: the pairwise wall check stays well under a second
+MAX_COORDINATE = 10_000.0  # m: lengths and areas computed from coordinates stay finite
 BUILTIN_DIR = Path(__file__).with_name("courses")
 
 _FIELDS = {"format", "kind", "title", "description", "area", "start", "goal", "pin_radius",
@@ -165,8 +166,17 @@ class _Reader:
     def number(self, value: object, where: str) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(where, f"must be a number, got {_kind_of(value)}")
-        if not math.isfinite(value):
+        # An int too large for a float (OverflowError) is no finite number either; and a
+        # coordinate beyond MAX_COORDINATE would overflow what is computed from it.
+        try:
+            finite = math.isfinite(value)
+        except OverflowError:
+            finite = False
+        if not finite:
             raise self.fail(where, "not a finite number")
+        if abs(value) > MAX_COORDINATE:
+            raise self.fail(where, f"{float(value):g} is beyond {MAX_COORDINATE:g} (metres "
+                                   "and radians expected)")
         return float(value)
 
     def numbers(self, value: object, where: str, count: int, what: str) -> list[float]:
@@ -186,6 +196,11 @@ class _Reader:
             raise self.fail(where, f"must be a string, got {_kind_of(value)}")
         if len(value) > 5000:
             raise self.fail(where, "at most 5000 characters")
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:
+            raise self.fail(where, "not Unicode text (a lone surrogate escape, \\ud800 to "
+                                   "\\udfff)") from None
         return value
 
     def rect(self, value: object, where: str) -> Rect:
@@ -246,6 +261,10 @@ def parse_course(data: object, name: str, label: str | None = None, source: str 
     zone = r.rect(start["zone"], "start.zone")
     pose_obj = r.object(start["pose"], "start.pose", {"x", "y", "theta"}, {"x", "y", "theta"})
     pose = tuple(r.number(pose_obj[k], f"start.pose.{k}") for k in ("x", "y", "theta"))
+    if not -2 * math.pi <= pose[2] <= 2 * math.pi:
+        raise r.fail("start.pose.theta", f"{pose[2]:g} is beyond 2 pi: radians expected "
+                                         f"({pose[2]:g} degrees is "
+                                         f"{math.radians(pose[2]):.4g} rad)")
     goal = r.rect(top["goal"], "goal") if "goal" in top else None
     pin_radius = r.number(top.get("pin_radius", DEFAULT_PIN_RADIUS), "pin_radius")
     pins = tuple(tuple(r.numbers(p, f"pins[{i}]", 2, "[x, y]"))
@@ -267,6 +286,13 @@ def parse_course(data: object, name: str, label: str | None = None, source: str 
             raise r.fail("goal", f"{_fmt_rect(goal)} is not inside the area {_fmt_rect(area)}")
         if goal.overlaps(zone):
             raise r.fail("goal", "overlaps the start zone")
+        for i, gate in enumerate(gates):
+            # The goal counts when it is entered; a gate passed inside it would need the
+            # robot to leave and enter again, and the course could not be finished.
+            if any(goal.contains(x, y, margin=-EPS) for x, y in ((gate.ax, gate.ay),
+                                                                 (gate.bx, gate.by))):
+                raise r.fail(f"gates[{i}]", f"an end is inside the goal {_fmt_rect(goal)}: a "
+                                            "gate must be passed before the goal is entered")
     low, high = PIN_RADIUS_RANGE
     if not low <= pin_radius <= high:
         raise r.fail("pin_radius", f"must be from {low} to {high} m, got {pin_radius}")
@@ -302,7 +328,9 @@ def parse_course(data: object, name: str, label: str | None = None, source: str 
     c, s = math.cos(theta), math.sin(theta)
     hl, hw = footprint.half_length, footprint.half_width
     for sx, sy in ((hl, hw), (hl, -hw), (-hl, hw), (-hl, -hw)):
-        if not area.contains(x + sx * c - sy * s, y + sx * s + sy * c, margin=-EPS):
+        # Inside by more than EPS: a footprint on the edge counts as through it (the world
+        # lets a robot that overlaps something at the start move out of it).
+        if not area.contains(x + sx * c - sy * s, y + sx * s + sy * c, margin=EPS):
             raise r.fail("start.pose", f"the robot ({footprint.length} m x "
                                        f"{footprint.width} m) at ({x:g}, {y:g}) sticks out "
                                        "of the area")
@@ -356,6 +384,10 @@ def load_course_file(path: Path, source: str = "lab") -> Course:
     except json.JSONDecodeError as exc:
         raise CourseError(f"{label}: not valid JSON: line {exc.lineno} column {exc.colno}: "
                           f"{exc.msg}") from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise CourseError(f"{label}: not valid JSON: {exc}") from None
+    except RecursionError:
+        raise CourseError(f"{label}: not valid JSON: nested too deeply") from None
     return parse_course(data, path.stem, label, source)
 
 

@@ -167,3 +167,33 @@ def test_a_trial_driven_into_the_goal_ends_by_itself_with_the_course_time(slalom
         assert summary["timer"]["running"] is False
         assert summary["timer"]["elapsed_s"] == pytest.approx(travel, abs=1e-3)
         assert api.get("/api/study/rigs/sim/running").json()["trial"] is None
+
+
+def test_the_course_cannot_be_switched_under_a_moving_robot(slalom_server):
+    """Walls laid across a moving robot would not hold it: the switch waits for it."""
+    with slalom_server.client(admin=True) as api:
+        wait_for(slalom_server.rig, lambda s: s["v"] == 0.0, 5.0)
+        assert api.put("/api/rigs/sim/course", json={"course": "slalom"}).status_code == 200
+    token = slalom_server.pair()
+    samples, _ = drive_stream(roll_angle=math.radians(20.0), hold=3.0)
+    answers = []
+
+    def switch():
+        with slalom_server.client(admin=True) as api:
+            return api.put("/api/rigs/sim/course", json={"course": "building"})
+
+    async def scenario() -> None:
+        async with WatchClient(slalom_server.ws_url, token) as watch:
+            async def look(sent: int) -> None:
+                if not answers and sent % 10 == 0:
+                    state = await asyncio.to_thread(slalom_server.rig)
+                    if state["v"] > 0.1:
+                        answers.append((state, await asyncio.to_thread(switch)))
+
+            await watch.stream(samples, on_batch=look)
+
+    asyncio.run(scenario())
+    assert answers, "the robot never drove"
+    state, answer = answers[0]
+    assert answer.status_code == 409 and "is moving" in answer.json()["detail"]
+    assert slalom_server.rig()["course"]["name"] == "slalom"

@@ -234,3 +234,32 @@ def test_serve_refuses_a_broken_lab_course(tmp_path, capsys):
     path = write(tmp_path / "courses", "maze", changed(walls=[[0, 2, 2, 2], [1, 2, 3, 2]]))
     assert main(["serve", "--http", "--data-dir", str(tmp_path)]) == 2
     assert f"{path}: walls[1]: walls[0] and walls[1] overlap" in capsys.readouterr().err
+
+
+def test_numbers_too_large_nesting_too_deep_and_broken_text_are_named_not_crashes(tmp_path):
+    big = json.dumps(GOOD).replace('"x": 0.75', '"x": ' + "9" * 400)
+    assert "start.pose.x: not a finite number" in refused(tmp_path, big)
+    huge = json.dumps(GOOD).replace('"x": 0.75', '"x": ' + "9" * 5000)
+    assert "not valid JSON" in refused(tmp_path, huge)
+    assert "nested too deeply" in refused(tmp_path, "[" * 100_000 + "]" * 100_000)
+    far = changed(area={"min": [-1e308, 0], "max": [1e308, 4]})
+    assert "area.min[0]: -1e+308 is beyond 10000" in refused(tmp_path, far)
+    surrogate = json.dumps(GOOD).replace('"Two rooms"', '"Two rooms \\ud800"')
+    assert "title: not Unicode text" in refused(tmp_path, surrogate)
+
+
+def test_a_heading_in_degrees_is_refused(tmp_path):
+    data = changed()
+    data["start"]["pose"]["theta"] = 90
+    assert "start.pose.theta: 90 is beyond 2 pi: radians expected" in refused(tmp_path, data)
+
+
+def test_a_start_pose_touching_the_areas_edge_is_refused(tmp_path):
+    data = changed()
+    data["start"]["pose"] = {"x": 0.254, "y": 1.0, "theta": 0.0}  # the P3-AT's back on x = 0
+    assert "sticks out of the area" in refused(tmp_path, data)
+
+
+def test_a_gate_inside_the_goal_is_refused(tmp_path):
+    data = changed(gates=[[7, 2.5, 7, 4]])  # within the goal [6.5, 8] x [2.5, 4]
+    assert "gates[0]: an end is inside the goal" in refused(tmp_path, data)
