@@ -521,6 +521,7 @@ class StudyStore:
             raise StudyError("add_pins: a whole number, and not together with pins")
         with self.sessions.begin() as session:
             trial = self._trial(session, trial_id)
+            stored_pins = trial.pins
             if add_pins is not None:
                 counted = Trial.pins + add_pins
                 session.execute(update(Trial).where(Trial.id == trial.id).values(
@@ -533,7 +534,7 @@ class StudyStore:
                 raise StudyConflict(f"trial {trial.number}: only a completed trial's travel "
                                     "time can be corrected")
             rescore = trial.state == "completed" and (
-                (pins is not None and pins != trial.pins) or travel_time_s is not None)
+                (pins is not None and pins != stored_pins) or travel_time_s is not None)
             if pins is not None:
                 trial.pins = pins
             if notes is not None:

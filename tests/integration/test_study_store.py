@@ -312,3 +312,6 @@ def test_pins_counted_by_the_course_and_by_the_experimenter_add_up(store):
     assert (stopped["pins"], stopped["penalty_s"], stopped["total_time_s"]) == (2, 10.0, 40.0)
     with pytest.raises(StudyError, match="add_pins"):
         store.update_trial(trial["id"], pins=1, add_pins=1)
+    corrected = store.update_trial(trial["id"], add_pins=1)  # after the end: rescored
+    assert (corrected["pins"], corrected["penalty_s"], corrected["total_time_s"]) == (
+        3, 15.0, 45.0)
