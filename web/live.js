@@ -9,9 +9,7 @@ import { LiveSocket } from './socket.js';
 import { gaugesMarkup, VelocityGauges, finite, fmt } from './gauges.js';
 import { WorldView } from './world.js';
 import { CourseFeed, CourseCard, viewState } from './course_view.js';
-
-// After engaging, the E-STOP button does not release for this long (a double tap).
-const ESTOP_RELEASE_GUARD_MS = 1500;
+import { guardRelease, releaseGuarded } from './estop_guard.js';
 
 const PAIRING_REFRESH_MS = 5000;
 const RAD2DEG = 180 / Math.PI;
@@ -81,7 +79,6 @@ export class LivePage {
     this.ctx = ctx;
     this.rig = ctx.rig;
     this.state = null;
-    this.estopGuardTimer = null;
     this.clockOffset = 0;      // local unix seconds minus server unix seconds
     this.lastGesture = null;   // {gesture, at}
     this.pairing = null;       // {code, expiresAt (local ms)}
@@ -324,15 +321,8 @@ export class LivePage {
   async #postEstop(engaged) {
     // Engaging is never blocked by a request in flight; releasing waits its turn.
     if (!engaged && this.busy.has('estop')) return;
-    // A second tap of a panicked double press must not release what the first engaged:
-    // for a moment after engaging, the button does not release (and shows it).
-    if (!engaged && this.el.estop.dataset.guard === 'on') return;
-    if (engaged) {
-      this.el.estop.dataset.guard = 'on';
-      clearTimeout(this.estopGuardTimer);
-      this.estopGuardTimer = setTimeout(() => { delete this.el.estop.dataset.guard; },
-        ESTOP_RELEASE_GUARD_MS);
-    }
+    if (!engaged && releaseGuarded(this.el.estop)) return;  // a double press's 2nd tap
+    if (engaged) guardRelease(this.el.estop);
     this.busy.add('estop');
     this.el.estop.classList.add('pending');
     try {

@@ -34,9 +34,7 @@ import { WorldView } from './world.js';
 import { FirstPersonView } from './first_person.js';
 import { Joystick } from './joystick.js';
 import { CourseFeed, CourseCard, viewState, loadCatalogue } from './course_view.js';
-
-// After engaging, the E-STOP button does not release for this long (a double tap).
-const ESTOP_RELEASE_GUARD_MS = 1500;
+import { guardRelease, releaseGuarded } from './estop_guard.js';
 
 const SEND_MS = 40;              // 25 Hz while claimed
 const RUNNING_POLL_MS = 2000;
@@ -119,7 +117,6 @@ export class RemotePage {
     this.ctx = ctx;
     this.rig = ctx.rig;
     this.state = null;
-    this.estopGuardTimer = null;
     this.claimed = false;
     this.claiming = false;
     this.keys = new Set();          // codes of the drive keys and Space held down
@@ -589,15 +586,8 @@ export class RemotePage {
 
   async #postEstop(engaged) {
     if (!engaged && this.busy.has('estop')) return;
-    // A second tap of a panicked double press must not release what the first engaged:
-    // for a moment after engaging, the button does not release (and shows it).
-    if (!engaged && this.el.estop.dataset.guard === 'on') return;
-    if (engaged) {
-      this.el.estop.dataset.guard = 'on';
-      clearTimeout(this.estopGuardTimer);
-      this.estopGuardTimer = setTimeout(() => { delete this.el.estop.dataset.guard; },
-        ESTOP_RELEASE_GUARD_MS);
-    }
+    if (!engaged && releaseGuarded(this.el.estop)) return;  // a double press's 2nd tap
+    if (engaged) guardRelease(this.el.estop);
     this.busy.add('estop');
     this.el.estop.classList.add('pending');
     try {

@@ -17,6 +17,7 @@ import time
 import pytest
 from playwright.sync_api import expect
 
+from tests.support.pages import open_console
 from tests.support.server import ADMIN_TOKEN, ServerProcess
 
 # A fake gamepad: tests change window.__pad's axes and buttons; __padPresent = false
@@ -455,13 +456,7 @@ def test_course_and_experimenter_pins_add_up_on_the_run_sheet_and_stop_keeps_the
             "courses": ["slalom", "targets"]}).json()
         participant = api.post(f"/api/study/studies/{study['id']}/participants",
                                json={"consent": True}).json()
-    sheet_context = browser.new_context(viewport={"width": 1024, "height": 768})
-    sheet = sheet_context.new_page()
-    sheet.goto(f"{server.base_url}/console/")
-    sheet.click("#token-fields summary")
-    sheet.fill("#admin-token", ADMIN_TOKEN)
-    sheet.click("#sign-in")
-    sheet.wait_for_selector("#live[data-state='live']", timeout=10000)
+    sheet = open_console(browser, server)
     sheet.goto(f"{server.base_url}/console/#/study/{study['id']}/p/{participant['id']}")
     expect(sheet.locator("#sr-trials tr.sr-next")).to_contain_text("Slalom")
     sheet.click("#sr-start")
@@ -485,4 +480,4 @@ def test_course_and_experimenter_pins_add_up_on_the_run_sheet_and_stop_keeps_the
     with server.client(admin=True) as api:
         trial = api.get(f"/api/study/trials/{trial_id}").json()
     assert (trial["state"], trial["pins"], trial["penalty_s"]) == ("completed", 2, 10.0)
-    sheet_context.close()
+    sheet.close()
