@@ -81,7 +81,7 @@ def run_client() -> None:
 def main() -> None:
     from server.api.app import create_app
     from server.config import ServerConfig
-    from server.study.db import default_url, upgrade
+    from server.db.engine import default_url, upgrade
 
     data = Path(tempfile.mkdtemp(prefix="wristpilot-bench-"))
     config = ServerConfig(host="127.0.0.1", port=0, http=True, data_dir=data,

@@ -97,7 +97,7 @@ from server.recognition.synthetic import (
 from server.recognition.verified import METHOD as VERIFIED
 from server.recognition.verified import VerifiedModel, VerifiedSpotter
 from server.sensing.attitude import STANDARD_GRAVITY
-from server.study.template_sets import MIN_NULL_MS, NULL_MARGIN_MS
+from server.training.template_sets import MIN_NULL_MS, NULL_MARGIN_MS
 
 UCR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ucr"
 RATE_HZ = 100.0
@@ -317,7 +317,7 @@ def training_data(train: LabelledExamples, space: ChannelSpace, rng: np.random.G
     """What the Training page gives a build: a recording of the train examples (embedded
     as the test ones are, in rest and tilting), with its epochs, and its non-gesture
     stretches (those clear of every example by as much, and as long, as the page takes:
-    server/study/template_sets.py), plus 2 minutes of rest and tilting."""
+    server/training/template_sets.py), plus 2 minutes of rest and tilting."""
     share = TRAIN_NULL_S / 4
     kinds = [(TRAIN_NULL_KINDS[i % 2], share) for i in range(4)]
     null = [quantise(_motion(kind, seconds, space, rng), space) for kind, seconds in kinds]

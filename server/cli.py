@@ -129,13 +129,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _database_url(args: argparse.Namespace) -> str:
-    from server.study.db import default_url
+    from server.db.engine import default_url
 
     return args.database_url or default_url(args.data_dir)
 
 
 def db_upgrade(args: argparse.Namespace) -> int:
-    from server.study.db import upgrade
+    from server.db.engine import upgrade
 
     args.data_dir.mkdir(parents=True, exist_ok=True)
     upgrade(_database_url(args))
@@ -147,12 +147,12 @@ def serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from server.api.app import RobotFirstServer, create_app
-    from server.api.pairing import new_code
     from server.api.tls import ensure_self_signed, lan_address
+    from server.db.engine import upgrade
+    from server.db.pairing import new_code
     from server.logs import configure
     from server.robots.factory import make_driver
     from server.sim.course import CourseError, load_courses
-    from server.study.db import upgrade
 
     try:
         robots = rig_specs(args.robot)
@@ -361,7 +361,7 @@ def _print_report(report: dict) -> None:
 @contextlib.contextmanager
 def _migrated_sessions(args: argparse.Namespace):  # noqa: ANN202
     """Sessions of the --data-dir / --database-url database, migrated first."""
-    from server.study.db import make_engine, session_factory, upgrade
+    from server.db.engine import make_engine, session_factory, upgrade
 
     args.data_dir.mkdir(parents=True, exist_ok=True)
     url = _database_url(args)
@@ -444,7 +444,7 @@ def user_command(args: argparse.Namespace) -> int:
 
 
 def _user_command(args: argparse.Namespace, sessions) -> int:  # noqa: ANN001
-    from server.study.accounts import AccountError, AccountStore
+    from server.db.accounts import AccountError, AccountStore
 
     store = AccountStore(sessions)
     try:

@@ -1,2 +1,2 @@
 """The HTTP and WebSocket interface: REST routers, the watch and console sockets, auth,
-pairing, TLS, and static hosting of web/ and watch_app/."""
+pairing, TLS, and static hosting of server/web/ and server/watch_app/."""

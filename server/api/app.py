@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import logging
 from contextlib import asynccontextmanager
+from importlib import resources
 from pathlib import Path
 
 import uvicorn
@@ -27,22 +28,24 @@ from server.api import (
     watch_socket,
 )
 from server.api.http_guard import HttpGuard
-from server.api.pairing import PairingCodes
-from server.api.state import AppState
+from server.app import WristPilot
 from server.config import ServerConfig
 from server.control.rig import Rig
+from server.db.engine import TextError, default_url, make_engine, session_factory
+from server.db.pairing import PairingCodes
 from server.recognition.datasets import DatasetError
 from server.robots.factory import make_driver
 from server.study.csv_format import CsvImportError
-from server.study.db import TextError, default_url, make_engine, session_factory
 from server.study.questionnaires import QuestionnaireError
-from server.study.recordings import RecordingError, RecordingNotFound
 from server.study.study_store import StudyConflict, StudyError, StudyNotFound
+from server.training.recordings import RecordingError, RecordingNotFound
 
 log = logging.getLogger(__name__)
-ROOT = Path(__file__).resolve().parents[2]
-WATCH_APP = ROOT / "watch_app"
-WEB = ROOT / "web"
+# Shipped inside the package (see pyproject.toml package-data), so an installed wheel
+# serves them as a checkout does.
+PACKAGE = Path(str(resources.files("server")))
+WATCH_APP = PACKAGE / "watch_app"
+WEB = PACKAGE / "web"
 
 
 class RobotFirstServer(uvicorn.Server):
@@ -52,7 +55,7 @@ class RobotFirstServer(uvicorn.Server):
 
     def __init__(self, config: uvicorn.Config, app: FastAPI) -> None:
         super().__init__(config)
-        self.wristpilot: AppState = app.state.wristpilot
+        self.wristpilot: WristPilot = app.state.wristpilot
         self._loop: asyncio.AbstractEventLoop | None = None
 
     async def serve(self, sockets=None) -> None:  # noqa: ANN001
@@ -73,7 +76,7 @@ class RobotFirstServer(uvicorn.Server):
 def create_app(config: ServerConfig) -> FastAPI:
     """The app for a config; the database must already be migrated (cli.serve does it)."""
     engine = make_engine(config.database_url or default_url(config.data_dir))
-    state = AppState(config=config, sessions=session_factory(engine))
+    state = WristPilot(config=config, sessions=session_factory(engine))
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):  # noqa: ANN202

@@ -17,8 +17,8 @@ from typing import Annotated
 from fastapi import Depends, HTTPException, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from server.api.state import AppState
-from server.study.accounts import SignedIn
+from server.app import WristPilot
+from server.db.accounts import SignedIn
 
 SESSION_COOKIE = "wristpilot_session"
 CSRF_HEADER = "X-CSRF-Token"
@@ -34,13 +34,13 @@ class Principal:
     session: SignedIn | None = None
 
 
-def is_admin_token(state: AppState, token: object) -> bool:
+def is_admin_token(state: WristPilot, token: object) -> bool:
     if not isinstance(token, str):
         return False
     return secrets.compare_digest(token.encode(), state.config.admin_token.encode())
 
 
-async def session_of(state: AppState, cookie: str | None) -> SignedIn | None:
+async def session_of(state: WristPilot, cookie: str | None) -> SignedIn | None:
     if not cookie or len(cookie) > 200:
         return None
     return await asyncio.to_thread(state.accounts.find_session, cookie)
@@ -53,7 +53,7 @@ def _unauthorized(detail: str) -> HTTPException:
 async def require_admin(request: Request,
                         credentials: Annotated[HTTPAuthorizationCredentials | None,
                                                Depends(_bearer)]) -> Principal:
-    state: AppState = request.app.state.wristpilot
+    state: WristPilot = request.app.state.wristpilot
     if credentials is not None:
         if not is_admin_token(state, credentials.credentials):
             raise _unauthorized("Authorization: wrong admin token (Bearer <token>)")

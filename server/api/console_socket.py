@@ -26,8 +26,8 @@ from server.api.protocol import (
     parse_remote,
 )
 from server.api.socket_io import receive_text, refuse
-from server.api.state import AppState
 from server.api.watch_socket import HELLO_TIMEOUT, RATE_BURST, RATE_LIMIT, TokenBucket
+from server.app import WristPilot
 from server.control.rig import RecordingRefused, Rig, RigBusy
 
 router = APIRouter()
@@ -37,7 +37,7 @@ CONSOLE_TYPES = frozenset({"remote", "remote_claim", "remote_release"})
 
 @router.websocket("/ws/console/{rig_name}")
 async def console_socket(websocket: WebSocket, rig_name: str) -> None:
-    state: AppState = websocket.app.state.wristpilot
+    state: WristPilot = websocket.app.state.wristpilot
     await websocket.accept()
     rig = state.rigs.get(rig_name)
     if rig is None:
@@ -89,7 +89,7 @@ async def console_socket(websocket: WebSocket, rig_name: str) -> None:
             state.allow_control(rig.name)
 
 
-async def _authorized(state: AppState, websocket: WebSocket, hello: dict) -> bool:
+async def _authorized(state: WristPilot, websocket: WebSocket, hello: dict) -> bool:
     if hello.get("type") != "hello":
         return False
     if "token" in hello:
@@ -99,7 +99,7 @@ async def _authorized(state: AppState, websocket: WebSocket, hello: dict) -> boo
     return await session_of(state, websocket.cookies.get(SESSION_COOKIE)) is not None
 
 
-async def _read(websocket: WebSocket, send, state: AppState, rig: Rig,  # noqa: ANN001
+async def _read(websocket: WebSocket, send, state: WristPilot, rig: Rig,  # noqa: ANN001
                 owner: object) -> None:
     """What the console sends: remote-control frames; anything else is answered with an
     error frame and moves nothing."""
@@ -136,7 +136,7 @@ async def _read(websocket: WebSocket, send, state: AppState, rig: Rig,  # noqa: 
                 await send(error.frame())
 
 
-async def _claim(state: AppState, rig: Rig, owner: object) -> None:
+async def _claim(state: WristPilot, rig: Rig, owner: object) -> None:
     if rig.remote_owner is not None and rig.remote_owner is not owner:
         raise ProtocolError("rig_busy", "another console drives this rig by remote control")
     if rig.recording is not None:

@@ -20,20 +20,20 @@ from pydantic import BaseModel, Field
 
 from server.api.auth import require_admin
 from server.api.rest import app_state, get_rig
-from server.api.state import AppState
+from server.app import WristPilot
 from server.control.rig import Rig
 from server.sim.course import load_courses
 from server.study.auto_scoring import install_course
 
 router = APIRouter(prefix="/api", dependencies=[Depends(require_admin)])
-State = Annotated[AppState, Depends(app_state)]
+State = Annotated[WristPilot, Depends(app_state)]
 
 
 class CourseChoice(BaseModel):
     course: str | None = Field(max_length=64, description="a course's name, or null for none")
 
 
-def setup_courses(state: AppState, rig: Rig) -> None:
+def setup_courses(state: WristPilot, rig: Rig) -> None:
     """At start: read the catalogue and set up the --course given (cli.serve checked it)."""
     state.courses = load_courses(state.config.data_dir)
     name = state.config.course

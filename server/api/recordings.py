@@ -14,11 +14,11 @@ from pydantic import BaseModel, Field
 
 from server.api.auth import require_admin
 from server.api.rest import app_state, get_rig
-from server.api.state import AppState
 from server.api.uploads import read_text_body
-from server.control.recording import RecordingPlan
+from server.app import WristPilot
 from server.control.rig import RecordingRefused, Rig
 from server.recognition.starters import load_starters
+from server.training.recording_session import RecordingPlan
 
 router = APIRouter(prefix="/api", dependencies=[Depends(require_admin)])
 
@@ -81,19 +81,19 @@ async def stop_recording(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
 
 
 @router.get("/recordings")
-async def list_recordings(state: Annotated[AppState, Depends(app_state)]) -> dict:
+async def list_recordings(state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     return {"recordings": await asyncio.to_thread(state.recordings.list)}
 
 
 @router.get("/recordings/{recording_id}")
-async def get_recording(recording_id: int, state: Annotated[AppState, Depends(app_state)],
+async def get_recording(recording_id: int, state: Annotated[WristPilot, Depends(app_state)],
                         samples: bool = True) -> dict:
     return await asyncio.to_thread(state.recordings.get, recording_id, samples)
 
 
 @router.put("/recordings/{recording_id}/epochs")
 async def update_epochs(recording_id: int, body: EpochChanges,
-                        state: Annotated[AppState, Depends(app_state)]) -> dict:
+                        state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     changes = [c.model_dump(exclude_none=True) for c in body.epochs]
     return await asyncio.to_thread(state.recordings.update_epochs, recording_id, changes)
 
@@ -101,14 +101,14 @@ async def update_epochs(recording_id: int, body: EpochChanges,
 @router.get("/recordings/{recording_id}/export", response_class=PlainTextResponse,
             responses={200: {"content": {"text/csv": {}}}})
 async def export_recording(recording_id: int,
-                           state: Annotated[AppState, Depends(app_state)]) -> PlainTextResponse:
+                           state: Annotated[WristPilot, Depends(app_state)]) -> PlainTextResponse:
     text = await asyncio.to_thread(state.recordings.export_csv, recording_id)
     return PlainTextResponse(text, media_type="text/csv", headers={
         "Content-Disposition": f'attachment; filename="recording-{recording_id}.csv"'})
 
 
 @router.post("/recordings/import", status_code=201)
-async def import_recording(request: Request, state: Annotated[AppState, Depends(app_state)],
+async def import_recording(request: Request, state: Annotated[WristPilot, Depends(app_state)],
                            participant: Annotated[str | None, Query(max_length=64)] = None,
                            rig: str = "sim",
                            hand: Literal["right", "left"] = "right") -> dict:

@@ -13,7 +13,7 @@ from pydantic import BaseModel, Field
 
 from server import __version__
 from server.api.auth import require_admin
-from server.api.state import AppState
+from server.app import WristPilot
 from server.control.controller import ControllerSettings
 from server.control.mapping import MappingSettings
 from server.control.modes import DEFAULT_GESTURE_ACTIONS, Action, Mode
@@ -26,11 +26,11 @@ router = APIRouter(prefix="/api")
 admin = [Depends(require_admin)]
 
 
-def app_state(request: Request) -> AppState:
+def app_state(request: Request) -> WristPilot:
     return request.app.state.wristpilot
 
 
-def get_rig(rig: str, state: Annotated[AppState, Depends(app_state)]) -> Rig:
+def get_rig(rig: str, state: Annotated[WristPilot, Depends(app_state)]) -> Rig:
     if rig not in state.rigs:
         raise HTTPException(404, detail=f"rig: no rig called {rig!r}")
     return state.rigs[rig]
@@ -97,7 +97,7 @@ def health() -> dict:
 
 @router.post("/pair", response_model=PairResponse)
 async def pair(body: PairRequest, request: Request,
-               state: Annotated[AppState, Depends(app_state)]) -> PairResponse:
+               state: Annotated[WristPilot, Depends(app_state)]) -> PairResponse:
     """A code pairs the watch with the rig it was shown for (each rig has its own)."""
     client = request.client.host if request.client else "unknown"
     if body.rig is not None and body.rig not in state.pairing:
@@ -116,7 +116,7 @@ async def pair(body: PairRequest, request: Request,
 
 
 @router.get("/rigs", dependencies=admin)
-async def list_rigs(state: Annotated[AppState, Depends(app_state)]) -> dict:
+async def list_rigs(state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     return {"rigs": [rig.state() for rig in state.rigs.values()]}
 
 
@@ -127,7 +127,7 @@ async def rig_state(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
 
 @router.get("/rigs/{rig}/pairing", dependencies=admin)
 async def pairing_code(rig: Annotated[Rig, Depends(get_rig)],
-                 state: Annotated[AppState, Depends(app_state)]) -> dict:
+                 state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     current = state.pairing[rig.name].peek()
     return {"code": current.code, "expires_in": round(current.expires_at - time.monotonic(), 1)}
 
@@ -184,7 +184,7 @@ async def put_settings(body: RigSettings, rig: Annotated[Rig, Depends(get_rig)])
 
 @router.get("/rigs/{rig}/gestures", dependencies=admin)
 async def gesture_log(rig: Annotated[Rig, Depends(get_rig)],
-                      state: Annotated[AppState, Depends(app_state)],
+                      state: Annotated[WristPilot, Depends(app_state)],
                       limit: int = 50) -> dict:
     if not 1 <= limit <= 1000:
         raise HTTPException(422, detail="limit: must be 1 to 1000")
@@ -194,13 +194,13 @@ async def gesture_log(rig: Annotated[Rig, Depends(get_rig)],
 # Devices and control --------------------------------------------------------------
 
 @router.get("/devices", dependencies=admin)
-async def list_devices(state: Annotated[AppState, Depends(app_state)]) -> dict:
+async def list_devices(state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     """Paired watches: revoked ones stay listed, marked."""
     return {"devices": await state.list_devices()}
 
 
 @router.post("/devices/{device_id}/revoke", dependencies=admin)
-async def revoke_device(device_id: int, state: Annotated[AppState, Depends(app_state)]) -> dict:
+async def revoke_device(device_id: int, state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     if not await state.revoke_device(device_id):
         raise HTTPException(404, detail=f"device: no device {device_id}")
     return {"devices": await state.list_devices()}
@@ -208,7 +208,7 @@ async def revoke_device(device_id: int, state: Annotated[AppState, Depends(app_s
 
 @router.post("/rigs/{rig}/control", dependencies=admin)
 async def take_control(rig: Annotated[Rig, Depends(get_rig)],
-                       state: Annotated[AppState, Depends(app_state)]) -> dict:
+                       state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     """The console takes control: the watch is disconnected (Autonomous, robot stopped)
     and may not control the rig again until DELETE /api/rigs/{rig}/control."""
     taken_from = await state.take_control(rig.name)
@@ -217,13 +217,13 @@ async def take_control(rig: Annotated[Rig, Depends(get_rig)],
 
 @router.delete("/rigs/{rig}/control", dependencies=admin)
 async def allow_control(rig: Annotated[Rig, Depends(get_rig)],
-                        state: Annotated[AppState, Depends(app_state)]) -> dict:
+                        state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     """Let the watch the console took control from connect again."""
     state.allow_control(rig.name)
     return rig.state()
 
 
 @router.get("/metrics", dependencies=admin, include_in_schema=False)
-async def metrics(state: Annotated[AppState, Depends(app_state)]) -> Response:
+async def metrics(state: Annotated[WristPilot, Depends(app_state)]) -> Response:
     """Prometheus text format (scrape with the admin token as a bearer token)."""
     return Response(state.metrics.render(), media_type=CONTENT_TYPE_LATEST)

@@ -14,7 +14,7 @@ from pydantic import BaseModel, Field
 
 from server.api.auth import SESSION_COOKIE, Principal, require_admin
 from server.api.rest import app_state
-from server.api.state import AppState
+from server.app import WristPilot
 
 router = APIRouter(prefix="/api/auth")
 
@@ -26,7 +26,7 @@ class SignInRequest(BaseModel):
 
 @router.post("/login")
 async def login(body: SignInRequest, request: Request, response: Response,
-                state: Annotated[AppState, Depends(app_state)]) -> dict:
+                state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     client = f"address:{request.client.host if request.client else 'unknown'}"
     user_key = f"user:{body.username.lower()}"
     wait = state.login_limiter.blocked(client, user_key)
@@ -48,7 +48,7 @@ async def login(body: SignInRequest, request: Request, response: Response,
 
 @router.post("/logout")
 async def logout(request: Request, response: Response,
-                 state: Annotated[AppState, Depends(app_state)]) -> dict:
+                 state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     token = request.cookies.get(SESSION_COOKIE)
     if token:
         await asyncio.to_thread(state.accounts.sign_out, token)

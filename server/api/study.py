@@ -14,8 +14,8 @@ from pydantic import BaseModel, Field
 
 from server.api.auth import require_admin
 from server.api.rest import app_state, get_rig
-from server.api.state import AppState
 from server.api.uploads import read_text_body
+from server.app import WristPilot
 from server.control.rig import Rig
 from server.study.questionnaires import (
     SUS_ITEMS,
@@ -103,7 +103,7 @@ class QuestionnaireRequest(BaseModel):
     answers: dict
 
 
-State = Annotated[AppState, Depends(app_state)]
+State = Annotated[WristPilot, Depends(app_state)]
 
 
 # Studies ----------------------------------------------------------------------------

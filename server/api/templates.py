@@ -13,7 +13,7 @@ from pydantic import BaseModel, Field
 
 from server.api.auth import require_admin
 from server.api.rest import app_state, get_rig
-from server.api.state import AppState
+from server.app import WristPilot
 from server.control.rig import Rig
 from server.recognition.figures import confusion_svg
 from server.recognition.methods import ready_set
@@ -33,24 +33,24 @@ class ParticipantRequest(BaseModel):
 
 
 @router.post("/template-sets", status_code=201)
-async def build_set(body: BuildRequest, state: Annotated[AppState, Depends(app_state)]) -> dict:
+async def build_set(body: BuildRequest, state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     return await asyncio.to_thread(state.template_sets.build, body.recordings,
                                    body.participant, body.hand, body.method)
 
 
 @router.get("/template-sets")
-async def list_sets(state: Annotated[AppState, Depends(app_state)]) -> dict:
+async def list_sets(state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     return {"template_sets": await asyncio.to_thread(state.template_sets.list)}
 
 
 @router.get("/template-sets/{set_id}")
-async def get_set(set_id: int, state: Annotated[AppState, Depends(app_state)]) -> dict:
+async def get_set(set_id: int, state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     return await asyncio.to_thread(state.template_sets.get, set_id)
 
 
 @router.get("/template-sets/{set_id}/confusion.svg", response_class=Response,
             responses={200: {"content": {"image/svg+xml": {}}}})
-async def confusion_picture(set_id: int, state: Annotated[AppState, Depends(app_state)],
+async def confusion_picture(set_id: int, state: Annotated[WristPilot, Depends(app_state)],
                             method: str | None = Query(default=None, max_length=16)
                             ) -> Response:
     """The leave-one-out confusion matrix of one method in the set's report (default:
@@ -76,7 +76,7 @@ async def confusion_picture(set_id: int, state: Annotated[AppState, Depends(app_
 
 
 @router.post("/template-sets/{set_id}/activate")
-async def activate_set(set_id: int, state: Annotated[AppState, Depends(app_state)]) -> dict:
+async def activate_set(set_id: int, state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     stored = await asyncio.to_thread(state.template_sets.stored, set_id)
     try:
         await asyncio.to_thread(ready_set, stored.templates, stored.method)
@@ -92,7 +92,7 @@ async def activate_set(set_id: int, state: Annotated[AppState, Depends(app_state
 
 @router.put("/rigs/{rig}/participant")
 async def set_participant(body: ParticipantRequest, rig: Annotated[Rig, Depends(get_rig)],
-                          state: Annotated[AppState, Depends(app_state)]) -> dict:
+                          state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     rig.participant = body.participant
     await state.load_templates(rig, rig.watch.hand if rig.watch else "right")
     return rig.state()

@@ -32,7 +32,7 @@ from server.api.protocol import (
     parse_ping,
 )
 from server.api.socket_io import receive_text, refuse
-from server.api.state import AppState
+from server.app import WristPilot
 from server.control.rig import RigBusy
 
 log = logging.getLogger(__name__)
@@ -63,7 +63,7 @@ class TokenBucket:
 
 @router.websocket("/ws/watch")
 async def watch_socket(websocket: WebSocket) -> None:
-    state: AppState = websocket.app.state.wristpilot
+    state: WristPilot = websocket.app.state.wristpilot
     await websocket.accept()
     lock = asyncio.Lock()
 
@@ -112,10 +112,15 @@ async def watch_socket(websocket: WebSocket) -> None:
         return
     log.info("watch %s connected to rig %s (%s)", device_id, rig_name, hello.device)
 
-    async def close(code: int, reason: str) -> None:
+    async def close(why: str) -> None:
         rig.detach_watch(session)  # the robot stops now, not when the socket is gone
+        if why == "control_taken":
+            kind, code, reason = ("control_taken", CLOSE_CONTROL_TAKEN,
+                                  "the console took control of the rig")
+        else:
+            kind, code, reason = ("unauthorized", CLOSE_UNAUTHORIZED,
+                                  "token revoked by the console")
         try:
-            kind = "control_taken" if code == CLOSE_CONTROL_TAKEN else "unauthorized"
             await send(ProtocolError(kind, reason).frame())
             await websocket.close(code, reason)
         except (RuntimeError, OSError, WebSocketDisconnect):

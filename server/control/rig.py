@@ -22,7 +22,6 @@ from dataclasses import dataclass, replace
 from server.control.controller import Controller, ControllerSettings
 from server.control.modes import Mode, Transition
 from server.control.pipeline import SamplePipeline
-from server.control.recording import RecordingPlan, RecordingSession
 from server.metrics import Metrics
 from server.recognition.methods import make_spotter
 from server.recognition.spotter import SpotterSettings
@@ -31,7 +30,8 @@ from server.recognition.template import Template
 from server.robots.base import DriverStatus, RobotDriver
 from server.sensing.clock import DeviceClock
 from server.sim.course_run import CourseRun
-from server.study.recordings import RecordingStore
+from server.training.recording_session import RecordingPlan, RecordingSession
+from server.training.recordings import RecordingStore
 
 log = logging.getLogger(__name__)
 STALL_TIMEOUT = 1.0  # s a wheel may stay stalled while teleoperated before the rig stops

@@ -1,2 +1,3 @@
-"""Persistence and, later, the usability study: SQLAlchemy models, the database,
-migrations; statistics, questionnaires and exports come with the study issue."""
+"""The usability study: studies, participants, counterbalanced run sheets, trials and
+their telemetry and automatic scoring, questionnaires, statistics and CSV import and
+export. Its rows live in the database of server/db."""

@@ -150,7 +150,7 @@ class AutoScorer:
         task, self._task = self._task, None
         if task is None or task is asyncio.current_task():
             return
-        self._report_events()  # what happened since the last poll (state.py stops the
+        self._report_events()  # what happened since the last poll (server/app.py stops the
         # scorer before the recorder, so these still go into the trial's last chunk)
         task.cancel()
         with contextlib.suppress(asyncio.CancelledError):

@@ -21,6 +21,15 @@ from sqlalchemy import case, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.db.models import (
+    Participant,
+    ParticipantIdentity,
+    QuestionnaireResponse,
+    Study,
+    StudySession,
+    TelemetryChunk,
+    Trial,
+)
 from server.study import telemetry
 from server.study.counterbalance import plan_trials
 from server.study.csv_format import (
@@ -31,15 +40,6 @@ from server.study.csv_format import (
     parse_long_csv,
     write_long_csv,
     write_wide_csv,
-)
-from server.study.models import (
-    Participant,
-    ParticipantIdentity,
-    QuestionnaireResponse,
-    Study,
-    StudySession,
-    TelemetryChunk,
-    Trial,
 )
 from server.study.questionnaires import score_sus, score_tlx, tally_from_choices
 from server.study.statistics import QuestionnaireResult, TrialResult, study_report

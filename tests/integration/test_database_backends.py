@@ -21,13 +21,13 @@ from alembic.script import ScriptDirectory
 from sqlalchemy import Engine, delete, func, inspect, select, text
 from sqlalchemy.exc import IntegrityError
 
+from server.db.engine import alembic_config, make_engine, normalize_url, session_factory, upgrade
+from server.db.models import Base, Device, Epoch, GestureLog, Recording
 from server.recognition.datasets import parse_recordings_csv
 from server.recognition.epochs import propose_epochs
 from server.recognition.synthetic import synth_stream
-from server.study.db import alembic_config, make_engine, normalize_url, session_factory, upgrade
-from server.study.models import Base, Device, Epoch, GestureLog, Recording
-from server.study.recordings import RecordingError, RecordingNotFound, RecordingStore
-from server.study.template_sets import TemplateSetStore
+from server.training.recordings import RecordingError, RecordingNotFound, RecordingStore
+from server.training.template_sets import TemplateSetStore
 from tests.support.postgres import PostgresCluster
 from tests.support.server import ServerProcess
 

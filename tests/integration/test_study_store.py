@@ -8,9 +8,9 @@ import threading
 import pytest
 from sqlalchemy import func, select
 
+from server.db.engine import TextError, make_engine, session_factory, upgrade
+from server.db.models import Participant, Trial
 from server.study.csv_format import CsvImportError
-from server.study.db import TextError, make_engine, session_factory, upgrade
-from server.study.models import Participant, Trial
 from server.study.study_store import StudyConflict, StudyError, StudyStore
 
 

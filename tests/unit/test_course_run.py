@@ -129,7 +129,7 @@ def test_the_auto_scorer_writes_pins_as_touched_and_stops_at_the_goal():
 
         async def finish(travel):
             finished.append(travel)
-            await scorer.stop()  # as AppState.stop_trial does, from within
+            await scorer.stop()  # as WristPilot.stop_trial does, from within
 
         world.step(driver.pose, 0.0, 0.0, 1.0)  # some practice before the trial...
         scorer = start_auto_scoring(rig, {"id": 7, "course": "slalom"}, write, finish)

@@ -1,11 +1,11 @@
-"""Pairing codes and device tokens (server/api/pairing.py)."""
+"""Pairing codes and device tokens (server/db/pairing.py)."""
 
 import re
 import time
 
 import pytest
 
-from server.api.pairing import PairingCodes, new_code, new_token, token_hash
+from server.db.pairing import PairingCodes, new_code, new_token, token_hash
 
 
 def wrong_code(codes):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from server.control.recording import RecordingPlan, RecordingSession
+from server.training.recording_session import RecordingPlan, RecordingSession
 
 
 def test_every_round_prompts_every_gesture_once_in_a_varying_order():

@@ -1,6 +1,7 @@
-"""What the running server holds: configuration, database, rigs and their pairing codes,
-the telemetry recorders of running trials, the course catalogue and the automatic
-scoring of trials on simulated courses (server/study/auto_scoring.py).
+"""The core object, WristPilot: what the running server holds (configuration, database
+stores, rigs and their pairing codes, the telemetry recorders of running trials, the
+course catalogue and the automatic scoring of trials on simulated courses) and the
+orchestration between them. The api/ package only routes requests and sockets to it.
 
 Device-token lookups, the gesture log and the study go to the database in a worker
 thread, so the event loop that runs the rigs never waits on a disk.
@@ -12,32 +13,29 @@ import asyncio
 import logging
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 
-from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
-from server.api.limits import FailureLimiter
-from server.api.pairing import PairingCodes, new_token, token_hash
-from server.api.protocol import CLOSE_CONTROL_TAKEN, CLOSE_UNAUTHORIZED
 from server.config import ServerConfig
 from server.control.rig import GestureRecord, Rig
+from server.db.accounts import AccountStore
+from server.db.devices import DeviceStore
+from server.db.pairing import PairingCodes
+from server.limits import FailureLimiter
 from server.metrics import Metrics
 from server.recognition.methods import ready_set
 from server.sim.course import Course
-from server.study.accounts import AccountStore
 from server.study.auto_scoring import AutoScorer, start_auto_scoring
-from server.study.models import Device, GestureLog
-from server.study.recordings import RecordingStore
 from server.study.study_store import StudyStore
-from server.study.template_sets import TemplateSetStore
 from server.study.trial_recorder import TrialRecorder
+from server.training.recordings import RecordingStore
+from server.training.template_sets import TemplateSetStore
 
 log = logging.getLogger(__name__)
 
 
 @dataclass
-class AppState:
+class WristPilot:
     config: ServerConfig
     sessions: sessionmaker[Session]
     rigs: dict[str, Rig] = field(default_factory=dict)
@@ -45,8 +43,8 @@ class AppState:
     trial_recorders: dict[str, TrialRecorder] = field(default_factory=dict)  # by rig
     metrics: Metrics = field(default_factory=Metrics)
     # The controlling watch of each rig: (device id, a coroutine function that closes
-    # its socket with a code and a reason).
-    watch_connections: dict[str, tuple[int, Callable[[int, str], Awaitable[None]]]] = field(
+    # its socket, given why: "control_taken" or "revoked").
+    watch_connections: dict[str, tuple[int, Callable[[str], Awaitable[None]]]] = field(
         default_factory=dict)
     # A device the console took control from may not control the rig again until the
     # console allows it.
@@ -59,6 +57,7 @@ class AppState:
         self.template_sets = TemplateSetStore(self.sessions)
         self.study = StudyStore(self.sessions)
         self.accounts = AccountStore(self.sessions)
+        self.devices = DeviceStore(self.sessions)
         # Five failed sign-ins per address or username in five minutes, then a wait.
         self.login_limiter = FailureLimiter(max_failures=5, window=300.0)
 
@@ -84,57 +83,28 @@ class AppState:
 
     # Devices ------------------------------------------------------------------------
 
-    def _create_device(self, rig: str, description: str) -> str:
-        token = new_token()
-        with self.sessions.begin() as session:
-            session.add(Device(token_hash=token_hash(token), rig=rig, description=description))
-        return token
-
     async def create_device(self, rig: str, description: str) -> str:
-        return await asyncio.to_thread(self._create_device, rig, description)
-
-    def _find_device(self, token: str) -> tuple[int, str] | None:
-        with self.sessions.begin() as session:
-            device = session.scalar(select(Device).where(Device.token_hash == token_hash(token),
-                                                         Device.revoked.is_(False)))
-            if device is None:
-                return None
-            device.last_seen_at = datetime.now(UTC)
-            return device.id, device.rig
+        return await asyncio.to_thread(self.devices.create, rig, description)
 
     async def find_device(self, token: str) -> tuple[int, str] | None:
         """(device id, rig) for a valid device token."""
-        return await asyncio.to_thread(self._find_device, token)
-
-    def _list_devices(self) -> list[dict]:
-        with self.sessions.begin() as session:
-            rows = session.scalars(select(Device).order_by(Device.id)).all()
-            return [{"id": d.id, "rig": d.rig, "description": d.description,
-                     "created_at": d.created_at.isoformat(),
-                     "last_seen_at": d.last_seen_at.isoformat() if d.last_seen_at else None,
-                     "revoked": d.revoked,
-                     "connected": self.watch_connections.get(d.rig, (None,))[0] == d.id}
-                    for d in rows]
+        return await asyncio.to_thread(self.devices.find, token)
 
     async def list_devices(self) -> list[dict]:
-        return await asyncio.to_thread(self._list_devices)
-
-    def _revoke_device(self, device_id: int) -> str | None:
-        with self.sessions.begin() as session:
-            device = session.get(Device, device_id)
-            if device is None:
-                return None
-            device.revoked = True
-            return device.rig
+        devices = await asyncio.to_thread(self.devices.list)
+        for device in devices:
+            device["connected"] = self.watch_connections.get(device["rig"], (None,))[0] \
+                == device["id"]
+        return devices
 
     async def revoke_device(self, device_id: int) -> bool:
         """Revoke a device token; a watch connected with it is disconnected at once."""
-        rig = await asyncio.to_thread(self._revoke_device, device_id)
+        rig = await asyncio.to_thread(self.devices.revoke, device_id)
         if rig is None:
             return False
         connected = self.watch_connections.get(rig)
         if connected is not None and connected[0] == device_id:
-            await connected[1](CLOSE_UNAUTHORIZED, "token revoked by the console")
+            await connected[1]("revoked")
         return True
 
     async def take_control(self, rig: str) -> int | None:
@@ -144,7 +114,7 @@ class AppState:
         if connected is None:
             return None
         self.locked_out[rig] = connected[0]
-        await connected[1](CLOSE_CONTROL_TAKEN, "the console took control of the rig")
+        await connected[1]("control_taken")
         return connected[0]
 
     def allow_control(self, rig: str) -> None:
@@ -152,20 +122,15 @@ class AppState:
 
     # Gesture log --------------------------------------------------------------------
 
-    def _log_gesture(self, record: GestureRecord) -> None:
-        with self.sessions.begin() as session:
-            session.add(GestureLog(rig=record.rig, device_id=record.device_id,
-                                   gesture=record.gesture, score=record.score,
-                                   action=record.action, mode_after=record.mode,
-                                   refused=record.refused))
-
     async def log_gesture(self, record: GestureRecord) -> None:
         recorder = self.trial_recorders.get(record.rig)
         if recorder is not None:
             recorder.record_event({"gesture": record.gesture, "score": round(record.score, 3),
                                    "action": record.action, "mode": record.mode,
                                    "refused": record.refused})
-        await asyncio.to_thread(self._log_gesture, record)
+        await asyncio.to_thread(self.devices.log_gesture, record.rig, record.device_id,
+                                record.gesture, record.score, record.action, record.mode,
+                                record.refused)
 
     # Trials: the state change is committed first, then telemetry starts or ends ----
 
@@ -216,13 +181,5 @@ class AppState:
             await recorder.stop()
             await asyncio.to_thread(self.study.interrupt_running, rig_name, reason)
 
-    def _recent_gestures(self, rig: str, limit: int) -> list[dict]:
-        with self.sessions.begin() as session:
-            rows = session.scalars(select(GestureLog).where(GestureLog.rig == rig)
-                                   .order_by(GestureLog.id.desc()).limit(limit)).all()
-            return [{"at": row.at.isoformat(), "gesture": row.gesture, "score": row.score,
-                     "action": row.action, "mode": row.mode_after, "refused": row.refused}
-                    for row in rows]
-
     async def recent_gestures(self, rig: str, limit: int = 50) -> list[dict]:
-        return await asyncio.to_thread(self._recent_gestures, rig, limit)
+        return await asyncio.to_thread(self.devices.recent_gestures, rig, limit)

@@ -13,9 +13,9 @@ import numpy as np
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.db.models import GESTURE_NAME_MAX, Epoch, Recording
 from server.recognition.datasets import CSV_COLUMNS, parse_recordings_csv
 from server.recognition.epochs import EpochProposal
-from server.study.models import GESTURE_NAME_MAX, Epoch, Recording
 
 EPOCH_STATES = ("proposed", "accepted", "rejected")
 IMPORT_GAP_MS = 1000.0  # imported examples are laid end to end with this gap between

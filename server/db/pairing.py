@@ -14,7 +14,7 @@ import secrets
 import time
 from dataclasses import dataclass
 
-from server.api.limits import FailureLimiter
+from server.limits import FailureLimiter
 
 
 def new_code() -> str:

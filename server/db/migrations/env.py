@@ -3,7 +3,7 @@
 from alembic import context
 from sqlalchemy import engine_from_config, pool
 
-from server.study.models import Base
+from server.db.models import Base
 
 config = context.config
 target_metadata = Base.metadata

@@ -12,11 +12,11 @@ import numpy as np
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.db.models import Recording, TemplateSet
 from server.recognition.datasets import resample_rows
 from server.recognition.methods import PAPER, build_set, check_method
 from server.recognition.replay import Labelled
-from server.study.models import Recording, TemplateSet
-from server.study.recordings import RecordingError, RecordingNotFound, unpack
+from server.training.recordings import RecordingError, RecordingNotFound, unpack
 
 RATE_HZ = 50.0
 NULL_MARGIN_MS = 300.0  # kept clear of every epoch when taking non-gesture stretches

@@ -3,11 +3,12 @@
 SQLite in the data directory by default (WAL mode, so a reader never blocks the
 writer); any SQLAlchemy URL with --database-url. SQLite and PostgreSQL are the tested
 backends: `postgresql://` and `postgres://` URLs go to the psycopg (3) driver, which is
-installed with the server. Migrations live in migrations/ at the repository root.
+installed with the server. Migrations live in server/db/migrations/ and ship in the package.
 """
 
 from __future__ import annotations
 
+from importlib import resources
 from pathlib import Path
 
 from alembic import command
@@ -15,7 +16,7 @@ from alembic.config import Config
 from sqlalchemy import Engine, create_engine, event, inspect
 from sqlalchemy.orm import Session, sessionmaker
 
-MIGRATIONS = Path(__file__).resolve().parents[2] / "migrations"
+MIGRATIONS = Path(str(resources.files("server.db"))) / "migrations"
 
 
 def default_url(data_dir: Path) -> str:
