@@ -8,6 +8,12 @@ sends the command to the driver. State goes to the watch and to consoles at up t
 10 Hz, and at once on every change of mode. A driver that cannot drive its robot (not
 connected yet, or a fault) holds the rig in Autonomous with a zero command, and the
 reason goes to the watch and the consoles.
+
+The control loop and the driver run on the rig's own thread and event loop
+(control_thread.py), the sockets and requests on the web side's: a web loop that is
+busy or stuck only stops the samples, and the dead man, on its own clock, stops the
+robot. The controller is shared between the two, behind a lock held only for the
+synchronous core's calls; what goes out to sockets is handed back to the web loop.
 """
 
 from __future__ import annotations
@@ -15,10 +21,13 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import threading
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Coroutine
 from dataclasses import dataclass, replace
+from typing import Any
 
+from server.control.control_thread import ControlThread
 from server.control.controller import Controller, ControllerSettings
 from server.control.modes import Mode, Transition
 from server.control.pipeline import SamplePipeline
@@ -42,6 +51,7 @@ ACK_PATTERN = [80]
 REFUSED_PATTERN = [40, 40, 40, 40, 40]
 PROMPT_PATTERN = [200]
 SAVE_EVERY_S = 1.0  # a recording's stream is committed this often while it runs
+STOP_WAIT_S = 1.0  # the most a request waits for the driver to take a stop
 
 
 class RigBusy(Exception):
@@ -98,8 +108,13 @@ class Rig:
         self.watch: WatchSession | None = None
         self.consoles: set[asyncio.Queue] = set()
         self.last_gesture: dict | None = None
-        self._wake = asyncio.Event()
+        self._wake = asyncio.Event()  # set on the control loop only (see _notify)
         self._task: asyncio.Task | None = None
+        self._control: ControlThread | None = None  # None until start(): all on one loop
+        self._web_loop: asyncio.AbstractEventLoop | None = None
+        # Guards the controller and what attaches to it: taken on both threads, for the
+        # synchronous core's calls only, never across an await.
+        self._lock = threading.RLock()
         self._last_state_push = 0.0
         self._background: set[asyncio.Task] = set()
         self.recordings = recordings
@@ -142,49 +157,94 @@ class Rig:
     # Life cycle ---------------------------------------------------------------------
 
     async def start(self) -> None:
+        """Start the rig's control thread, then the driver and the loop on it."""
+        self._web_loop = asyncio.get_running_loop()
+        self._control = ControlThread(f"rig-{self.name}")
+        self._control.start()
+        await self._control.run(self._start_on_control())
+
+    async def _start_on_control(self) -> None:
         await self.driver.start()
         self._task = asyncio.create_task(self._loop(), name=f"rig-{self.name}")
 
     async def close(self) -> None:
-        """Stop the robot first, then the loop, then the driver."""
-        self.controller.set_estop(True)
+        """Stop the robot first, then the loop, then the driver, then the thread."""
+        with self._lock:
+            self.controller.set_estop(True)
         with contextlib.suppress(Exception):
-            await self.driver.stop()
+            await self._on_control(self.driver.stop())
         if self._recording_task is not None:
             with contextlib.suppress(Exception):
                 await self.stop_recording()
+        try:
+            await self._on_control(self._close_on_control(), timeout=None)
+        finally:
+            if self._control is not None:
+                await asyncio.to_thread(self._control.stop)
+            for task in list(self._background):
+                task.cancel()
+
+    async def _close_on_control(self) -> None:
         if self._task is not None:
             self._task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await self._task
         await self.driver.close()
-        for task in list(self._background):
-            task.cancel()
+
+    # Between the web side and the control thread ------------------------------------
+
+    async def _on_control(self, coroutine: Coroutine[Any, Any, object],
+                          timeout: float | None = STOP_WAIT_S) -> object:
+        """Driver work, from either side, done on the control loop where the driver
+        lives (directly before start(), as in unit tests). A stop asked for from the web
+        side is waited for at most STOP_WAIT_S: the controller already holds the zero,
+        and a request must answer even if the robot's link hangs."""
+        if self._control is None:
+            return await coroutine
+        try:
+            return await self._control.run(coroutine, timeout)
+        except TimeoutError:
+            log.warning("rig %s: the driver did not take the stop within %.1f s; the "
+                        "control loop sends the zero", self.name, timeout)
+            return None
+
+    def _notify(self) -> None:
+        """Wake the control loop for a tick now, from either side."""
+        if self._control is None:
+            self._wake.set()
+        else:
+            self._control.call_soon(self._wake.set)
+
+    def _on_web(self) -> bool:
+        """Whether the caller runs on the web side (or the rig has no thread)."""
+        return self._control is None or not self._control.in_thread()
 
     # The watch ----------------------------------------------------------------------
 
     def attach_watch(self, send: Sender, hand: str, device: str,
                      device_id: int | None) -> WatchSession:
-        if self.watch is not None or self.remote_owner is not None:
-            raise RigBusy(self.name)
-        self.controller.settings.wrist.hand = hand
-        session = WatchSession(send, hand, device, device_id, DeviceClock(),
-                               SamplePipeline(self.templates_for(hand),
-                                              spotter_settings=self.spotter_settings))
-        self.watch = session
-        self.controller.set_watch_connected(True)
-        self._wake.set()
+        with self._lock:
+            if self.watch is not None or self.remote_owner is not None:
+                raise RigBusy(self.name)
+            self.controller.settings.wrist.hand = hand
+            session = WatchSession(send, hand, device, device_id, DeviceClock(),
+                                   SamplePipeline(self.templates_for(hand),
+                                                  spotter_settings=self.spotter_settings))
+            self.watch = session
+            self.controller.set_watch_connected(True)
+        self._notify()
         return session
 
     def detach_watch(self, session: WatchSession) -> None:
-        if self.watch is not session:
-            return
-        self.watch = None
+        with self._lock:
+            if self.watch is not session:
+                return
+            self.watch = None
+            # Watch gone: Autonomous and stop.
+            self.controller.set_watch_connected(False)
+        self._notify()
         if self.recording is not None and self._recording_task is not None:
             self._recording_task.cancel()  # saved as aborted, nothing lost
-        # Watch gone: Autonomous and stop.
-        self.controller.set_watch_connected(False)
-        self._wake.set()
         self._broadcast_state(force=True)
 
     async def handle_imu(self, session: WatchSession, seq: int,
@@ -217,15 +277,19 @@ class Rig:
             for event in pipeline.push(t / 1000.0, row):
                 if recording is not None:
                     continue  # while recording, gestures are performed, not commands
-                transition = self.controller.on_gesture(
-                    event.gesture, session.clock.to_server(event.t), now)
-                if transition is not None:
-                    transitions.append((self._without_robot(transition), event.score))
-        self.controller.on_attitude(session.clock.to_server(newest), pipeline.up,
-                                    pipeline.angular_rate, pipeline.attitude_error, now)
+                with self._lock:
+                    transition = self.controller.on_gesture(
+                        event.gesture, session.clock.to_server(event.t), now)
+                    if transition is not None:
+                        transitions.append((self._without_robot(transition), event.score))
+        with self._lock:
+            if self.watch is not session:
+                return  # detached meanwhile: its samples no longer count
+            self.controller.on_attitude(session.clock.to_server(newest), pipeline.up,
+                                        pipeline.angular_rate, pipeline.attitude_error, now)
+        self._notify()
         for transition, score in transitions:
             await self._acknowledge(session, transition, score)
-        self._wake.set()
 
     async def _acknowledge(self, session: WatchSession, transition: Transition,
                            score: float) -> None:
@@ -256,50 +320,56 @@ class Rig:
         """A console drives the rig by remote control (the study's baseline): the watch
         must be off (the caller takes control from it first); Teleoperated, no motion
         until the dead-man button is held with the stick centred."""
-        if self.remote_owner is not None and self.remote_owner is not owner:
-            raise RigBusy(self.name)
-        if self.watch is not None:
-            raise RigBusy(self.name)
-        if self.recording is not None:
-            raise RecordingRefused("a gesture recording is running on this rig")
-        self.remote_owner = owner
-        self.controller.set_remote_active(True)
-        self._wake.set()
+        with self._lock:
+            if self.remote_owner is not None and self.remote_owner is not owner:
+                raise RigBusy(self.name)
+            if self.watch is not None:
+                raise RigBusy(self.name)
+            if self.recording is not None:
+                raise RecordingRefused("a gesture recording is running on this rig")
+            self.remote_owner = owner
+            self.controller.set_remote_active(True)
+        self._notify()
         self._broadcast_state(force=True)
 
     async def release_remote(self, owner: object) -> None:
-        if self.remote_owner is not owner:
-            return
-        self.remote_owner = None
-        self.controller.set_remote_active(False)
-        await self.driver.stop()  # now, not at the next tick
-        self._wake.set()
+        with self._lock:
+            if self.remote_owner is not owner:
+                return
+            self.remote_owner = None
+            self.controller.set_remote_active(False)
+        await self._on_control(self.driver.stop())  # now, not at the next tick
+        self._notify()
         self._broadcast_state(force=True)
 
     def handle_remote(self, owner: object, forward: float, turn: float, held: bool) -> None:
         """The remote's stick (-1..1 each; turn +1 to the left) and dead-man button."""
-        if self.remote_owner is not owner:
-            return
-        now = time.monotonic()
-        self.controller.on_remote(forward, turn, held, now, now)
-        self._wake.set()
+        with self._lock:
+            if self.remote_owner is not owner:
+                return
+            now = time.monotonic()
+            self.controller.on_remote(forward, turn, held, now, now)
+        self._notify()
 
     async def request_mode(self, mode: Mode) -> bool:
         if mode is Mode.TELEOPERATED and self.recording is not None:
             return False
-        before = self.controller.mode
-        ok = self.controller.request_mode(mode)
-        if before is Mode.TELEOPERATED and self.controller.mode is Mode.AUTONOMOUS:
-            await self.driver.stop()  # now, not at the next tick
-        self._wake.set()
+        with self._lock:
+            before = self.controller.mode
+            ok = self.controller.request_mode(mode)
+            stopped = before is Mode.TELEOPERATED and self.controller.mode is Mode.AUTONOMOUS
+        if stopped:
+            await self._on_control(self.driver.stop())  # now, not at the next tick
+        self._notify()
         self._broadcast_state(force=True)
         return ok
 
     async def set_estop(self, engaged: bool) -> None:
-        self.controller.set_estop(engaged)
+        with self._lock:
+            self.controller.set_estop(engaged)
         if engaged:
-            await self.driver.emergency_stop()  # now, not at the next tick
-        self._wake.set()
+            await self._on_control(self.driver.emergency_stop())  # now, not at the next tick
+        self._notify()
         self._broadcast_state(force=True)
 
     # Recording ----------------------------------------------------------------------
@@ -406,9 +476,10 @@ class Rig:
                 self._overruns.inc()
 
     async def _tick(self, now: float, dt: float) -> None:
-        was_stale = self.controller.stale
-        driver_changed = self._check_driver()
-        command = self.controller.tick(now, dt)
+        with self._lock:
+            was_stale = self.controller.stale
+            driver_changed = self._check_driver()
+            command = self.controller.tick(now, dt)
         if command.stop:
             await self.driver.stop()
         elif command.send:
@@ -542,6 +613,13 @@ class Rig:
         self.consoles.discard(queue)
 
     def _publish(self, message: dict) -> None:
+        """To every console; the queues belong to the web loop, so from the control
+        thread the message is handed over to it."""
+        if not self._on_web():
+            if self._web_loop is not None:
+                with contextlib.suppress(RuntimeError):  # web loop closed: shutting down
+                    self._web_loop.call_soon_threadsafe(self._publish, message)
+            return
         for queue in list(self.consoles):
             if queue.full():
                 # A slow console loses its oldest message, never blocks the rig.
@@ -555,7 +633,15 @@ class Rig:
         with contextlib.suppress(Exception):
             await send(frame)
 
-    def _spawn(self, coroutine: Awaitable[None]) -> None:
+    def _spawn(self, coroutine: Coroutine[Any, Any, None]) -> None:
+        """Run on the web loop, where the sockets are, whichever side asks."""
+        if not self._on_web():
+            if self._web_loop is not None:
+                with contextlib.suppress(RuntimeError):
+                    self._web_loop.call_soon_threadsafe(self._spawn, coroutine)
+                    return
+            coroutine.close()
+            return
         task = asyncio.ensure_future(coroutine)
         self._background.add(task)
         task.add_done_callback(self._background.discard)

@@ -37,7 +37,10 @@ POLL_S = 0.05
 
 
 def _standing_still(rig: Rig) -> bool:
-    v, omega = rig.driver.velocity
+    """Not told to move: a simulated robot held by a pin measures no speed, yet would
+    drive off from wherever it is put."""
+    driver = rig.driver
+    v, omega = driver.commanded if isinstance(driver, SimDriver) else driver.velocity
     return abs(v) < 1e-9 and abs(omega) < 1e-9
 
 
@@ -104,7 +107,9 @@ class AutoScorer:
         events = world.events
         if events is not self._events:  # a reset gives the world a new list
             self._events, self._reported = events, 0
-        for event in events[self._reported:]:
+        # The world appends on the control thread: take a slice once, count what it held.
+        new = events[self._reported:]
+        for event in new:
             entry: dict = {"course_event": event.kind, "world_t": round(event.t, 4)}
             if event.index is not None:
                 entry["index"] = event.index
@@ -112,7 +117,7 @@ class AutoScorer:
                 self.record_event(entry)
             except Exception:  # telemetry is best effort; the scoring goes on
                 log.exception("trial %s: could not record a course event", self.trial_id)
-        self._reported = len(events)
+        self._reported += len(new)
 
     def start(self) -> None:
         self._task = asyncio.create_task(self._follow(), name=f"auto-score-{self.trial_id}")

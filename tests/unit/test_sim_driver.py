@@ -26,8 +26,10 @@ def test_drives_forward_at_the_commanded_speed():
             t_before = time.monotonic()
             assert await driver.send(0.5, 0.0) is True
             t_sent = time.monotonic()
-            assert driver.velocity == (0.5, 0.0)
+            assert driver.commanded == (0.5, 0.0)
             await asyncio.sleep(0.15)
+            # Measured from the poses reached: on open floor, what was commanded.
+            assert driver.velocity == pytest.approx((0.5, 0.0), abs=1e-9)
             x1 = driver.pose.x
             await asyncio.sleep(0.15)
             x2 = driver.pose.x
@@ -74,7 +76,7 @@ def test_commands_beyond_the_limits_are_clamped_keeping_curvature(v, omega):
         await driver.start()
         try:
             assert await driver.send(v, omega) is True
-            return driver.velocity
+            return driver.commanded
         finally:
             await driver.close()
 
@@ -114,7 +116,7 @@ def test_a_fresh_stamped_command_is_accepted():
         driver = SimDriver(watchdog=5.0)
         await driver.start()
         try:
-            return await driver.send(0.2, 0.0, stamp=time.monotonic()), driver.velocity
+            return await driver.send(0.2, 0.0, stamp=time.monotonic()), driver.commanded
         finally:
             await driver.close()
 
@@ -126,8 +128,8 @@ def test_watchdog_stops_the_robot_when_commands_stop():
         driver = SimDriver(watchdog=0.2)
         await driver.start()
         try:
+            sent = time.monotonic()  # before: the driver stamps the command inside send
             await driver.send(0.4, 0.5)
-            sent = time.monotonic()
             await asyncio.sleep(0.5)
             velocity = driver.velocity
             stopped_at = driver.stopped_at
@@ -155,7 +157,7 @@ def test_watchdog_does_not_trip_while_commands_keep_coming():
         finally:
             await driver.close()
 
-    assert run(scenario()) == (0.3, 0.0)
+    assert run(scenario()) == pytest.approx((0.3, 0.0), abs=1e-9)
 
 
 def test_stop_zeroes_at_once():
@@ -223,3 +225,50 @@ def test_a_driver_never_started_stops_without_replaying_the_time_since_boot(monk
     driver = run(scenario())
     assert driver.velocity == (0.0, 0.0)
     assert len(steps) <= 10
+
+
+def test_a_stalled_process_never_carries_the_robot_past_its_watchdog():
+    """The whole gap since the last step is caught up at once after a stall (SIGSTOP, a
+    blocked loop): it is driven at the last command only until the watchdog's deadline."""
+    async def scenario():
+        driver = SimDriver(watchdog=0.3)
+        await driver.start()
+        try:
+            await driver.send(0.6, 0.0)
+            time.sleep(1.5)  # the loop is held up: no step, no watchdog check meanwhile
+            await driver.stop()  # catches up with the 1.5 s at once
+            return driver.pose, driver.stopped_at
+        finally:
+            await driver.close()
+
+    pose, stopped_at = run(scenario())
+    # 0.6 m/s for at most 0.3 s and one step, not for the 1.5 s of the stall (0.9 m).
+    assert pose.x <= 0.6 * (0.3 + 0.01) + 1e-9
+    assert pose.x >= 0.6 * 0.3 - 0.6 * 0.02
+    assert stopped_at is not None
+
+
+def test_a_robot_held_by_an_obstacle_measures_no_speed():
+    from server.sim.course import load_courses
+    from server.sim.world import World
+
+    course = load_courses()["slalom"]
+    world = World(course)
+    start = course.start()
+
+    async def scenario():
+        driver = SimDriver(watchdog=5.0, world=world)
+        driver.reset_pose(start)
+        await driver.start()
+        try:
+            # Backwards from the start pose into the area's edge behind it.
+            for _ in range(150):
+                await driver.send(-0.6, 0.0)
+                await asyncio.sleep(0.02)
+            return driver.commanded, driver.velocity, driver.pose
+        finally:
+            await driver.close()
+
+    commanded, measured, pose = run(scenario())
+    assert commanded[0] == pytest.approx(-0.6)
+    assert measured == pytest.approx((0.0, 0.0), abs=1e-6)  # pushing, going nowhere
