@@ -31,6 +31,7 @@ from server.control.control_thread import ControlThread
 from server.control.controller import Controller, ControllerSettings
 from server.control.modes import Mode, Transition
 from server.control.pipeline import SamplePipeline
+from server.control.rig_publisher import RigPublisher, Sender, send_quietly
 from server.metrics import Metrics
 from server.recognition.methods import make_spotter
 from server.recognition.spotter import SpotterSettings
@@ -44,8 +45,6 @@ from server.training.recordings import RecordingStore
 
 log = logging.getLogger(__name__)
 STALL_TIMEOUT = 1.0  # s a wheel may stay stalled while teleoperated before the rig stops
-
-Sender = Callable[[dict], Awaitable[None]]
 
 ACK_PATTERN = [80]
 REFUSED_PATTERN = [40, 40, 40, 40, 40]
@@ -106,17 +105,14 @@ class Rig:
         self.spotter_settings = spotter_settings
         self.on_gesture = on_gesture
         self.watch: WatchSession | None = None
-        self.consoles: set[asyncio.Queue] = set()
+        self.publisher = RigPublisher()
         self.last_gesture: dict | None = None
         self._wake = asyncio.Event()  # set on the control loop only (see _notify)
         self._task: asyncio.Task | None = None
         self._control: ControlThread | None = None  # None until start(): all on one loop
-        self._web_loop: asyncio.AbstractEventLoop | None = None
         # Guards the controller and what attaches to it: taken on both threads, for the
         # synchronous core's calls only, never across an await.
         self._lock = threading.RLock()
-        self._last_state_push = 0.0
-        self._background: set[asyncio.Task] = set()
         self.recordings = recordings
         self.participant: str | None = None  # whose template set the rig uses
         self.template_source = "starters"
@@ -158,7 +154,7 @@ class Rig:
 
     async def start(self) -> None:
         """Start the rig's control thread, then the driver and the loop on it."""
-        self._web_loop = asyncio.get_running_loop()
+        self.publisher.bind(asyncio.get_running_loop())
         self._control = ControlThread(f"rig-{self.name}")
         self._control.start()
         await self._control.run(self._start_on_control())
@@ -181,8 +177,7 @@ class Rig:
         finally:
             if self._control is not None:
                 await asyncio.to_thread(self._control.stop)
-            for task in list(self._background):
-                task.cancel()
+            self.publisher.cancel_all()
 
     async def _close_on_control(self) -> None:
         if self._task is not None:
@@ -215,9 +210,6 @@ class Rig:
         else:
             self._control.call_soon(self._wake.set)
 
-    def _on_web(self) -> bool:
-        """Whether the caller runs on the web side (or the rig has no thread)."""
-        return self._control is None or not self._control.in_thread()
 
     # The watch ----------------------------------------------------------------------
 
@@ -304,13 +296,13 @@ class Rig:
                  "mode": str(transition.mode), "at": self.last_gesture["at"]}
         if transition.refused:
             event["refused"] = transition.refused
-        self._publish(event)
+        self.publisher.publish(event)
         if transition.changed:
             self._broadcast_state(force=True)
         if self.on_gesture is not None:
             record = GestureRecord(self.name, transition.gesture, score, str(transition.action),
                                    str(transition.mode), transition.refused, session.device_id)
-            self._spawn(self.on_gesture(record))
+            self.publisher.spawn(self.on_gesture(record))
 
     # Experimenter -------------------------------------------------------------------
 
@@ -423,7 +415,7 @@ class Rig:
         try:
             await self._tell_watch({"type": "recording", "state": "running",
                                     "recording": recording.recording_id})
-            self._publish({"type": "recording", **recording.progress()})
+            self.publisher.publish({"type": "recording", **recording.progress()})
             await asyncio.sleep(plan.lead_in_s)
             last_save = time.monotonic()
             for k, gesture in enumerate(recording.order):
@@ -436,7 +428,7 @@ class Rig:
                 await self._tell_watch({"type": "prompt", "gesture": gesture,
                                         "repetition": k // len(plan.gestures) + 1,
                                         "of": plan.repetitions, "vibrate": PROMPT_PATTERN})
-                self._publish({"type": "recording", **recording.progress()})
+                self.publisher.publish({"type": "recording", **recording.progress()})
                 await asyncio.sleep(plan.period_s)
                 if time.monotonic() - last_save >= SAVE_EVERY_S:
                     await self._save_recording(recording, final=False)
@@ -449,13 +441,13 @@ class Rig:
             self.recording = None
             self._recording_task = None
             await asyncio.shield(self._save_recording(recording, final=True))
-            self._publish({"type": "recording", **recording.progress()})
+            self.publisher.publish({"type": "recording", **recording.progress()})
             await self._tell_watch({"type": "recording", "state": recording.state,
                                     "recording": recording.recording_id})
 
     async def _tell_watch(self, frame: dict) -> None:
         if self.watch is not None:
-            await self._send_quietly(self.watch.send, frame)
+            await send_quietly(self.watch.send, frame)
 
     # The loop -----------------------------------------------------------------------
 
@@ -590,58 +582,14 @@ class Rig:
         }
 
     def _broadcast_state(self, force: bool = False) -> None:
-        now = time.monotonic()
-        if not force and now - self._last_state_push < 0.1:
+        if not self.publisher.state_due(force):
             return
-        self._last_state_push = now
-        state = self.state()
-        self._publish({"type": "state", **state})
-        if self.watch is not None:
-            frame = {"type": "state", "mode": state["mode"], "v": state["v"],
-                     "omega": state["omega"], "stale": state["stale"],
-                     "estop": state["estop"], "armed": state["armed"]}
-            if self.robot_reason:
-                frame["reason"] = self.robot_reason
-            self._spawn(self._send_quietly(self.watch.send, frame))
+        watch = self.watch
+        self.publisher.push_state(self.state(), watch.send if watch else None,
+                                  self.robot_reason)
 
     def subscribe(self) -> asyncio.Queue:
-        queue: asyncio.Queue = asyncio.Queue(maxsize=64)
-        self.consoles.add(queue)
-        return queue
+        return self.publisher.subscribe()
 
     def unsubscribe(self, queue: asyncio.Queue) -> None:
-        self.consoles.discard(queue)
-
-    def _publish(self, message: dict) -> None:
-        """To every console; the queues belong to the web loop, so from the control
-        thread the message is handed over to it."""
-        if not self._on_web():
-            if self._web_loop is not None:
-                with contextlib.suppress(RuntimeError):  # web loop closed: shutting down
-                    self._web_loop.call_soon_threadsafe(self._publish, message)
-            return
-        for queue in list(self.consoles):
-            if queue.full():
-                # A slow console loses its oldest message, never blocks the rig.
-                with contextlib.suppress(asyncio.QueueEmpty):
-                    queue.get_nowait()
-            queue.put_nowait(message)
-
-    @staticmethod
-    async def _send_quietly(send: Sender, frame: dict) -> None:
-        """State frames are best effort: a watch that just went away is not an error."""
-        with contextlib.suppress(Exception):
-            await send(frame)
-
-    def _spawn(self, coroutine: Coroutine[Any, Any, None]) -> None:
-        """Run on the web loop, where the sockets are, whichever side asks."""
-        if not self._on_web():
-            if self._web_loop is not None:
-                with contextlib.suppress(RuntimeError):
-                    self._web_loop.call_soon_threadsafe(self._spawn, coroutine)
-                    return
-            coroutine.close()
-            return
-        task = asyncio.ensure_future(coroutine)
-        self._background.add(task)
-        task.add_done_callback(self._background.discard)
+        self.publisher.unsubscribe(queue)
