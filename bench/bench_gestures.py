@@ -1,5 +1,6 @@
-"""Classification accuracy and speed of the recognition methods on the shared public
+"""Classification accuracy and speed of the recognition methods on the public
 gesture recordings (UCR archive, standard train/test split), side by side.
+`--data-dir DIR` reads the archive from DIR (default: the repository's copy; data_dir.py).
 
 Each Wiimote axis is its own univariate dataset (the archive shuffled the axis files
 independently). 'eval s' is the whole evaluation (fit on train, predict test) in
@@ -8,13 +9,15 @@ seconds; AllGestureWiimote has 300 + 700 = 1000 examples, the issue's 5 s budget
 
 from __future__ import annotations
 
+import argparse
 import time
 from pathlib import Path
+
+import data_dir
 
 from server.recognition.datasets import read_examples
 from server.recognition.evaluation import METHODS, evaluate
 
-UCR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ucr"
 DATASETS = ("GesturePebbleZ1", "GesturePebbleZ2", "AllGestureWiimoteX", "AllGestureWiimoteY",
             "AllGestureWiimoteZ")
 REFERENCE = {  # the archive's summary: 1-NN DTW (learned window), ROCKET
@@ -26,15 +29,17 @@ TARGET = {"GesturePebbleZ1": 88.0, "GesturePebbleZ2": 80.0, "AllGestureWiimoteX"
           "AllGestureWiimoteY": 72.0, "AllGestureWiimoteZ": 72.0}
 
 
-def main() -> None:
-    if not UCR.exists():
-        raise SystemExit(f"no shared data at {UCR}")
+def main(data: Path | str | None = None) -> None:
+    root = data_dir.resolve(data)
     print("accuracy on the standard split (%), and time of the whole evaluation")
     print(f"{'dataset':<20}{'method':<8}{'acc %':>7}{'eval s':>8}{'us/ex':>9}"
           f"{'target':>8}{'1NN-DTW':>9}{'ROCKET':>8}")
     for name in DATASETS:
-        train = read_examples(str(UCR / name / f"{name}_TRAIN.tsv"))
-        test = read_examples(str(UCR / name / f"{name}_TEST.tsv"))
+        if absent := data_dir.missing(root, (name,)):
+            data_dir.report_skipped(root, name, absent)
+            continue
+        train = read_examples(str(root / name / f"{name}_TRAIN.tsv"))
+        test = read_examples(str(root / name / f"{name}_TEST.tsv"))
         for method in METHODS:
             start = time.perf_counter()
             result = evaluate(method, train.examples, train.labels, test.examples, test.labels)
@@ -45,4 +50,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    data_dir.add_argument(parser)
+    main(parser.parse_args().data_dir)

@@ -1,8 +1,9 @@
-"""Streaming gesture spotting on the shared public gesture sets: the original method and
+"""Streaming gesture spotting on the public gesture sets: the original method and
 the verified one, side by side, on streams of test examples embedded in non-gesture
 motion.
 
-Data (read from ../shared/data/ucr, never copied):
+Data (`--data-dir DIR`, default the repository's copy in tests/data/ucr, which has the
+Pebble sets whole and not the full Wiimote files; data_dir.py):
 
 - GesturePebbleZ1, GesturePebbleZ2: one channel, a Pebble watch's z accelerometer axis.
   Units: m/s^2 by their range (|z| rarely above 9.8 when still, clipped at +-40, the
@@ -71,6 +72,7 @@ from the wrist model (20 performances per gesture), on the same stream.
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 from collections import Counter
@@ -78,6 +80,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import bench_pipeline
+import data_dir
 import numpy as np
 
 from server.recognition.datasets import LabelledExamples, read_ucr, read_ucr_axis
@@ -99,7 +102,6 @@ from server.recognition.verified import VerifiedModel, VerifiedSpotter
 from server.sensing.attitude import STANDARD_GRAVITY
 from server.training.template_sets import MIN_NULL_MS, NULL_MARGIN_MS
 
-UCR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ucr"
 RATE_HZ = 100.0
 KINDS = ("rest", "tilting", "walking", "walking+tilting")
 TRAIN_NULL_KINDS = ("rest", "tilting")
@@ -174,17 +176,17 @@ def _check_orientation(name: str, space: ChannelSpace, values: np.ndarray) -> No
                          f"{data[wrong]}); fix the ChannelSpace's unit signs")
 
 
-def load_pebble(name: str) -> Dataset:
-    train = read_ucr([UCR / name / f"{name}_TRAIN.tsv"])
-    test = read_ucr([UCR / name / f"{name}_TEST.tsv"])
+def load_pebble(root: Path, name: str) -> Dataset:
+    train = read_ucr([root / name / f"{name}_TRAIN.tsv"])
+    test = read_ucr([root / name / f"{name}_TEST.tsv"])
     return _finish(name, train, test, (2,), (-1.0,))  # z reads -g face up (notes)
 
 
-def load_wiimote() -> Dataset:
+def load_wiimote(root: Path) -> Dataset:
     """The 3-axis recordings that can be paired without doubt (see the module notes)."""
     axes = []
     for axis in "XYZ":
-        folder = UCR / f"AllGestureWiimote{axis}"
+        folder = root / f"AllGestureWiimote{axis}"
         rows = []
         for split in ("TRAIN", "TEST"):
             labels, series = read_ucr_axis(folder / f"AllGestureWiimote{axis}_{split}.tsv")
@@ -211,8 +213,20 @@ def load_wiimote() -> Dataset:
                    (1.0 / STANDARD_GRAVITY,) * 3)
 
 
-def datasets() -> list[Dataset]:
-    return [load_pebble("GesturePebbleZ1"), load_pebble("GesturePebbleZ2"), load_wiimote()]
+WIIMOTE = tuple(f"AllGestureWiimote{axis}" for axis in "XYZ")
+
+
+def datasets(root: Path) -> list[Dataset]:
+    """The sets whose files are under root; the others are named as skipped."""
+    out = []
+    for names, load in ((("GesturePebbleZ1",), lambda: load_pebble(root, "GesturePebbleZ1")),
+                        (("GesturePebbleZ2",), lambda: load_pebble(root, "GesturePebbleZ2")),
+                        (WIIMOTE, lambda: load_wiimote(root))):
+        if absent := data_dir.missing(root, names):
+            data_dir.report_skipped(root, "/".join(names), absent)
+        else:
+            out.append(load())
+    return out
 
 
 # Non-gesture motion ----------------------------------------------------------------------
@@ -467,9 +481,8 @@ def decision_on_true_spans(spotter: VerifiedSpotter, stream: np.ndarray,
     return shares
 
 
-def main() -> None:
-    if not UCR.exists():
-        raise SystemExit(f"no shared data at {UCR}")
+def main(data: Path | str | None = None) -> None:
+    root = data_dir.resolve(data)
     print("streaming spotting: test examples embedded in non-gesture motion "
           f"(assumed {RATE_HZ:.0f} Hz), event level")
     print(f"{'dataset':<18}{'method':<10}{'gest':>5}{'prec':>7}{'recall':>7}{'FP/10m':>8}"
@@ -477,7 +490,7 @@ def main() -> None:
           f"{'any prec':>9}{'any rec':>8}")
     runs = [(method, method, True) for method in METHODS] + [("DTW only", VERIFIED, False)]
     ceilings, per_gesture, decisions = {}, {}, {}
-    for dataset in datasets():
+    for dataset in datasets(root):
         ceilings[dataset.name] = naming_ceiling(dataset)
         for label, method, second_opinion in runs:
             r = evaluate(dataset, method, second_opinion=second_opinion)
@@ -520,4 +533,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    data_dir.add_argument(parser)
+    main(parser.parse_args().data_dir)

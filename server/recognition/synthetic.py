@@ -10,7 +10,7 @@ this model. It is rigid-body kinematics, not a statistical guess:
 - The watch sits on the back of the wrist, face up. On the right wrist its x axis
   points back along the forearm and y to the right; on the left wrist x points towards
   the hand and y to the left (both: z out of the face). So on either wrist x is the
-  forearm axis, as DESIGN.md assumes.
+  forearm axis, as docs/design.md assumes.
 - The accelerometer reads R^T (p'' + g z) and the gyroscope R^T-expressed body rates,
   computed at 500 Hz by finite differences and sampled at the output rate; white sensor
   noise is added (0.05 m/s^2, 0.01 rad/s by default).

@@ -138,7 +138,7 @@ def roll_pitch_from_up(ux: float, uy: float, uz: float) -> tuple[float, float]:
     """Roll (about x) and pitch (about y) of a frame whose 'up' reads (ux, uy, uz).
 
     Rolled by +phi about x, up reads (0, sin phi, cos phi); pitched by +theta about y it
-    reads (-sin theta, 0, cos theta) (right-hand rule, DESIGN.md).
+    reads (-sin theta, 0, cos theta) (right-hand rule, docs/design.md).
     """
     roll = math.atan2(uy, uz)
     pitch = math.atan2(-ux, math.sqrt(uy * uy + uz * uz))

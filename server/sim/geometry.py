@@ -90,7 +90,7 @@ class Footprint:
         return math.hypot(self.half_length, self.half_width)
 
 
-# Pioneer 3-AT body as public robot models give it (reference/p2os.md): 0.508 m long,
+# Pioneer 3-AT body as public robot models give it (docs/p2os.md): 0.508 m long,
 # 0.497 m wide. ARIA's RobotLength of 0.626 m counts the bumpers, which give way.
 P3AT_FOOTPRINT = Footprint(length=0.508, width=0.497)
 

@@ -1,6 +1,6 @@
 """Differential-drive kinematics: body velocities, wheel speeds, limits and pose integration.
 
-Conventions (DESIGN.md): world x forward, y left, theta counter-clockwise; positive v is
+Conventions (docs/design.md): world x forward, y left, theta counter-clockwise; positive v is
 forward, positive omega turns left. v = r (w_R + w_L) / 2, omega = r (w_R - w_L) / d.
 Here wheel speeds are rim speeds in m/s (r * w), which is what robots report and limit.
 """
@@ -29,7 +29,7 @@ class DiffDriveGeometry:
         return 2.0 * self.max_wheel_speed / self.wheel_separation
 
 
-# Pioneer 3-AT figures of reference/p2os.md: wheel diameter 0.215 m, separation 0.4 m,
+# Pioneer 3-AT figures of docs/p2os.md: wheel diameter 0.215 m, separation 0.4 m,
 # top speed 0.7 m/s.
 P3AT = DiffDriveGeometry(wheel_radius=0.1075, wheel_separation=0.4, max_wheel_speed=0.7)
 

@@ -1,5 +1,5 @@
-"""`wristpilot gestures eval` on the shared public recordings (figures asserted loosely:
-the exact ones are printed by the benchmark)."""
+"""`wristpilot gestures eval` on the public recordings copied into tests/data (figures
+asserted loosely: the exact ones are printed by the benchmark)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-UCR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ucr"
+from tests.support.data import UCR, WIIMOTE_TRAIN_SUBSET
+
 KEYS = {"accuracy", "per_class", "confusion", "labels", "method", "n_train", "n_test",
         "decision_us"}
 
@@ -47,7 +48,7 @@ def test_eval_with_stratified_folds(tmp_path):
 
 
 def test_eval_errors_name_the_problem(tmp_path):
-    x = UCR / "AllGestureWiimoteX" / "AllGestureWiimoteX_TRAIN.tsv"
+    x = WIIMOTE_TRAIN_SUBSET["X"]
     pebble = UCR / "GesturePebbleZ1" / "GesturePebbleZ1_TRAIN.tsv"
     mismatched = run("--train", f"{x},{pebble}", "--folds", "3")
     assert mismatched.returncode == 2

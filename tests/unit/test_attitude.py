@@ -1,4 +1,4 @@
-"""The tilt filter and roll/pitch of server/sensing/attitude.py (DESIGN.md: rolled by +phi
+"""The tilt filter and roll/pitch of server/sensing/attitude.py (docs/design.md: rolled by +phi
 about x the accelerometer reads (0, g sin phi, g cos phi); pitched by +theta about y it
 reads (-g sin theta, 0, g cos theta))."""
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from server.recognition.datasets import DatasetError, read_examples, read_recordings_csv
+from tests.support.data import UCR
 
 
 def write(path, text: str):
@@ -24,11 +25,8 @@ def test_ucr_axis_files_become_multichannel_examples_without_padding(tmp_path):
     assert data.examples[1].shape == (4, 2)
 
 
-def test_the_shared_archive_files_read(tmp_path):
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ucr"
-    data = read_examples(str(root / "GesturePebbleZ1" / "GesturePebbleZ1_TRAIN.tsv"))
+def test_the_archive_files_read(tmp_path):
+    data = read_examples(str(UCR / "GesturePebbleZ1" / "GesturePebbleZ1_TRAIN.tsv"))
     assert len(data) == 132
     assert sorted(set(data.labels)) == ["1", "2", "3", "4", "5", "6"]
     assert all(np.isfinite(e).all() and len(e) > 10 for e in data.examples)

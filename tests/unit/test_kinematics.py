@@ -1,4 +1,4 @@
-"""Differential-drive kinematics of server/sim/kinematics.py (DESIGN.md conventions:
+"""Differential-drive kinematics of server/sim/kinematics.py (docs/design.md conventions:
 x forward, y left, theta counter-clockwise; v = r(wR+wL)/2, omega = r(wR-wL)/d)."""
 
 import math

@@ -1,5 +1,5 @@
 """The watch wire protocol (server/api/protocol.py): every bad frame gets the documented
-error code and a detail naming the field (DESIGN.md, wire protocol)."""
+error code and a detail naming the field (docs/design.md, the watch protocol)."""
 
 import json
 

@@ -3,13 +3,10 @@ one recording have one length."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from server.recognition.datasets import DatasetError, read_examples
-
-UCR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ucr"
+from tests.support.data import WIIMOTE_TRAIN_SUBSET
 
 
 def test_rows_of_other_lengths_on_another_axis_are_refused(tmp_path):
@@ -24,7 +21,6 @@ def test_rows_of_other_lengths_on_another_axis_are_refused(tmp_path):
 
 
 def test_the_archive_wiimote_axis_files_are_not_aligned():
-    files = ",".join(str(UCR / f"AllGestureWiimote{a}" / f"AllGestureWiimote{a}_TRAIN.tsv")
-                     for a in "XYZ")
+    files = ",".join(str(WIIMOTE_TRAIN_SUBSET[a]) for a in "XYZ")
     with pytest.raises(DatasetError, match="axis files must have aligned rows"):
         read_examples(files)

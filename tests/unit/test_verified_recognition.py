@@ -4,8 +4,6 @@ candidates that are not gestures."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -24,9 +22,9 @@ from server.recognition.verified import (
     VerifiedSpotter,
     build_verified,
 )
+from tests.support.data import UCR
 
 RATE = 50.0
-UCR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ucr"
 
 
 def performances(name, n, rng, speed=(0.9, 1.1), margin=0.1):

@@ -1,7 +1,7 @@
 """Wrist angles relative to neutral (server/sensing/wrist.py).
 
 Attitudes are built with scipy rotations taking the watch frame to the world frame: the
-accelerometer at rest reads the world 'up' in the watch frame, R^T z (DESIGN.md: rolled
+accelerometer at rest reads the world 'up' in the watch frame, R^T z (docs/design.md: rolled
 by +phi about x it reads (0, sin phi, cos phi) g).
 """
 
@@ -56,7 +56,7 @@ def test_neutral_need_not_be_normalised():
 def test_motion_about_one_watch_axis_from_a_tilted_neutral_reads_on_that_axis_only(
         neutral, axis, degrees):
     """From a non-flat neutral, rolling about the watch's own x axis is pure roll and
-    pitching about its own y axis is pure pitch (DESIGN.md: roll is the rotation about
+    pitching about its own y axis is pure pitch (docs/design.md: roll is the rotation about
     the watch's x axis, measured from neutral; no coupling)."""
     angles = WristAngles()
     angles.set_neutral(up_of(neutral))
