@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import sys
 import threading
 from collections.abc import Callable, Coroutine
 from typing import Any, TypeVar
@@ -26,6 +27,11 @@ class ControlThread:
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
     def start(self) -> None:
+        # Python hands the interpreter lock between threads every switch interval (5 ms
+        # by default): a control tick waits for it at each wake-up and each I/O, so under
+        # load from the web side's threads a tick could come tens of ms late. 1 ms keeps
+        # it within a few, at a cost the server's threads do not notice.
+        sys.setswitchinterval(min(sys.getswitchinterval(), 0.001))
         self._thread.start()
         self._ready.wait()
 

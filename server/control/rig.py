@@ -23,7 +23,7 @@ import contextlib
 import logging
 import threading
 import time
-from collections.abc import Awaitable, Callable, Coroutine
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -89,7 +89,7 @@ class Rig:
                  settings: ControllerSettings | None = None,
                  templates: dict[str, list[Template]] | None = None,
                  spotter_settings: SpotterSettings | None = None,
-                 on_gesture: Callable[[GestureRecord], Awaitable[None]] | None = None,
+                 on_gesture: Callable[[GestureRecord], Coroutine[Any, Any, None]] | None = None,
                  recordings: RecordingStore | None = None,
                  metrics: Metrics | None = None) -> None:
         self.name = name
@@ -402,8 +402,11 @@ class Rig:
                                     list(recording.rows), [list(p) for p in recording.prompts],
                                     recording.state)
 
+        store = self.recordings
+        assert store is not None  # start_recording refuses without one
+
         def save() -> None:
-            self.recordings.save_progress(
+            store.save_progress(
                 snapshot.recording_id, snapshot.samples(), snapshot.prompts,
                 snapshot.state if final else "recording",
                 snapshot.proposals() if final else None)
