@@ -6,49 +6,87 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import secrets
 import sys
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from urllib.parse import urlparse
 
 from server.config import ServerConfig, default_data_dir, env, env_flag, rig_specs
+from server.settings import SETTINGS, Setting
+
+
+class _Repeated(argparse.Action):
+    """A repeatable flag whose first use replaces the environment's list rather than
+    adding to it: a flag given on the command line wins."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        current = getattr(namespace, self.dest, None)
+        if current is self.default or current is None:
+            current = []
+        setattr(namespace, self.dest, [*current, values])
+
+
+def _flag_type(setting: Setting) -> Callable[[str], object]:
+    """argparse's type= for a setting: the text parsed and checked by the table, a bad
+    value refused by argparse (exit 2) with the table's message."""
+    def convert(text: str) -> object:
+        try:
+            if setting.kind == "list":
+                return setting.check([text])[0]
+            value = setting.parse(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        return Path(value) if setting.kind == "path" else value
+
+    convert.__name__ = setting.name
+    return convert
+
+
+def _flag_default(setting: Setting) -> object:
+    """The environment's value, else the table's. A variable's text stays text: argparse
+    converts it with the flag's type, so a bad one is refused as a bad flag is."""
+    text = (os.environ.get(setting.variable) or "").strip()
+    if setting.kind == "switch":
+        return env_flag(setting.env)
+    if setting.kind == "list":
+        return [part.strip() for part in text.split(",") if part.strip()]
+    if text:
+        return text
+    if setting.name == "data_dir":
+        return default_data_dir()
+    return setting.default
+
+
+def _flag_help(setting: Setting) -> str:
+    bounds = setting.bounds_text() if setting.numeric else ""
+    notes = [bounds or setting.unit, setting.variable]
+    return f"{setting.help} ({'; '.join(n for n in notes if n)})".replace("%", "%%")
+
+
+METAVARS = {"s": "SECONDS", "degrees": "DEGREES"}
 
 
 def _serve_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="serve the watch page, the console and the rig")
-    p.add_argument("--host", default=env("HOST", "0.0.0.0"))
-    p.add_argument("--port", type=int, default=int(env("PORT", "8443")))
-    p.add_argument("--http", action="store_true", default=env_flag("HTTP"),
-                   help="plain HTTP, for localhost development and tests")
-    p.add_argument("--cert", type=Path, default=env("CERT"),
-                   help="certificate file (e.g. made with mkcert)")
-    p.add_argument("--key", type=Path, default=env("KEY"), help="its private key")
-    p.add_argument("--robot", action="append",
-                   default=[r for r in (env("ROBOT") or "").split(",") if r],
-                   help="sim | p2os:<serial device or socket://host:port> | rosbridge:<ws "
-                        "url>; repeat for several rigs, optionally named: NAME=SPEC")
-    p.add_argument("--course", default=env("COURSE"),
-                   help="set this course up on the rig (built-in: slalom, targets, building; "
-                        "a lab's own in <data-dir>/courses/NAME.json)")
-    p.add_argument("--data-dir", type=Path, default=default_data_dir())
-    p.add_argument("--database-url", default=env("DATABASE_URL"))
-    p.add_argument("--max-roll", type=float, default=float(env("MAX_ROLL", "50")),
-                   help="wrist roll (degrees) that gives full speed")
-    p.add_argument("--max-pitch", type=float, default=float(env("MAX_PITCH", "50")),
-                   help="wrist pitch (degrees) that gives the full turning rate")
-    p.add_argument("--dead-band", type=float, default=float(env("DEAD_BAND", "6")),
-                   help="degrees around neutral that give no motion")
-    p.add_argument("--dead-man", type=float, default=float(env("DEAD_MAN_TIMEOUT", "0.5")),
-                   help="seconds without a fresh sample before the robot is stopped")
-    p.add_argument("--cors-origin", action="append",
-                   default=[o for o in (env("CORS_ORIGINS") or "").split(",") if o],
-                   help="allow this origin to call the API from a browser (repeatable; "
-                        "closed by default), e.g. a packaged Tizen app's origin")
-    p.add_argument("--log-format", choices=("text", "json"),
-                   default=env("LOG_FORMAT", "text"),
-                   help="json: one JSON object per log line, for a log collector")
-    p.add_argument("--no-qr", action="store_true", default=env_flag("NO_QR"),
-                   help="do not print the QR code")
+    for setting in SETTINGS:
+        if setting.flag is None:
+            continue
+        options: dict = {"default": _flag_default(setting), "help": _flag_help(setting),
+                         "dest": setting.dest}
+        if setting.unit in METAVARS:
+            options["metavar"] = METAVARS[setting.unit]
+        if setting.kind == "switch":
+            options["action"] = "store_true"
+        else:
+            options["type"] = _flag_type(setting)
+            if setting.kind == "list":
+                options["action"] = _Repeated
+            if setting.choices:
+                options["choices"] = setting.choices
+        p.add_argument(setting.flag, **options)
 
 
 def _study_parser(sub: argparse._SubParsersAction) -> None:
@@ -144,14 +182,13 @@ def db_upgrade(args: argparse.Namespace) -> int:
 
 
 def serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
     from server.api.app import RobotFirstServer, create_app
     from server.api.tls import ensure_self_signed, lan_address
     from server.db.engine import upgrade
     from server.db.pairing import new_code
     from server.logs import configure
     from server.robots.factory import make_driver
+    from server.serving import uvicorn_config
     from server.sim.course import CourseError, load_courses
 
     try:
@@ -174,20 +211,22 @@ def serve(args: argparse.Namespace) -> int:
     if bool(args.cert) != bool(args.key):
         print("wristpilot: --cert and --key go together", file=sys.stderr)
         return 2
-    args.data_dir.mkdir(parents=True, exist_ok=True)
-    config = ServerConfig(host=args.host, port=args.port, http=args.http, cert=args.cert,
-                          key=args.key, robots=robots, course=args.course,
-                          data_dir=args.data_dir, database_url=_database_url(args),
-                          max_roll_deg=args.max_roll, max_pitch_deg=args.max_pitch,
-                          dead_band_deg=args.dead_band, dead_man_timeout=args.dead_man,
-                          cors_origins=tuple(args.cors_origin))
-    config.admin_token = env("ADMIN_TOKEN") or config.admin_token
-    config.pairing_code = env("PAIRING_CODE") or new_code()
     try:
-        config.controller_settings()
+        config = ServerConfig(
+            host=args.host, port=args.port, http=args.http, cert=args.cert, key=args.key,
+            robots=robots, course=args.course, data_dir=args.data_dir,
+            database_url=_database_url(args), max_roll_deg=args.max_roll,
+            max_pitch_deg=args.max_pitch, dead_band_deg=args.dead_band,
+            max_linear=args.max_linear, max_angular=args.max_angular,
+            max_linear_accel=args.max_linear_accel, max_angular_accel=args.max_angular_accel,
+            dead_man_timeout=args.dead_man, header_timeout=args.header_timeout,
+            trusted_proxies=tuple(args.trusted_proxy), cors_origins=tuple(args.cors_origin),
+            admin_token=env("ADMIN_TOKEN") or secrets.token_urlsafe(24),
+            pairing_code=env("PAIRING_CODE") or new_code())
     except ValueError as exc:
         print(f"wristpilot: {exc}", file=sys.stderr)
         return 2
+    args.data_dir.mkdir(parents=True, exist_ok=True)
     # Logging is set up once the arguments are known to be good (a refusal above is a
     # plain message, and leaves the caller's logging alone).
     configure(args.log_format)
@@ -237,8 +276,7 @@ def serve(args: argparse.Namespace) -> int:
     app = create_app(config)
     # A connection that will not close must not hold shut-down: the robots are already
     # stopped by then (RobotFirstServer), and the rest is cleanup.
-    server = RobotFirstServer(uvicorn.Config(app, host=args.host, port=args.port,
-                                             ws_max_size=1 << 20, log_level="info",
+    server = RobotFirstServer(uvicorn_config(app, config, log_level="info",
                                              log_config=None,
                                              timeout_graceful_shutdown=3, **ssl), app)
     # uvicorn re-raises the captured Ctrl-C once it has shut down cleanly.

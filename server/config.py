@@ -1,5 +1,7 @@
 """Server configuration: command-line flags, then WRISTPILOT_* environment variables,
-then defaults (DESIGN.md). Degrees appear only here, at the edge; the rest is SI."""
+then defaults, all as server/settings.py's table gives them. A ServerConfig checks itself
+against that table, so `create_app` refuses what the CLI refuses. Degrees appear only
+here, at the edge; the rest is SI."""
 
 from __future__ import annotations
 
@@ -7,12 +9,13 @@ import math
 import os
 import re
 import secrets
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from server.control.controller import ControllerSettings
 from server.control.mapping import MappingSettings
 from server.control.safety import SafetySettings
+from server.settings import check_values
 
 
 def env(name: str, default: str | None = None) -> str | None:
@@ -72,14 +75,28 @@ class ServerConfig:
     max_roll_deg: float = 50.0
     max_pitch_deg: float = 50.0
     dead_band_deg: float = 6.0
+    max_linear: float | None = None  # m/s; None: the robot's maximum
+    max_angular: float | None = None  # rad/s; None: the robot's maximum
+    max_linear_accel: float = 1.0  # m/s^2
+    max_angular_accel: float = 3.0  # rad/s^2
     dead_man_timeout: float = 0.5
     pairing_ttl: float = 300.0
     cors_origins: tuple[str, ...] = ()
+    header_timeout: float = 10.0  # s for a request's headers (server/serving.py)
+    # Reverse proxies whose X-Forwarded-For is believed; none by default.
+    trusted_proxies: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        """Raises settings.SettingError (a ValueError) naming the first bad setting."""
+        check_values({f.name: getattr(self, f.name) for f in fields(self)})
 
     def controller_settings(self) -> ControllerSettings:
         mapping = MappingSettings(max_roll=math.radians(self.max_roll_deg),
                                   max_pitch=math.radians(self.max_pitch_deg),
-                                  dead_band=math.radians(self.dead_band_deg))
+                                  dead_band=math.radians(self.dead_band_deg),
+                                  max_linear_accel=self.max_linear_accel,
+                                  max_angular_accel=self.max_angular_accel)
         mapping.validate()
         return ControllerSettings(mapping=mapping,
-                                  safety=SafetySettings(timeout=self.dead_man_timeout))
+                                  safety=SafetySettings(timeout=self.dead_man_timeout),
+                                  max_linear=self.max_linear, max_angular=self.max_angular)

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import replace
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from prometheus_client import CONTENT_TYPE_LATEST
-from pydantic import BaseModel, Field
+from pydantic import AfterValidator, BaseModel, Field, WithJsonSchema
+from pydantic_core import PydanticCustomError
 
 from server import __version__
 from server.api.auth import require_admin
@@ -19,6 +19,7 @@ from server.control.mapping import MappingSettings
 from server.control.modes import DEFAULT_GESTURE_ACTIONS, Action, Mode
 from server.control.rig import Rig
 from server.sensing.wrist import WristSettings
+from server.settings import BY_NAME, SettingError, check_dead_band
 
 router = APIRouter(prefix="/api")
 # Handlers that touch a rig are async: they then run on the event loop that runs the rigs,
@@ -55,7 +56,19 @@ class EstopRequest(BaseModel):
     engaged: bool
 
 
-DEG = math.pi / 180.0
+def _bounded(name: str) -> object:
+    """A float field of the settings API checked by server/settings.py's table (SI
+    units), refused with the table's message; its bounds are in the OpenAPI schema."""
+    setting = BY_NAME[name]
+
+    def check(value: float) -> float:
+        try:
+            return setting.check_si(value)
+        except SettingError as exc:
+            raise PydanticCustomError("setting", exc.reason) from None
+
+    return Annotated[float, AfterValidator(check),
+                     WithJsonSchema({"type": "number", **setting.si_bounds()})]
 
 
 class RigSettings(BaseModel):
@@ -64,14 +77,14 @@ class RigSettings(BaseModel):
     hand: Literal["right", "left"] = "right"
     invert_roll: bool = False
     invert_pitch: bool = False
-    max_roll: float = Field(ge=10 * DEG, le=90 * DEG)
-    max_pitch: float = Field(ge=10 * DEG, le=90 * DEG)
-    dead_band: float = Field(ge=0.0, le=30 * DEG)
-    max_linear: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
-    max_angular: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
-    max_linear_accel: float = Field(gt=0.0, le=10.0)
-    max_angular_accel: float = Field(gt=0.0, le=30.0)
-    dead_man_timeout: float = Field(ge=0.1, le=2.0)
+    max_roll: _bounded("max_roll")  # type: ignore[valid-type]
+    max_pitch: _bounded("max_pitch")  # type: ignore[valid-type]
+    dead_band: _bounded("dead_band")  # type: ignore[valid-type]
+    max_linear: _bounded("max_linear") | None = None  # type: ignore[valid-type]
+    max_angular: _bounded("max_angular") | None = None  # type: ignore[valid-type]
+    max_linear_accel: _bounded("max_linear_accel")  # type: ignore[valid-type]
+    max_angular_accel: _bounded("max_angular_accel")  # type: ignore[valid-type]
+    dead_man_timeout: _bounded("dead_man_timeout")  # type: ignore[valid-type]
     gesture_actions: dict[str, Action] = Field(
         default_factory=lambda: dict(DEFAULT_GESTURE_ACTIONS),
         description="what each recognised gesture does: toggle_mode, teleoperate, "
@@ -80,14 +93,16 @@ class RigSettings(BaseModel):
 
 def settings_of(rig: Rig) -> RigSettings:
     s = rig.controller.settings
-    return RigSettings(hand=s.wrist.hand, invert_roll=s.wrist.invert_roll,
-                       invert_pitch=s.wrist.invert_pitch, max_roll=s.mapping.max_roll,
-                       max_pitch=s.mapping.max_pitch, dead_band=s.mapping.dead_band,
-                       max_linear=s.max_linear, max_angular=s.max_angular,
-                       max_linear_accel=s.mapping.max_linear_accel,
-                       max_angular_accel=s.mapping.max_angular_accel,
-                       dead_man_timeout=s.safety.timeout,
-                       gesture_actions=dict(rig.controller.modes.actions))
+    # Not validated again: a rig's settings were checked when they were set, and a GET
+    # must answer whatever they are.
+    return RigSettings.model_construct(
+        hand=s.wrist.hand, invert_roll=s.wrist.invert_roll,
+        invert_pitch=s.wrist.invert_pitch, max_roll=s.mapping.max_roll,
+        max_pitch=s.mapping.max_pitch, dead_band=s.mapping.dead_band,
+        max_linear=s.max_linear, max_angular=s.max_angular,
+        max_linear_accel=s.mapping.max_linear_accel,
+        max_angular_accel=s.mapping.max_angular_accel, dead_man_timeout=s.safety.timeout,
+        gesture_actions=dict(rig.controller.modes.actions))
 
 
 @router.get("/health")
@@ -160,9 +175,10 @@ async def get_settings(rig: Annotated[Rig, Depends(get_rig)]) -> RigSettings:
 @router.put("/rigs/{rig}/settings", dependencies=admin, response_model=RigSettings)
 async def put_settings(body: RigSettings, rig: Annotated[Rig, Depends(get_rig)]) -> RigSettings:
     current = rig.controller.settings
-    if body.dead_band >= min(body.max_roll, body.max_pitch) / 2:
-        raise HTTPException(422, detail="dead_band: must be under half of max_roll and "
-                                        "max_pitch")
+    try:
+        check_dead_band(body.dead_band, body.max_roll, body.max_pitch)
+    except SettingError as exc:
+        raise HTTPException(422, detail=str(exc)) from None
     settings = ControllerSettings(
         mapping=MappingSettings(max_roll=body.max_roll, max_pitch=body.max_pitch,
                                 dead_band=body.dead_band,

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 @dataclass
 class MappingSettings:
+    # Defaults as server/settings.py's table gives them (tests/unit/test_settings.py).
     max_roll: float = math.radians(50.0)
     max_pitch: float = math.radians(50.0)
     dead_band: float = math.radians(6.0)

@@ -31,6 +31,7 @@ class Arming(StrEnum):
 
 @dataclass
 class SafetySettings:
+    # timeout's default and bounds (0.1 to 2 s) are server/settings.py's dead_man_timeout.
     timeout: float = 0.5  # s without a fresh sample before the dead man trips
     settle_time: float = 0.3  # s of stillness before neutral is captured
     still_rate: float = 0.4  # rad/s: below this the wrist counts as still
