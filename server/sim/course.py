@@ -150,7 +150,7 @@ class _Reader:
         return CourseError(f"{self.label}: {where}: {problem}" if where
                            else f"{self.label}: {problem}")
 
-    def object(self, value: object, where: str, required: set[str],
+    def fields(self, value: object, where: str, required: set[str],
                known: set[str]) -> dict:
         if not isinstance(value, dict):
             raise self.fail(where, f"must be an object, got {_kind_of(value)}")
@@ -204,7 +204,7 @@ class _Reader:
         return value
 
     def rect(self, value: object, where: str) -> Rect:
-        obj = self.object(value, where, {"min", "max"}, {"min", "max"})
+        obj = self.fields(value, where, {"min", "max"}, {"min", "max"})
         x0, y0 = self.numbers(obj["min"], f"{where}.min", 2, "[x, y]")
         x1, y1 = self.numbers(obj["max"], f"{where}.max", 2, "[x, y]")
         if not (x1 - x0 > EPS and y1 - y0 > EPS):
@@ -240,7 +240,7 @@ def parse_course(data: object, name: str, label: str | None = None, source: str 
     if not NAME_PATTERN.match(name):
         raise r.fail("", f"course name {name!r} (the file name) must be lower-case letters, "
                          "digits, - and _, up to 32 characters")
-    top = r.object(data, "", _REQUIRED, _FIELDS)
+    top = r.fields(data, "", _REQUIRED, _FIELDS)
     if top["format"] != FORMAT or isinstance(top["format"], bool):
         raise r.fail("format", f"must be {FORMAT}, got {top['format']!r}")
     kind = top["kind"]
@@ -257,17 +257,18 @@ def parse_course(data: object, name: str, label: str | None = None, source: str 
     title = r.text(top.get("title", name), "title")
     description = r.text(top.get("description", ""), "description")
     area = r.rect(top["area"], "area")
-    start = r.object(top["start"], "start", {"zone", "pose"}, {"zone", "pose"})
+    start = r.fields(top["start"], "start", {"zone", "pose"}, {"zone", "pose"})
     zone = r.rect(start["zone"], "start.zone")
-    pose_obj = r.object(start["pose"], "start.pose", {"x", "y", "theta"}, {"x", "y", "theta"})
-    pose = tuple(r.number(pose_obj[k], f"start.pose.{k}") for k in ("x", "y", "theta"))
+    pose_obj = r.fields(start["pose"], "start.pose", {"x", "y", "theta"}, {"x", "y", "theta"})
+    px, py, ptheta = (r.number(pose_obj[k], f"start.pose.{k}") for k in ("x", "y", "theta"))
+    pose = (px, py, ptheta)
     if not -2 * math.pi <= pose[2] <= 2 * math.pi:
         raise r.fail("start.pose.theta", f"{pose[2]:g} is beyond 2 pi: radians expected "
                                          f"({pose[2]:g} degrees is "
                                          f"{math.radians(pose[2]):.4g} rad)")
     goal = r.rect(top["goal"], "goal") if "goal" in top else None
     pin_radius = r.number(top.get("pin_radius", DEFAULT_PIN_RADIUS), "pin_radius")
-    pins = tuple(tuple(r.numbers(p, f"pins[{i}]", 2, "[x, y]"))
+    pins = tuple(_pair(r.numbers(p, f"pins[{i}]", 2, "[x, y]"))
                  for i, p in enumerate(r.items(top.get("pins", []), "pins")))
     walls = tuple(r.segment(w, f"walls[{i}]")
                   for i, w in enumerate(r.items(top.get("walls", []), "walls")))
@@ -325,26 +326,31 @@ def parse_course(data: object, name: str, label: str | None = None, source: str 
     if not zone.contains(x, y):
         raise r.fail("start.pose", f"({x:g}, {y:g}) is not inside the start zone "
                                    f"{_fmt_rect(zone)}")
-    c, s = math.cos(theta), math.sin(theta)
+    c, sn = math.cos(theta), math.sin(theta)
     hl, hw = footprint.half_length, footprint.half_width
     for sx, sy in ((hl, hw), (hl, -hw), (-hl, hw), (-hl, -hw)):
         # Inside by more than EPS: a footprint on the edge counts as through it (the world
         # lets a robot that overlaps something at the start move out of it).
-        if not area.contains(x + sx * c - sy * s, y + sx * s + sy * c, margin=EPS):
+        if not area.contains(x + sx * c - sy * sn, y + sx * sn + sy * c, margin=EPS):
             raise r.fail("start.pose", f"the robot ({footprint.length} m x "
                                        f"{footprint.width} m) at ({x:g}, {y:g}) sticks out "
                                        "of the area")
     for j, wall in enumerate(walls):
-        if box_hits_segment(x, y, c, s, hl, hw, wall):
+        if box_hits_segment(x, y, c, sn, hl, hw, wall):
             raise r.fail("start.pose", f"the robot ({footprint.length} m x {footprint.width} "
                                        f"m) at ({x:g}, {y:g}) is inside walls[{j}]")
     for j, (px, py) in enumerate(pins):
-        if box_hits_circle(x, y, c, s, hl, hw, px, py, pin_radius):
+        if box_hits_circle(x, y, c, sn, hl, hw, px, py, pin_radius):
             raise r.fail("start.pose", f"the robot at ({x:g}, {y:g}) touches pins[{j}]")
 
     return Course(name=name, kind=kind, title=title, description=description, area=area,
                   start_zone=zone, start_pose=pose, goal=goal, pins=pins,
                   pin_radius=pin_radius, walls=walls, gates=gates, source=source)
+
+
+def _pair(values: list[float]) -> tuple[float, float]:
+    x, y = values
+    return x, y
 
 
 class _NotFinite(Exception):

@@ -60,6 +60,7 @@ class CourseRun:
             out["state"] = None
             return out
         world = self.world
+        assert world is not None  # a score comes from the world
         out["state"] = {"t": round(world.t, 3), **current.to_json(),
                         "touched_pins": sorted(world.touched),
                         "knocked_pins": sorted(world.knocked),
