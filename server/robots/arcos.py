@@ -6,7 +6,7 @@ per-subclass conversion factors, and odometry that accumulates the robot's wrapp
 position counters into a pose. Millimetres, degrees and device units appear only here;
 everything that leaves this module is SI (m, rad, m/s, rad/s, V).
 
-Facts from reference/p2os.md: packet = FA FB | N | cmd-or-type | args | ck_hi ck_lo, N
+Facts from docs/p2os.md: packet = FA FB | N | cmd-or-type | args | ck_hi ck_lo, N
 counts everything after itself; the checksum adds big-endian byte pairs (16-bit wrap)
 and XORs a lone last byte into the low byte; integers are a type byte (0x3B positive,
 0x1B negative) and the magnitude as uint16 little-endian.
@@ -370,7 +370,7 @@ def wrapped_delta(new: int, old: int, modulus: int) -> int:
     return (new - old + half) % modulus - half
 
 
-SIP_PERIOD_S = 0.1  # a standard SIP every 100 ms once open (reference/p2os.md)
+SIP_PERIOD_S = 0.1  # a standard SIP every 100 ms once open (docs/p2os.md)
 
 
 class Odometry:

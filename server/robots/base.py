@@ -45,6 +45,10 @@ class DriverStatus:
     # "at" (monotonic s)}.
     last_command: dict | None = None
     odometry: dict | None = None  # the robot's reported pose {"x", "y", "theta"}, m, rad
+    # Where the driver's velocity (the speed a console shows) comes from: "measured"
+    # (the robot's own report, or a simulation's kinematics) or "commanded" (the last
+    # command sent, when the robot reports no motion: say so, it may not be moving).
+    speed_source: str = "measured"
 
     @property
     def ready(self) -> bool:
@@ -58,7 +62,7 @@ class DriverStatus:
         if self.stopped_at is not None:
             out["stopped_at"] = round(self.stopped_at, 4)
         for key in ("target", "robot", "battery", "stall", "bumpers", "motors_enabled",
-                    "stop_button", "last_command", "odometry"):
+                    "stop_button", "last_command", "odometry", "speed_source"):
             value = getattr(self, key)
             if value is not None:
                 out[key] = value

@@ -4,11 +4,12 @@
     p2os:<serial device or socket://host:port>[?baud=9600&max_v=0.7&max_omega=3.5
          &accel=1.0&decel=2.0&rot_accel=3.0&rot_decel=6.0]
     rosbridge:<ws:// or wss:// URL>[?cmd_vel=/cmd_vel&odom=/odom&stamped=0
-         &max_v=0.7&max_omega=3.5&ca=<certificate file>&check_name=1]
+         &max_v=0.7&max_omega=3.5&odom_timeout=3&ca=<certificate file>&check_name=1]
 
-Options are query parameters in SI units (m/s, rad/s, m/s^2, rad/s^2); `odom=none`
-turns odometry off. Building a driver opens nothing: cli.serve builds one just to check
-the option.
+Options are query parameters in SI units (m/s, rad/s, m/s^2, rad/s^2, s); `odom=none`
+turns odometry off (the speed shown is then the one commanded); `odom_timeout` is how
+long after connecting odometry may take before its absence is a fault. Building a driver
+opens nothing: cli.serve builds one just to check the option.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ from server.robots.sim import SimDriver
 USAGE = "expected sim, p2os:<device or socket://host:port> or rosbridge:<ws:// or wss:// url>"
 P2OS_FLOATS = {"max_v": "max_linear", "max_omega": "max_angular", "accel": "accel",
                "decel": "decel", "rot_accel": "rot_accel", "rot_decel": "rot_decel"}
-ROSBRIDGE_FLOATS = {"max_v": "max_linear", "max_omega": "max_angular"}
+ROSBRIDGE_FLOATS = {"max_v": "max_linear", "max_omega": "max_angular",
+                    "odom_timeout": "odom_timeout"}
 
 
 def _query(spec: str, query: str, known: set[str]) -> dict[str, str]:
@@ -118,6 +120,9 @@ def make_rosbridge(spec: str, target: str) -> RosbridgeDriver:
             values["ca"] = value
         else:
             values[ROSBRIDGE_FLOATS[key]] = _positive(spec, key, value)
+    if "odom_timeout" in values and values.get("odom", "/odom") is None:
+        raise ValueError(f"--robot {spec}: odom_timeout needs odometry (odom=none turns "
+                         "it off)")
     if values.get("check_name") is False and "ca" not in values:
         raise ValueError(f"--robot {spec}: check_name=0 needs ca=<the certificate to trust>")
     return RosbridgeDriver(url, RosbridgeOptions(**values))

@@ -2,12 +2,13 @@
 AMRISim), both opened with pyserial's serial_for_url.
 
 pyserial blocks, so no I/O happens on the event loop. Per driver a link thread opens the
-port, runs the connection sequence (SYNC0/1/2, OPEN, limits, zero, ENABLE), then writes:
+port, runs the connection sequence (a bare SYNC0, SYNC1, SYNC2, OPEN, limits, zero,
+ENABLE; a robot found still open is first stopped and closed), then writes:
 the newest set-point only (never a queue of old ones), STOP / E_STOP, a PULSE whenever
 nothing else went out for `keepalive`, and a zero of its own when commands stop coming
 (`watchdog`). A reader thread decodes what the robot sends (SIPs: odometry, battery,
 stall, bumpers, flags). When the link fails the link thread reports a fault, closes the
-port and reconnects with backoff, commanding zero before anything else. The loop side
+port and reconnects with backoff, commanding zero before any motion. The loop side
 (send, stop, status) only swaps small values under a lock.
 
 If the server dies, the Pioneer's own watchdog (2 s without a packet) stops the robot.
@@ -72,7 +73,7 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
     def __init__(self, target: str, options: P2osOptions | None = None, *,
                  command_timeout: float = 0.5, watchdog: float = 0.5,
                  keepalive: float = 0.25, link_timeout: float = 1.0,
-                 reply_timeout: float = 0.5, sync_tries: int = 3,
+                 reply_timeout: float = 0.5, sync_tries: int = 3, listen: float = 0.3,
                  backoff: tuple[float, float] = (0.5, 5.0), motors_grace: float = 1.0,
                  geometry: DiffDriveGeometry = P3AT) -> None:
         super().__init__(command_timeout)
@@ -84,6 +85,8 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
         self.link_timeout = link_timeout
         self.reply_timeout = reply_timeout
         self.sync_tries = sync_tries
+        # Quiet time before SYNC0, long enough for an open robot's SIPs (every 100 ms).
+        self.listen = listen
         self.backoff = backoff
         self.motors_grace = motors_grace
         # Commands keep the curvature when a wheel would exceed the limit, as the sim does.
@@ -119,6 +122,8 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
         self._stop_sent = True  # a stop went out since the last motion command
         self._parser = arcos.PacketParser()
         self.bad_sips = 0
+        # Port open to the first SIP of the last connection, s (the listen included).
+        self.handshake_s: float | None = None
 
     @property
     def parser_stats(self) -> dict[str, int]:
@@ -199,7 +204,10 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
             self.kind, state, detail, stopped_at=self.stopped_at, target=self.target,
             robot=None if identity is None else {
                 "name": identity.name, "class": identity.robot_class,
-                "subclass": identity.subclass, "params": self._params.subclass},
+                "subclass": identity.subclass, "params": self._params.subclass,
+                "handshake_s": None if self.handshake_s is None
+                else round(self.handshake_s, 3)},
+            speed_source="measured",  # the wheel speeds and heading in the SIPs
             battery=None if sip is None else sip.battery,
             stall=None if sip is None else {"left": sip.left_stalled,
                                             "right": sip.right_stalled},
@@ -263,10 +271,11 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
             reader.start()
             self._state, self._detail = "connected", ""
             ran = True
-            log.info("p2os %s: connected to %s (%s %s)", self.target,
+            log.info("p2os %s: connected to %s (%s %s) in %.2f s", self.target,
                      self._identity.name if self._identity else "?",
                      self._identity.robot_class if self._identity else "?",
-                     self._identity.subclass if self._identity else "?")
+                     self._identity.subclass if self._identity else "?",
+                     self.handshake_s or 0.0)
             self._write_loop(port)
             return "closed", ran
         except Exception as exc:  # a port error: the link is gone, whatever its kind
@@ -311,37 +320,56 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
         return queue.popleft()
 
     def _drain(self, port: serial.SerialBase, parser: arcos.PacketParser, queue: deque,
-               duration: float) -> None:
-        """Read and drop whatever the robot still sends for a moment."""
+               duration: float) -> bool:
+        """Read and drop whatever the robot sends for a moment; whether a SIP was among
+        it (the robot is open)."""
         deadline = time.monotonic() + duration
+        sip = any(body[0] in arcos.SIP_TYPES for body in queue)
         while time.monotonic() < deadline and not self._closing.is_set():
-            parser.feed(port.read(max(1, port.in_waiting)))
+            bodies = parser.feed(port.read(max(1, port.in_waiting)))
+            sip = sip or any(body[0] in arcos.SIP_TYPES for body in bodies)
         queue.clear()
+        return sip
+
+    def _close_open_robot(self, port: serial.SerialBase, parser: arcos.PacketParser,
+                          queue: deque) -> None:
+        """Zero (an open robot resumes its last set-points on any packet) and CLOSE, then
+        let the SIPs already under way go by."""
+        log.warning("p2os %s: the robot is still open from an earlier client: stopping "
+                    "and closing it", self.target)
+        self._write(port, arcos.vel(0.0) + arcos.rvel(0.0) + arcos.CLOSE_PACKET)
+        self._drain(port, parser, queue, 2 * arcos.SIP_PERIOD_S)
 
     def _handshake(self, port: serial.SerialBase, parser: arcos.PacketParser) -> arcos.Sip:
-        """SYNC0, SYNC1, SYNC2 (each answered), then OPEN; the first SIP after it."""
+        """A bare SYNC0, SYNC1, SYNC2 (each answered), then OPEN; the first SIP after it.
+
+        Nothing goes out before SYNC0: a MobileSim-family simulator takes any packet
+        received during the handshake as a sync number (a VEL 0 first is "out of sequence
+        SYNC packet: got 11, expecting 0" and the handshake never completes). A robot
+        still open from an earlier client shows itself by its SIPs, which it sends every
+        100 ms: it is listened for before anything is sent (a SYNC0 is a PULSE to it, on
+        which it would resume its old set-points), and its SIPs may also come in reply
+        to SYNC0. Only then it gets zero and CLOSE, and the sync starts again.
+        """
         queue: deque = deque()
         reason = "no reply"
+        started = time.monotonic()
         with contextlib.suppress(Exception):
             port.reset_input_buffer()  # what the robot sent before this connection
-        # Zero before every SYNC0: a robot still open from before takes any packet, a
-        # SYNC0 too, as a keep-alive and would resume its last set-points (in the sync
-        # states the zeros are ignored).
-        zero = arcos.vel(0.0) + arcos.rvel(0.0)
+        if self._drain(port, parser, queue, self.listen):
+            self._close_open_robot(port, parser, queue)
         for _ in range(self.sync_tries):
             identity = None
             for number, packet in enumerate((arcos.SYNC0_PACKET, arcos.SYNC1_PACKET,
                                              arcos.SYNC2_PACKET)):
-                self._write(port, zero + packet if number == 0 else packet)
+                self._write(port, packet)
                 reply = self._await_packet(port, parser, queue, self.reply_timeout)
                 if reply is None:
                     reason = f"no reply to SYNC{number}"
                     break
                 if reply[0] in arcos.SIP_TYPES:
-                    # Still open from an earlier client (a SYNC0 is a PULSE to it):
-                    # close that connection, then sync afresh.
-                    reason = "the robot was still connected to an earlier client"
-                    self._write(port, arcos.CLOSE_PACKET)
+                    reason = "the robot was still open from an earlier client"
+                    queue.appendleft(reply)  # for the drain below
                     break
                 if reply[0] != number:
                     reason = f"unexpected reply to SYNC{number} (packet type {reply[0]})"
@@ -350,7 +378,8 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
                     identity = arcos.parse_sync2(reply)
             if identity is not None:
                 break
-            self._drain(port, parser, queue, self.reply_timeout)
+            if self._drain(port, parser, queue, self.reply_timeout):
+                self._close_open_robot(port, parser, queue)
         else:
             raise LinkError(f"{reason} from {self.target}")
         self._identity = identity
@@ -365,9 +394,12 @@ class P2osDriver(LimitsFromOptions, RobotDriver):
                 raise LinkError(f"no SIP from {self.target} after OPEN")
             if body[0] in arcos.SIP_TYPES:
                 try:
-                    return arcos.decode_sip(body)
+                    sip = arcos.decode_sip(body)
                 except arcos.ArcosError:
                     self.bad_sips += 1
+                    continue
+                self.handshake_s = time.monotonic() - started
+                return sip
 
     def _configure(self, port: serial.SerialBase) -> None:
         """Limits from the options, zero set-points, then the motors on."""

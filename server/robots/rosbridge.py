@@ -5,7 +5,12 @@ The message building and parsing at the top are pure functions. The driver adver
 geometry_msgs/Twist (or TwistStamped) on the command topic, publishes the newest command
 at the control rate while the rig streams, one explicit zero on stop (never a stream
 of idle zeros, which would block other command sources) and one before it closes,
-and subscribes to nav_msgs/Odometry for the pose. The socket is served by the driver's
+and subscribes to nav_msgs/Odometry for the pose and the measured speed. The driver
+counts as connected only once odometry arrives: rosbridge 0.11 (ROS 1) sends no `status`
+message when a subscription fails (a wrong topic, a type it cannot load), so odometry
+that has not come within `odom_timeout` of connecting is a fault, with the reason. With
+`odom=None` (odom=none in the spec) there is no odometry to wait for: the speed shown is
+then the last command, and the status says so. The socket is served by the driver's
 own task: the rig's send() and stop() only store the newest command, so a stalled
 network never blocks the control loop. On a dropped connection it reports a fault and
 reconnects with backoff, publishing zero before anything else.
@@ -143,6 +148,8 @@ class RosbridgeOptions:
     # without subjectAltName matches none); the certificate itself is still checked.
     check_name: bool = True
     throttle_ms: int = 50  # odometry at most this often
+    # s after connecting: odometry that has not come by then is a fault (see above).
+    odom_timeout: float = 3.0
 
     @property
     def command_type(self) -> str:
@@ -189,6 +196,7 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
         self.stopped_at: float | None = None
         self.ignored_frames = 0
         self.connections = 0
+        self._in_session = False  # a connection is up (driveable or waiting for odometry)
 
     async def start(self) -> None:
         if self._task is not None:
@@ -205,7 +213,7 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
             self._wake.set()
         task = self._task
         if task is not None:
-            if self._state != "connected":
+            if not self._in_session:
                 task.cancel()  # nothing to say goodbye to: do not wait for a connect
             try:
                 await asyncio.wait_for(asyncio.shield(task), 5.0)
@@ -243,25 +251,27 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
         if self._state != "connected":
             return 0.0, 0.0
         odom = self._odom
+        if not self.options.odom:  # nothing measures it: the command is all there is
+            last = self._last_command
+            return (last["v"], last["omega"]) if last else (0.0, 0.0)
         if odom is not None and time.monotonic() - self._odom_at < ODOM_FRESH_S:
             return odom.v, odom.omega
-        last = self._last_command
-        return (last["v"], last["omega"]) if last else (0.0, 0.0)
+        return 0.0, 0.0  # never the command: it would show a speed nothing measured
 
     @property
     def status(self) -> DriverStatus:
         state, detail = self._state, self._detail
         odom = self._odom
-        if state == "connected":
-            if self.options.odom and odom is None:
-                detail = f"no odometry on {self.options.odom} yet"
-            if self._note:
-                detail = f"{detail}; {self._note}" if detail else self._note
+        if state == "connected" and not self.options.odom:
+            detail = "no odometry (odom=none): speeds are commanded, not measured"
+        if state in ("connected", "connecting", "fault") and self._note:
+            detail = f"{detail}; {self._note}" if detail else self._note
         return DriverStatus(
             self.kind, state, detail, stopped_at=self.stopped_at, target=self.url,
             robot={"cmd_vel": self.options.cmd_vel, "type": self.options.command_type,
                    "odom": self.options.odom},
             last_command=self._last_command,
+            speed_source="measured" if self.options.odom else "commanded",
             odometry=None if odom is None else {
                 "x": round(odom.pose.x, 4), "y": round(odom.pose.y, 4),
                 "theta": round(odom.pose.theta, 5)})
@@ -333,11 +343,19 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
             await ws.send(json.dumps(subscribe(o.odom, ODOMETRY, o.throttle_ms)))
         await self._publish(ws, 0.0, 0.0)
         self._stop_sent = True
-        self._state, self._detail, self._note = "connected", "", ""
-        log.info("rosbridge %s: connected", self.url)
         started = time.monotonic()
+        self._note = ""
+        if o.odom:
+            # Driveable once the robot says where it is and how fast it goes.
+            self._state, self._detail = "connecting", f"connected to rosbridge; " \
+                f"waiting for odometry on {o.odom}"
+            log.info("rosbridge %s: connected; waiting for odometry on %s", self.url, o.odom)
+        else:
+            self._state, self._detail = "connected", ""
+            log.info("rosbridge %s: connected (no odometry)", self.url)
         reader = asyncio.create_task(self._read(ws), name="rosbridge-reader")
         reader.add_done_callback(lambda _task: self._wake.set())
+        self._in_session = True
         try:
             while True:
                 if not self._wake.is_set():
@@ -351,7 +369,16 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
                     code = ws.close_code
                     return f"connection lost (close code {code})" if code else \
                         "connection lost"
-                silent = time.monotonic() - self._odom_at
+                now = time.monotonic()
+                silent = now - self._odom_at
+                if (o.odom and self._odom_at <= started and self._state == "connecting"
+                        and now - started > o.odom_timeout):
+                    # Stay on: a publisher that starts late still gets through.
+                    self._state, self._detail = "fault", (
+                        f"no odometry on {o.odom} after {o.odom_timeout:g} s: " + (
+                            "the robot does not answer" if self._odom is not None
+                            else f"check the topic and its type ({ODOMETRY})"))
+                    log.warning("rosbridge %s: %s", self.url, self._detail)
                 if o.odom and self._odom_at > started and silent > ODOM_LOST_S:
                     with contextlib.suppress(Exception):
                         await self._publish(ws, 0.0, 0.0)
@@ -359,6 +386,7 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
                         "answer"
                 await self._step(ws)
         finally:
+            self._in_session = False
             reader.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await reader
@@ -370,6 +398,8 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
         if stop and (self._moving or not self._stop_sent):
             await self._publish(ws, 0.0, 0.0)
             self._stop_sent = True
+        if self._state != "connected":
+            velocity = None  # waiting for odometry: not driveable, whatever asks
         if velocity is not None and now - velocity[2] <= self.command_timeout:
             await self._publish(ws, velocity[0], velocity[1])
             self._stop_sent = False
@@ -402,6 +432,10 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
                 self.ignored_frames += 1
                 return
             self._odom, self._odom_at = odom, time.monotonic()
+            if self._in_session and self._state != "connected":
+                self._state, self._detail = "connected", ""
+                log.info("rosbridge %s: odometry on %s: connected", self.url,
+                         self.options.odom)
         elif op == "status":
             level, text = message.get("level"), message.get("msg")
             if level in ("error", "warning") and isinstance(text, str):

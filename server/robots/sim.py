@@ -155,4 +155,4 @@ class SimDriver(RobotDriver):
     @property
     def status(self) -> DriverStatus:
         return DriverStatus(self.kind, "connected" if self._task else "disconnected",
-                            stopped_at=self.stopped_at)
+                            stopped_at=self.stopped_at, speed_source="measured")

@@ -3,9 +3,15 @@
 // gauges' card (element ids `${prefix}v`, `${prefix}omega`, `${prefix}omega-deg`; the
 // page's own `extra` HTML at its foot);
 // new VelocityGauges(root, prefix).show(state) fills them from a rig state
-// (v, omega and limits.v_max / limits.omega_max).
+// (v, omega and limits.v_max / limits.omega_max), each reading labelled "measured" or
+// "commanded" from driver.speed_source: a robot without odometry only says what it was
+// told, and the experimenter must not read that as how fast it goes.
 
 const RAD2DEG = 180 / Math.PI;
+const SPEED_SOURCES = {
+  measured: { label: 'measured', title: 'as the robot reports it (odometry)' },
+  commanded: { label: 'commanded', title: 'the last command sent: the robot reports no odometry, it may not be moving' },
+};
 
 export function gaugesMarkup(prefix = '', extra = '') {
   return `
@@ -13,7 +19,7 @@ export function gaugesMarkup(prefix = '', extra = '') {
           <div class="gauge" data-role="v-gauge">
             <div class="gauge-head">
               <h2>Linear velocity</h2>
-              <span class="reading"><b id="${prefix}v">0.00</b> m/s</span>
+              <span class="reading"><b id="${prefix}v">0.00</b> m/s <span class="sub speed-source" data-role="speed-source"></span></span>
             </div>
             <div class="bar"><span class="fill"></span><span class="zero"></span></div>
             <div class="bar-ends"><span>back</span><span data-role="v-max"></span><span>forward</span></div>
@@ -21,7 +27,7 @@ export function gaugesMarkup(prefix = '', extra = '') {
           <div class="gauge" data-role="omega-gauge">
             <div class="gauge-head">
               <h2>Angular velocity</h2>
-              <span class="reading"><b id="${prefix}omega">0.00</b> rad/s <span class="sub">(<span id="${prefix}omega-deg">0.0</span>&nbsp;°/s)</span></span>
+              <span class="reading"><b id="${prefix}omega">0.00</b> rad/s <span class="sub">(<span id="${prefix}omega-deg">0.0</span>&nbsp;°/s)</span> <span class="sub speed-source" data-role="speed-source"></span></span>
             </div>
             <div class="bar"><span class="fill"></span><span class="zero"></span></div>
             <div class="bar-ends"><span>◀ left</span><span data-role="omega-max"></span><span>right ▶</span></div>
@@ -37,6 +43,7 @@ export class VelocityGauges {
       v: q(`#${prefix}v`), omega: q(`#${prefix}omega`), omegaDeg: q(`#${prefix}omega-deg`),
       vGauge: q('[data-role="v-gauge"]'), omegaGauge: q('[data-role="omega-gauge"]'),
       vMax: q('[data-role="v-max"]'), omegaMax: q('[data-role="omega-max"]'),
+      sources: [...root.querySelectorAll('[data-role="speed-source"]')],
     };
   }
 
@@ -51,6 +58,12 @@ export class VelocityGauges {
     this.el.omegaDeg.textContent = fmt(w * RAD2DEG, 1);
     this.el.vMax.textContent = `±${fmt(vMax, 2)} m/s`;
     this.el.omegaMax.textContent = `±${fmt(wMax, 2)} rad/s`;
+    const source = SPEED_SOURCES[state.driver?.speed_source];
+    for (const label of this.el.sources) {
+      label.textContent = source ? source.label : '';
+      label.title = source ? source.title : '';
+      label.dataset.source = state.driver?.speed_source ?? '';
+    }
     setBar(this.el.vGauge, v / vMax);
     setBar(this.el.omegaGauge, -w / wMax); // positive omega turns left: draw it to the left
   }

@@ -1,6 +1,9 @@
 """The Pioneer driver (server/robots/p2os.py) against the ARCOS robot emulator, over a
 real pty and a real TCP socket: the connection sequence, the bytes on the wire, SIP
-decoding, keep-alive, link loss and reconnection, the shutdown sequence.
+decoding, keep-alive, link loss and reconnection, the shutdown sequence. The connection
+tests run against the emulator's three handshakes: the firmware's permissive one, a
+MobileSim-family simulator's strict one (any packet in the handshake is a sync number)
+and a robot left open by an earlier client.
 
 Each test runs its own event loop; waits have generous deadlines and the assertions
 are on what the robot received (with the emulator's receive times), never on how fast
@@ -17,8 +20,16 @@ import pytest
 from server.robots.p2os import P2osDriver, P2osOptions
 from tests.support.arcos_emulator import ArcosEmulator, Received
 
-CONNECT_SEQUENCE = ["VEL", "RVEL", "SYNC0", "SYNC1", "SYNC2", "OPEN", "SETV", "SETRV",
-                    "SETA", "SETA", "SETRA", "SETRA", "VEL", "RVEL", "ENABLE"]
+CONNECT_SEQUENCE = ["SYNC0", "SYNC1", "SYNC2", "OPEN", "SETV", "SETRV", "SETA", "SETA",
+                    "SETRA", "SETRA", "VEL", "RVEL", "ENABLE"]
+# A robot found open is stopped and closed first: zero, CLOSE.
+CLOSE_FIRST = ["VEL", "RVEL", "CLOSE"]
+MODES = ["permissive", "strict", "open"]
+
+
+def connect_sequence(mode: str) -> list[str]:
+    """The packets a session starts with, by the emulator's handshake mode."""
+    return (CLOSE_FIRST if mode == "open" else []) + CONNECT_SEQUENCE
 
 
 def run(coro, timeout: float = 40.0):
@@ -61,28 +72,47 @@ def from_first(name: str, commands: list[tuple[str, int | None]]) -> list:
     return commands[names.index(name):] if name in names else []
 
 
+@pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("transport", ["pty", "tcp"])
-def test_connects_with_the_documented_sequence(transport):
+def test_connects_with_the_documented_sequence(transport, mode):
     async def scenario() -> None:
-        with ArcosEmulator(transport, name="wp-test", subclass="p3at") as emu:
+        # "open": an earlier client left the robot driving at 0.3 m/s and 20 deg/s, held
+        # only by the firmware's watchdog: any packet but a zero would set it off.
+        with ArcosEmulator(transport, name="wp-test", subclass="p3at", mode=mode,
+                           leftover=(300, 20)) as emu:
             driver = await connect(emu, options=P2osOptions(max_linear=0.5, accel=0.8))
             try:
                 status = driver.status
-                first = emu.commands(session=1)[: len(CONNECT_SEQUENCE)]
-                assert [r.name for r in first] == CONNECT_SEQUENCE
+                expected = connect_sequence(mode)
+                assert await until(lambda: len(emu.commands(session=1)) >= len(expected))
+                first = emu.commands(session=1)[: len(expected)]
+                assert [r.name for r in first] == expected
                 by_name = {}
                 for r in first:
                     by_name.setdefault(r.name, []).append(r)
-                # Zero first, then the handshake; limits from the options; zero; motors on.
-                assert [r.arg for r in first[:2]] == [0, 0]
+                if mode == "open":
+                    # Stopped and closed before anything else, so it never moved.
+                    assert [r.arg for r in first[:2]] == [0, 0]
+                    assert first[2].raw == bytes.fromhex("FAFB03020002")
+                    assert emu.last_moving_at == 0.0
+                else:
+                    # A bare SYNC0 is the very first packet: nothing for a simulator to
+                    # take as an out-of-sequence sync number.
+                    assert first[0].raw == bytes.fromhex("FAFB03000000")
+                assert emu.log == []
+                # Limits from the options, zero, motors on.
                 assert by_name["SYNC0"][0].raw == bytes.fromhex("FAFB03000000")
                 assert by_name["SETV"][0].arg == 500
                 assert [r.arg for r in by_name["SETA"]] == [800, -2000]
                 assert [r.arg for r in by_name["SETRA"]] == [172, -344]
                 assert by_name["SETRV"][0].arg == round(math.degrees(P2osOptions().max_angular))
                 assert by_name["ENABLE"][0].raw == bytes.fromhex("FA FB 06 04 3B 01 00 05 3B")
+                handshake = status.robot.pop("handshake_s")
                 assert status.robot == {"name": "wp-test", "class": "Pioneer",
                                         "subclass": "p3at", "params": "p3at"}
+                assert 0.0 < handshake < 10.0
+                assert status.speed_source == "measured"
+                assert status.to_json()["speed_source"] == "measured"
                 assert status.target == emu.url
                 assert await until(lambda: driver.status.motors_enabled is True)
                 assert driver.status.battery == pytest.approx(12.8)
@@ -158,7 +188,8 @@ def test_keep_alive_spacing_stays_below_500_ms_while_idle():
     assert max(gaps) < 0.5, gaps
 
 
-def test_velocities_on_the_wire_in_mm_per_s_and_deg_per_s_with_signs():
+@pytest.mark.parametrize("mode", MODES)
+def test_velocities_on_the_wire_in_mm_per_s_and_deg_per_s_with_signs(mode):
     async def phase(emu: ArcosEmulator, driver: P2osDriver, v: float, omega: float,
                     vel: int, rvel: int) -> list[Received]:
         """Stream (v, omega) for a while; the robot's set-points become (vel, rvel)
@@ -175,7 +206,7 @@ def test_velocities_on_the_wire_in_mm_per_s_and_deg_per_s_with_signs():
         return window
 
     async def scenario() -> None:
-        with ArcosEmulator("tcp") as emu:
+        with ArcosEmulator("tcp", mode=mode) as emu:
             driver = await connect(emu)
             try:
                 forward = await phase(emu, driver, 0.3, math.radians(20.0), 300, 20)
@@ -348,9 +379,12 @@ def test_corrupted_bytes_and_bad_checksums_are_ignored():
     run(scenario())
 
 
-def test_a_dropped_tcp_link_is_reported_and_reconnected_with_zero_first():
+@pytest.mark.parametrize("mode", MODES)
+def test_a_dropped_tcp_link_is_reported_and_reconnected_with_zero_first(mode):
     async def scenario() -> None:
-        with ArcosEmulator("tcp") as emu:
+        # "open": behind a serial-to-TCP bridge the robot stays open when the TCP link
+        # drops, with the set-point it had (0.3 m/s) waiting for any packet.
+        with ArcosEmulator("tcp", mode=mode, leftover=(300, 0)) as emu:
             driver = await connect(emu)
             try:
                 await stream(driver, 0.3, 0.0, 0.5)
@@ -361,8 +395,14 @@ def test_a_dropped_tcp_link_is_reported_and_reconnected_with_zero_first():
                 assert driver.velocity == (0.0, 0.0)
                 assert await until(lambda: emu.session == 2 and
                                    driver.status.status == "connected", timeout=10.0)
+                expected = connect_sequence(mode)
+                # The driver says connected once ENABLE is written, not received.
+                assert await until(lambda: len(emu.commands(session=2)) >= len(expected))
                 second = emu.commands(session=2)
-                assert [r.name for r in second[: len(CONNECT_SEQUENCE)]] == CONNECT_SEQUENCE
+                assert [r.name for r in second[: len(expected)]] == expected
+                assert emu.log == []
+                if mode == "open":  # the reconnection never set it off again
+                    assert emu.last_moving_at < emu.session_started
                 # Nothing but zeros reaches the robot until a new command is sent.
                 await asyncio.sleep(0.5)
                 assert {arg for name, arg in motion(emu.commands(session=2))} == {0}
@@ -384,11 +424,14 @@ def test_a_robot_that_still_hears_us_when_we_no_longer_hear_it_is_stopped_at_onc
             driver = await connect(emu)
             try:
                 await stream(driver, 0.3, 0.0, 0.3)
-                assert emu.vel_sp == 300
+                assert await until(lambda: emu.vel_sp == 300)
                 emu.corrupt = lambda framed: framed[:-1] + bytes([framed[-1] ^ 0xFF])
                 cut = time.monotonic()
                 assert await until(lambda: driver.status.status == "fault", timeout=5.0)
                 assert await until(lambda: emu.vel_sp == 0, timeout=5.0)
+                # The fault shows before the STOP goes out (and the driver's own watchdog
+                # may have zeroed the set-point already): wait for the STOP itself.
+                assert await until(lambda: emu.commands("STOP", since=cut), timeout=5.0)
                 after = [(r.name, r.arg) for r in emu.commands(since=cut)
                          if r.name not in ("PULSE", "VEL", "RVEL") or r.arg == 0]
                 names = [name for name, _ in after]
@@ -434,10 +477,11 @@ def test_a_silent_serial_link_is_detected_and_the_robot_resynced_after_it_return
     run(scenario())
 
 
-@pytest.mark.parametrize("transport", ["pty", "tcp"])
-def test_close_stops_disables_the_motors_and_closes(transport):
+@pytest.mark.parametrize(("transport", "mode"), [("pty", "permissive"), ("tcp", "permissive"),
+                                               ("tcp", "strict"), ("pty", "open")])
+def test_close_stops_disables_the_motors_and_closes(transport, mode):
     async def scenario() -> None:
-        with ArcosEmulator(transport) as emu:
+        with ArcosEmulator(transport, mode=mode) as emu:
             driver = await connect(emu)
             await stream(driver, 0.3, 0.1, 0.3)
             await driver.close()
@@ -447,6 +491,64 @@ def test_close_stops_disables_the_motors_and_closes(transport):
                             ("CLOSE", None)]
             assert emu.motors is False and emu.vel_sp == 0
             assert driver.status.status == "disconnected"
+
+    run(scenario())
+
+
+def test_an_open_robot_that_only_answers_sync0_with_sips_is_closed_and_resynced():
+    """A robot that stays quiet until it hears something: the listen before SYNC0 sees
+    nothing, its SIPs come in reply to SYNC0. Zero and CLOSE follow at once, before any
+    SYNC1, and the handshake starts again with a bare SYNC0."""
+    async def scenario() -> None:
+        with ArcosEmulator("pty", mode="open", quiet_when_tripped=True) as emu:
+            driver = await connect(emu)
+            try:
+                count = 4 + len(CONNECT_SEQUENCE)
+                assert await until(lambda: len(emu.commands(session=1)) >= count)
+                received = emu.commands(session=1)
+                names = [r.name for r in received]
+                # The SYNC0 bytes are a PULSE to an open robot (it names them so).
+                assert names[:4] == ["PULSE", "VEL", "RVEL", "CLOSE"]
+                assert received[0].raw == bytes.fromhex("FAFB03000000")
+                assert names[4: count] == CONNECT_SEQUENCE
+                zero = emu.commands("VEL")[0]
+                assert (zero.arg, zero.state) == (0, "open")
+                assert emu.commands("CLOSE")[0].state == "open"
+                assert driver.status.status == "connected"
+            finally:
+                await driver.close()
+
+    run(scenario())
+
+
+def test_a_simulator_derailed_by_a_stray_packet_is_not_what_the_driver_meets():
+    """The strict emulator really derails on the sequence the driver used to send (VEL 0
+    and RVEL 0 before SYNC0): the check that the connection tests above prove something."""
+    async def scenario() -> None:
+        with ArcosEmulator("tcp", mode="strict") as emu:
+            import serial
+
+            port = serial.serial_for_url(emu.url, timeout=0.05)
+            try:
+                from server.robots import arcos
+                parser = arcos.PacketParser()
+                port.write(arcos.vel(0.0) + arcos.rvel(0.0) + arcos.SYNC0_PACKET)
+                replies: list[bytes] = []
+                deadline = time.monotonic() + 5.0
+                while len(replies) < 3 and time.monotonic() < deadline:
+                    replies += parser.feed(port.read(64))
+                assert replies[0] == bytes([11])  # the echo the old driver refused
+                assert emu.log[0] == ("out of sequence SYNC packet: got 11, expecting 0. "
+                                      "Will send 11")
+            finally:
+                port.close()
+        driver_emu = ArcosEmulator("tcp", mode="strict")
+        with driver_emu as emu:
+            driver = await connect(emu)
+            try:
+                assert emu.log == [] and emu.state == "open"
+            finally:
+                await driver.close()
 
     run(scenario())
 

@@ -2,13 +2,17 @@
 the ARCOS robot emulator. Circle and a forward roll put VEL > 0 on the wire; when the
 stream stops, VEL 0 follows within the dead-man time; a dropped link puts the rig in
 Autonomous and says why on the watch and in the rig state; reconnection commands zero
-first; shutting the server down sends E_STOP, ENABLE 0 and CLOSE."""
+first; shutting the server down sends E_STOP, ENABLE 0 and CLOSE. Against each of the
+emulator's handshakes: the firmware's, a MobileSim-family simulator's (strict) and a
+robot left open by an earlier client."""
 
 from __future__ import annotations
 
 import asyncio
 import math
 import time
+
+import pytest
 
 from tests.support.arcos_emulator import ArcosEmulator
 from tests.support.server import ServerProcess
@@ -22,14 +26,17 @@ def wait_state(server: ServerProcess, predicate, timeout: float = 10.0) -> dict:
     return server.wait_for(predicate, timeout, rig=RIG)
 
 
-def test_watch_drives_the_pioneer_then_dead_man_link_fault_reconnect_and_shutdown(tmp_path):
-    with ArcosEmulator("tcp", name="e2e", subclass="p3at") as emu:
+@pytest.mark.parametrize("mode", ["permissive", "strict", "open"])
+def test_watch_drives_the_pioneer_then_dead_man_link_fault_reconnect_and_shutdown(tmp_path,
+                                                                                   mode):
+    with ArcosEmulator("tcp", name="e2e", subclass="p3at", mode=mode) as emu:
         server = ServerProcess(tmp_path / "data",
                                extra_args=["--robot", f"p2os:{emu.url}"]).start()
         try:
             state = wait_state(server, lambda s: s["driver"]["status"] == "connected")
             assert state["driver"]["status"] == "connected", state
             assert state["driver"]["robot"]["subclass"] == "p3at"
+            assert state["driver"]["speed_source"] == "measured"
             assert state["fault"] is None
             token = server.pair(RIG)
             samples, _ = drive_stream(hand="right", roll_angle=math.radians(30.0), hold=1.2)
@@ -100,4 +107,5 @@ def test_watch_drives_the_pioneer_then_dead_man_link_fault_reconnect_and_shutdow
         assert "E_STOP" in names
         assert [(r.name, r.arg) for r in tail[-2:]] == [("ENABLE", 0), ("CLOSE", None)]
         assert emu.state == "sync0" and emu.motors is False
+        assert emu.log == []  # nothing ever out of sequence for a strict simulator
         assert "Traceback" not in server.log()

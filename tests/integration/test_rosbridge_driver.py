@@ -336,3 +336,84 @@ def test_nothing_listening_is_a_fault_that_keeps_retrying():
         assert driver.status.status == "disconnected"
 
     run(scenario())
+
+
+def test_odometry_that_never_comes_is_a_fault_with_the_reason_and_nothing_is_driven():
+    """rosbridge 0.11 says nothing when a subscription fails: the absence of odometry is
+    the only sign. The driver is not driveable until odometry comes, a fault (with what to
+    check) once odom_timeout has passed, and connected as soon as it arrives after all."""
+    async def scenario() -> None:
+        with RosbridgePeer(odom_topic="/odom") as peer:
+            driver = make_driver(f"rosbridge:{peer.url}?odom=/robot/odom&odom_timeout=1")
+            await driver.start()
+            try:
+                assert await until(lambda: "waiting for odometry on /robot/odom"
+                                   in driver.status.detail)
+                assert driver.status.status == "connecting"
+                # Commands asked for meanwhile reach nothing, and no speed is made up.
+                await stream(driver, 0.387, 0.0, 0.3)
+                assert driver.velocity == (0.0, 0.0)
+                assert await until(lambda: driver.status.status == "fault", timeout=5.0)
+                status = driver.status
+                assert status.detail == ("no odometry on /robot/odom after 1 s: check the "
+                                         "topic and its type (nav_msgs/Odometry)")
+                assert status.speed_source == "measured"
+                assert {c[1:] for c in peer.commands()} == {(0.0, 0.0)}
+                # The publisher appears late: the same connection becomes driveable.
+                peer.odom_topic = "/robot/odom"
+                assert await until(lambda: driver.status.status == "connected", timeout=5.0)
+                assert peer.connections == 1
+                await stream(driver, 0.3, 0.0, 0.3)
+                assert await until(lambda: peer.v == 0.3)
+            finally:
+                await driver.close()
+            # The goodbye still went out although the session began without odometry.
+            assert await until(lambda: [m["op"] for m in ops(peer, 1)[-3:]] == [
+                "publish", "unadvertise", "unsubscribe"])
+            assert peer.violations == []
+
+    run(scenario())
+
+
+def test_without_odometry_the_speed_shown_is_the_command_and_says_so():
+    async def scenario() -> None:
+        with RosbridgePeer() as peer:
+            driver = await connect(make_driver(f"rosbridge:{peer.url}?odom=none"))
+            try:
+                status = driver.status
+                assert status.speed_source == "commanded"
+                assert "commanded, not measured" in status.detail
+                assert await until(lambda: len(ops(peer, 1)) >= 2)
+                assert [m["op"] for m in ops(peer, 1)] == ["advertise", "publish"]
+                await stream(driver, 0.25, 0.1, 0.3)
+                assert driver.velocity == (0.25, 0.1)
+                assert driver.status.to_json()["speed_source"] == "commanded"
+                assert driver.status.odometry is None
+            finally:
+                await driver.close()
+            assert peer.violations == []
+
+    run(scenario())
+
+
+def test_odometry_still_missing_after_a_reconnection_says_the_robot_does_not_answer():
+    """Odometry that worked before and stops: the fault, a reconnection, and no odometry
+    on the new connection either is the robot not answering, not a wrong topic."""
+    async def scenario() -> None:
+        with RosbridgePeer() as peer:
+            driver = make_driver(f"rosbridge:{peer.url}?odom_timeout=1")
+            driver.backoff = (0.1, 0.2)
+            await connect(driver)
+            try:
+                peer.odom_paused = True
+                assert await until(lambda: peer.connections >= 2, timeout=10.0)
+                assert await until(lambda: "after 1 s" in driver.status.detail, timeout=10.0)
+                assert driver.status.status == "fault"
+                assert driver.status.detail == ("no odometry on /odom after 1 s: the robot "
+                                                "does not answer")
+                peer.odom_paused = False
+                assert await until(lambda: driver.status.status == "connected", timeout=5.0)
+            finally:
+                await driver.close()
+
+    run(scenario())

@@ -1,13 +1,28 @@
 """A Pioneer robot emulator for tests: the robot side of ARCOS over a pty or TCP.
 
 It speaks real ARCOS bytes (its own framing and checksum code, written from
-reference/p2os.md, independent of server/robots/arcos.py so the two check each other):
+docs/p2os.md, independent of server/robots/arcos.py so the two check each other):
 the SYNC0/1/2 echoes and the SYNC2 reply with name, class and subclass; OPEN, CLOSE,
 ENABLE, the motion and limit commands; a standard SIP every 100 ms while open, with
 positions in the subclass's units, wrapping 15-bit counters, wheel velocities, battery,
 stall/bumper bits and flags; the firmware watchdog (stops after 2 s without a packet,
 resumes the set-points when packets arrive again). Every packet received is recorded
 with its receive time, so tests assert on what reached the robot.
+
+Three handshake behaviours (`mode`), because real peers differ:
+- "permissive" (the Pioneer firmware as the manual describes it): in the sync states
+  anything but the expected SYNC is ignored (in SYNC1/SYNC2 it restarts at SYNC0).
+- "strict" (MobileSim 0.9.8's open successor, AMRISim): every packet received during the
+  handshake is taken as a sync number. One out of order is logged as "out of sequence
+  SYNC packet: got 11, expecting 0. Will send 11", echoed as a packet of that number,
+  and the sequence continues from it (expecting 12 next): a VEL 0 sent before SYNC0
+  derails it, the echo never matches and no SIP ever comes, until a bare SYNC0 restarts
+  the count.
+- "open" (a real robot left open by an earlier client): every session starts open, with
+  the motors on, the watchdog tripped and the set-points the earlier client left
+  (`leftover`); SYNC0 is just a PULSE to it (it resumes those set-points), and it keeps
+  sending SIPs until it receives CLOSE. `quiet_when_tripped` makes it send no SIPs while
+  its watchdog is tripped, so that only the reply to SYNC0 shows it is open.
 
 Faults for tests: inject raw bytes or garbage, corrupt SIPs, go silent (a cable
 pulled), drop the TCP connection, hang up on new ones.
@@ -32,6 +47,7 @@ OPEN_NAMES = {0: "PULSE", 1: "OPEN", 2: "CLOSE", 4: "ENABLE", 5: "SETA", 6: "SET
               10: "SETRV", 11: "VEL", 21: "RVEL", 23: "SETRA", 29: "STOP", 32: "VEL2",
               55: "E_STOP"}
 DIST_CONV = {"p3at": 0.465, "p3at-sh": 1.0}  # mm per position unit
+MODES = ("permissive", "strict", "open")
 ANGLE_UNIT = 2.0 * math.pi / 4096.0
 
 
@@ -58,7 +74,8 @@ def int_arg(value: int) -> bytes:
 class Received:
     t: float  # monotonic receive time
     session: int  # TCP connection number (a pty has one)
-    state: str  # robot state when it arrived: sync0, sync1, sync2, ready, open
+    # robot state when it arrived: sync0, sync1, sync2, ready, open (strict: derailed)
+    state: str
     name: str  # SYNC0.. in the sync states, OPEN/VEL/... once open
     number: int
     arg: int | None
@@ -69,9 +86,17 @@ class ArcosEmulator:
     def __init__(self, transport: str = "pty", name: str = "emu", robot_class: str = "Pioneer",
                  subclass: str = "p3at", sip_period: float = 0.1, watchdog: float = 2.0,
                  start_x: int = 0, start_y: int = 0, start_heading: int = 0,
-                 track_mm: float = 400.0) -> None:
+                 track_mm: float = 400.0, mode: str = "permissive",
+                 leftover: tuple[int, int] = (0, 0), quiet_when_tripped: bool = False) -> None:
         assert transport in ("pty", "tcp")
+        assert mode in MODES, mode
         self.transport = transport
+        self.mode = mode
+        self.leftover = leftover  # "open": (VEL mm/s, RVEL deg/s) left by an earlier client
+        self.quiet_when_tripped = quiet_when_tripped
+        self.log: list[str] = []  # what the simulator would log (strict mode's complaints)
+        self.sync_expected = 0  # strict: the sync number it expects next
+        self.session_started = 0.0  # monotonic time the current session began
         self.identity = (name, robot_class, subclass)
         self.dist_conv = DIST_CONV.get(subclass, 1.0)
         self.sip_period = sip_period
@@ -127,6 +152,8 @@ class ArcosEmulator:
             os.set_blocking(self._master, False)
             self.url = os.ttyname(self._slave)
             self.session = 1
+            with self.lock:
+                self._new_session()
         else:
             self._listener = socket.socket()
             self._listener.bind(("127.0.0.1", 0))
@@ -220,7 +247,13 @@ class ArcosEmulator:
     def _run(self) -> None:
         next_sip = time.monotonic() + self.sip_period
         last_step = time.monotonic()
+        was_silent = self.silent
         while not self._stop.is_set():
+            if was_silent and not self.silent:
+                # The cable is back: the robot's next SIP is the first thing on the line
+                # (the soonest a real robot's next 100 ms SIP could come).
+                next_sip = time.monotonic()
+            was_silent = self.silent
             rfds: list = []
             wfds: list = []
             with self.lock:
@@ -254,7 +287,9 @@ class ArcosEmulator:
                     self.watchdog_tripped = True
                 if now >= next_sip:
                     next_sip = max(next_sip + self.sip_period, now)
-                    if self.state == "open" and not self.silent and self.connected:
+                    quiet = self.quiet_when_tripped and self.watchdog_tripped
+                    if (self.state == "open" and not self.silent and self.connected
+                            and not quiet):
                         self._send_sip()
 
     def _accept(self) -> None:
@@ -272,12 +307,23 @@ class ArcosEmulator:
             self._new_session()
 
     def _new_session(self) -> None:
-        self.state = "sync0"
+        self.session_started = time.monotonic()
         self._inbuf.clear()
         self._outbuf.clear()
-        self.vel_sp = self.rvel_sp = 0
-        self.motors = False
-        self.watchdog_tripped = False
+        self.sync_expected = 0
+        if self.mode == "open":
+            # Left open by an earlier client that vanished: motors on, stopped only by
+            # the firmware watchdog, the old set-points waiting for any packet.
+            self.state = "open"
+            self.vel_sp, self.rvel_sp = self.leftover
+            self.motors = True
+            self.watchdog_tripped = True
+            self._last_rx = time.monotonic() - self.watchdog
+        else:
+            self.state = "sync0"
+            self.vel_sp = self.rvel_sp = 0
+            self.motors = False
+            self.watchdog_tripped = False
 
     def _read(self, fd) -> None:  # noqa: ANN001
         try:
@@ -353,6 +399,8 @@ class ArcosEmulator:
         if state == "open":
             self.watchdog_tripped = False
             self._command(number, arg)
+        elif self.mode == "strict" and state != "ready":
+            self._strict_sync(number)
         elif state == "ready" and number == 1:
             self.state = "open"
             self.motors = False
@@ -363,12 +411,29 @@ class ArcosEmulator:
             self._reply(b"\x01")
             self.state = "sync2"
         elif state == "sync2" and number == 2 and len(body) == 1:
-            name_, cls, sub = self.identity
-            self._reply(b"\x02" + b"".join(s.encode("latin-1") + b"\x00"
-                                            for s in (name_, cls, sub)))
+            self._reply(self._sync2_reply())
             self.state = "ready"
         elif state in ("sync1", "sync2"):
             self.state = "sync0"
+
+    def _strict_sync(self, number: int) -> None:
+        """The simulator's handshake: whatever arrives is the next sync number."""
+        if number != self.sync_expected:
+            self.log.append(f"out of sequence SYNC packet: got {number}, expecting "
+                            f"{self.sync_expected}. Will send {number}")
+        if number == 2:
+            self._reply(self._sync2_reply())
+            self.state = "ready"
+            self.sync_expected = 0
+            return
+        self._reply(bytes([number]))
+        self.sync_expected = number + 1
+        # Past 2 nothing the client sends completes the handshake but a fresh SYNC0.
+        self.state = {1: "sync1", 2: "sync2"}.get(self.sync_expected, "derailed")
+
+    def _sync2_reply(self) -> bytes:
+        name_, cls, sub = self.identity
+        return b"\x02" + b"".join(s.encode("latin-1") + b"\x00" for s in (name_, cls, sub))
 
     def _reply(self, body: bytes) -> None:
         if not self.silent:
@@ -377,6 +442,7 @@ class ArcosEmulator:
     def _command(self, number: int, arg: int | None) -> None:
         if number == 2:  # CLOSE
             self.state = "sync0"
+            self.sync_expected = 0
             self.vel_sp = self.rvel_sp = 0
             self.motors = False
         elif number == 4:

@@ -1,5 +1,5 @@
 """The ARCOS codec (server/robots/arcos.py): packets byte-exact against the worked
-examples of reference/p2os.md, the resynchronising parser, SIP decoding, the subclass
+examples of docs/p2os.md, the resynchronising parser, SIP decoding, the subclass
 factors and the odometry's wrap-around accumulation."""
 
 import math

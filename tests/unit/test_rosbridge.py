@@ -79,6 +79,16 @@ def test_spec_defaults_and_options():
                                                     rb.TWIST_STAMPED)
     assert (driver.max_linear, driver.max_angular) == (0.5, 1.5)
     assert make_driver("rosbridge:ws://h:9090?odom=none").options.odom is None
+    assert o.odom_timeout == 3.0  # the default: a few seconds
+    assert make_driver("rosbridge:ws://h:9090?odom_timeout=0.5").options.odom_timeout == 0.5
+
+
+def test_the_speed_is_labelled_measured_with_odometry_and_commanded_without():
+    assert make_driver("rosbridge:ws://h:9090").status.to_json()["speed_source"] == \
+        "measured"
+    assert make_driver("rosbridge:ws://h:9090?odom=none").status.speed_source == "commanded"
+    assert make_driver("p2os:/dev/ttyUSB0").status.speed_source == "measured"
+    assert make_driver("sim").status.to_json()["speed_source"] == "measured"
 
 
 @pytest.mark.parametrize(("spec", "message"), [
@@ -91,6 +101,9 @@ def test_spec_defaults_and_options():
     ("rosbridge:ws://h:9090?cmd_vel=a b", "cmd_vel must be a ROS topic name"),
     ("rosbridge:ws://h:9090?ca=/no/such/file.pem", "ca: no such file"),
     ("rosbridge:ws://h:9090?odom=/a&odom=/b", "given twice"),
+    ("rosbridge:ws://h:9090?odom_timeout=0", "odom_timeout must be a positive number"),
+    ("rosbridge:ws://h:9090?odom_timeout=soon", "odom_timeout must be a positive number"),
+    ("rosbridge:ws://h:9090?odom=none&odom_timeout=3", "odom_timeout needs odometry"),
 ])
 def test_bad_specs_are_refused_with_the_reason(spec, message):
     with pytest.raises(ValueError, match=message):
