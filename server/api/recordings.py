@@ -9,10 +9,11 @@ import asyncio
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request
-from fastapi.responses import PlainTextResponse
+from fastapi.responses import PlainTextResponse, StreamingResponse
 from pydantic import BaseModel, Field
 
 from server.api.auth import require_admin
+from server.api.json_stream import rows_response
 from server.api.rest import app_state, get_rig
 from server.api.uploads import read_text_body
 from server.app import WristPilot
@@ -85,10 +86,15 @@ async def list_recordings(state: Annotated[WristPilot, Depends(app_state)]) -> d
     return {"recordings": await asyncio.to_thread(state.recordings.list)}
 
 
-@router.get("/recordings/{recording_id}")
+@router.get("/recordings/{recording_id}", response_model=None)
 async def get_recording(recording_id: int, state: Annotated[WristPilot, Depends(app_state)],
-                        samples: bool = True) -> dict:
-    return await asyncio.to_thread(state.recordings.get, recording_id, samples)
+                        samples: bool = True) -> dict | StreamingResponse:
+    if not samples:
+        return await asyncio.to_thread(state.recordings.get, recording_id, False)
+    # Hours of samples are megabytes of JSON: streamed, a few thousand rows per step.
+    document, data = await asyncio.to_thread(state.recordings.get_with_samples,
+                                             recording_id)
+    return rows_response(document, "data", data)
 
 
 @router.put("/recordings/{recording_id}/epochs")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import datetime as dt
 import ipaddress
+import os
 import socket
 from pathlib import Path
 
@@ -19,6 +20,8 @@ from cryptography import x509
 from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import NameOID
+
+from server.db.engine import PRIVATE_FILE_MODE, ensure_data_dir
 
 
 def lan_address() -> str:
@@ -48,7 +51,7 @@ def ensure_self_signed(data_dir: Path, address: str) -> tuple[Path, Path]:
     cert_path, key_path = data_dir / "cert.pem", data_dir / "key.pem"
     if cert_path.exists() and key_path.exists() and address in _names_in(cert_path):
         return cert_path, key_path
-    data_dir.mkdir(parents=True, exist_ok=True)
+    ensure_data_dir(data_dir)
     key = ec.generate_private_key(ec.SECP256R1())
     hostname = socket.gethostname()
     name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, f"WristPilot on {hostname}"),
@@ -71,9 +74,26 @@ def ensure_self_signed(data_dir: Path, address: str) -> tuple[Path, Path]:
                        critical=False)
         .sign(key, hashes.SHA256())
     )
-    key_path.write_bytes(key.private_bytes(serialization.Encoding.PEM,
-                                           serialization.PrivateFormat.PKCS8,
-                                           serialization.NoEncryption()))
-    key_path.chmod(0o600)
+    write_private(key_path, key.private_bytes(serialization.Encoding.PEM,
+                                              serialization.PrivateFormat.PKCS8,
+                                              serialization.NoEncryption()))
     cert_path.write_bytes(cert.public_bytes(serialization.Encoding.PEM))
     return cert_path, key_path
+
+
+def write_private(path: Path, data: bytes) -> None:
+    """`data` into `path`, readable by its owner only from the first byte: written to a
+    new file created 0600 (never a chmod after, which leaves a moment when others may
+    open it), then renamed over the old one."""
+    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    partial.unlink(missing_ok=True)
+    descriptor = os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_EXCL, PRIVATE_FILE_MODE)
+    try:
+        with os.fdopen(descriptor, "wb") as out:
+            out.write(data)
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(partial, path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from server.csv_cells import read_text
 from server.sensing.ranges import MAX_ACCEL, MAX_RATE
 from server.sensing.resample import FixedRateResampler
 
@@ -225,7 +226,8 @@ def parse_recordings_csv(text: str, source: str = "CSV"
         if len(row) < len(header):
             raise DatasetError(f"{source}:{number}: {len(row)} fields, header has "
                                f"{len(header)}")
-        example, label = row[index[0]].strip(), row[index[1]].strip()
+        example, label = (read_text(row[index[0]].strip()),
+                          read_text(row[index[1]].strip()))
         if not example or not label:
             raise DatasetError(f"{source}:{number}: example and label must not be empty")
         try:

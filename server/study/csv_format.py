@@ -21,6 +21,14 @@ Conventions:
   a ``Z`` suffix; naive timestamps on import are taken as UTC.
 - Output uses CRLF line ends (RFC 4180); write it to a file opened with
   ``newline=""``.
+- Text cells that a spreadsheet would take for a formula (beginning with =, +, -, @,
+  tab or CR) are written with a leading ``'`` and read back without it
+  (:mod:`server.csv_cells`); numbers are never prefixed.
+- An import is bounded by what it costs, not only by its size: at most
+  :data:`MAX_IMPORT_ROWS` rows, :data:`MAX_INTERFACES` interfaces and
+  :data:`MAX_COURSES` courses (a study's own caps), :data:`MAX_PARTICIPANTS`
+  participants and :data:`MAX_TRIALS_PER_PARTICIPANT` trials per participant; the
+  error names the row where the limit was passed. Parsing takes linear time.
 """
 
 from __future__ import annotations
@@ -35,6 +43,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
+from server.csv_cells import read_text, safe_text
 from server.study.statistics import TrialResult, participant_sort_key
 
 __all__ = [
@@ -84,6 +93,16 @@ STUDY_COLUMNS: tuple[str, ...] = ("study_interfaces", "study_courses",
 TEXT_COLUMNS = frozenset({"abort_reason", "reorder_reason", "notes", "name", "contact"})
 MAX_PINS = 1000
 MAX_NUMBER = 1_000_000  # trial numbers and attempts
+# A study's caps (create-study's too): the counterbalancing plans a Latin square of
+# the courses per participant, so these bound the work of every participant added.
+MAX_INTERFACES = 6
+MAX_COURSES = 12
+# What one import may hold: far beyond any real study (30 participants x 6 interfaces
+# x 12 courses x a few attempts is some thousands of rows), small enough that an
+# import takes seconds.
+MAX_IMPORT_ROWS = 200_000
+MAX_PARTICIPANTS = 5_000
+MAX_TRIALS_PER_PARTICIPANT = 2_000
 STATES: tuple[str, ...] = ("planned", "running", "completed", "aborted", "interrupted")
 
 _TRUE = {"1", "true", "yes", "y"}
@@ -214,6 +233,9 @@ def _read_records(text: str, delimiter: str) -> list[tuple[int, list[str]]]:
     reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter, strict=True)
     index = 0
     while True:
+        if index > MAX_IMPORT_ROWS:
+            raise CsvImportError(index, "", f"the file has more than {MAX_IMPORT_ROWS} "
+                                 "rows; import it in parts")
         try:
             record = next(reader)
         except StopIteration:
@@ -291,6 +313,9 @@ def parse_long_csv(
 
     trials: list[ImportedTrial] = []
     trial_numbers: dict[tuple[str | None, str], set[int]] = {}
+    highest_trial: dict[tuple[str | None, str], int] = {}
+    interfaces: dict[str, None] = {}
+    courses: dict[str, None] = {}
     attempts: dict[tuple[str | None, str, str, str], int] = {}
     counted_rows: dict[tuple[str | None, str, str, str], int] = {}
 
@@ -307,13 +332,12 @@ def parse_long_csv(
             if cell and not header[position].strip():
                 raise CsvImportError(row, "", f"a value {cell!r} under a nameless column")
 
-        def get(name: str, _cells: list[str] = cells, _raw: list[str] = raw) -> str:
-            position = columns.get(name)
-            if position is None or position >= len(_cells):
-                return ""
-            if name in TEXT_COLUMNS:
-                return _raw[position]
-            return _cells[position]
+        # Each cell once, here: the checks below read some of them several times.
+        found = {name: read_text(raw[position] if name in TEXT_COLUMNS else cells[position])
+                 for name, position in columns.items() if position < len(cells)}
+
+        def get(name: str, _found: dict[str, str] = found) -> str:
+            return _found.get(name, "")
 
         participant = get("participant")
         if not participant:
@@ -325,6 +349,12 @@ def parse_long_csv(
         if not course:
             raise CsvImportError(row, "course", "course is empty")
         study = get("study") or None
+        for kind, value, seen, limit in (("interface", interface, interfaces, MAX_INTERFACES),
+                                         ("course", course, courses, MAX_COURSES)):
+            seen.setdefault(value)
+            if len(seen) > limit:
+                raise CsvImportError(row, kind, f"{len(seen)} {kind}s; a study has at most "
+                                     f"{limit}")
 
         state = get("state").lower() or "completed"
         if state not in STATES:
@@ -364,16 +394,27 @@ def parse_long_csv(
                                  "a completed trial needs a travel time")
 
         person = (study, participant)
-        used = trial_numbers.setdefault(person, set())
+        used = trial_numbers.get(person)
+        if used is None:
+            if len(trial_numbers) >= MAX_PARTICIPANTS:
+                raise CsvImportError(row, "participant", f"{len(trial_numbers) + 1} "
+                                     f"participants; an import has at most "
+                                     f"{MAX_PARTICIPANTS}")
+            used = trial_numbers[person] = set()
+        if len(used) >= MAX_TRIALS_PER_PARTICIPANT:
+            raise CsvImportError(row, "trial", f"participant {participant!r} has more than "
+                                 f"{MAX_TRIALS_PER_PARTICIPANT} trials; a participant has "
+                                 f"at most {MAX_TRIALS_PER_PARTICIPANT}")
         if get("trial"):
             trial = _parse_count(get("trial"), row, "trial", decimal_comma, 1, MAX_NUMBER)
         else:
-            trial = max(used, default=0) + 1
+            trial = highest_trial.get(person, 0) + 1
         if trial in used:
             raise CsvImportError(
                 row, "trial", f"trial {trial} of participant {participant!r} appears twice"
             )
         used.add(trial)
+        highest_trial[person] = max(highest_trial.get(person, 0), trial)
 
         condition = (study, participant, interface, course)
         if get("attempt"):
@@ -458,7 +499,7 @@ def _format_cell(column: str, value: object) -> str:
     if column == "counted":
         return "1" if value else "0"
     if isinstance(value, str):
-        return value
+        return safe_text(value)
     if isinstance(value, numbers.Real):
         return format_number(value)
     return str(value)
@@ -508,12 +549,12 @@ def write_wide_csv(report: Mapping[str, Any], interfaces: Sequence[str],
         table = report["courses"][course]["table"]
         if k:
             lines.append([])
-        lines.append(["course", course])
-        lines.append(["participant"] + [f"{i} {label}" for i in interfaces
+        lines.append(["course", safe_text(course)])
+        lines.append(["participant"] + [safe_text(f"{i} {label}") for i in interfaces
                                         for label, _ in fields])
         rows = sorted(table["rows"], key=lambda r: participant_sort_key(r["participant"]))
         for entry in rows:
-            cells = [entry["participant"]]
+            cells = [safe_text(entry["participant"])]
             for iface in interfaces:
                 values = entry["interfaces"].get(iface) or {}
                 cells += [format_number(values.get(key)) for _, key in fields]

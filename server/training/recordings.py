@@ -13,6 +13,7 @@ import numpy as np
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.csv_cells import safe_text
 from server.db.models import GESTURE_NAME_MAX, Epoch, Recording
 from server.recognition.datasets import CSV_COLUMNS, parse_recordings_csv
 from server.recognition.epochs import EpochProposal
@@ -85,6 +86,16 @@ class RecordingStore:
                 "samples": len(recording.samples) // ROW_BYTES, "epochs": epochs}
 
     def get(self, recording_id: int, with_samples: bool = True) -> dict:
+        out, samples = self.get_with_samples(recording_id)
+        if with_samples:
+            out["data"] = np.round(samples, 5).tolist()
+        else:
+            del out["columns"]
+        return out
+
+    def get_with_samples(self, recording_id: int) -> tuple[dict, np.ndarray]:
+        """The recording as get() gives it, but without "data": the samples come apart,
+        as an (n, 7) array, for a response that encodes them a piece at a time."""
         with self.sessions.begin() as session:
             recording = session.get(Recording, recording_id)
             if recording is None:
@@ -96,10 +107,8 @@ class RecordingStore:
                               "start_ms": e.start_ms, "end_ms": e.end_ms,
                               "status": e.status, "found": e.found}
                              for e in recording.epochs]
-            if with_samples:
-                out["columns"] = list(CSV_COLUMNS[2:])
-                out["data"] = np.round(unpack(recording.samples), 5).tolist()
-            return out
+            out["columns"] = list(CSV_COLUMNS[2:])
+            return out, unpack(recording.samples)
 
     def update_epochs(self, recording_id: int, changes: list[dict]) -> dict:
         """Each change: {"id", and any of "start_ms", "end_ms", "status"}; all or none."""
@@ -149,7 +158,8 @@ class RecordingStore:
                     # repr: the shortest text that reads back as the same float. t_ms
                     # from performance.now() is large (8e7 after a day's session): six
                     # digits would round away the sample spacing.
-                    writer.writerow([f"{recording_id}-{epoch.index}", epoch.gesture,
+                    writer.writerow([f"{recording_id}-{epoch.index}",
+                                     safe_text(epoch.gesture),
                                      *(repr(float(v)) for v in row)])
             return out.getvalue()
 
