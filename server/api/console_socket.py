@@ -8,6 +8,10 @@ Browsers cannot set headers on a WebSocket, so the admin token comes in the firs
 frame, {"type": "hello", "token": "..."}; a signed-in console sends {"type": "hello"}
 and its session cookie authenticates it, provided the page is one of this server's
 (browsers open WebSockets cross-site without asking, cookies included).
+
+Frames beyond the rate limit are dropped and a flood is disconnected (1008), as on the
+watch's socket (socket_io.FrameRateLimit); every send has a deadline (SEND_TIMEOUT), past
+which a console that does not read is dropped.
 """
 
 from __future__ import annotations
@@ -25,13 +29,21 @@ from server.api.protocol import (
     parse_frame,
     parse_remote,
 )
-from server.api.socket_io import receive_text, refuse
-from server.api.watch_socket import HELLO_TIMEOUT, RATE_BURST, RATE_LIMIT, TokenBucket
+from server.api.socket_io import (
+    Flood,
+    FrameRateLimit,
+    FrameSender,
+    close_flood,
+    receive_text,
+    refuse,
+)
+from server.api.watch_socket import HELLO_TIMEOUT
 from server.app import WristPilot
 from server.control.rig import RecordingRefused, Rig, RigBusy
 
 router = APIRouter()
 CLOSE_NO_SUCH_RIG = 4404
+SEND_TIMEOUT = 2.0  # s; state goes out at 10 Hz, so a console this far behind is not reading
 CONSOLE_TYPES = frozenset({"remote", "remote_claim", "remote_release"})
 
 
@@ -59,14 +71,11 @@ async def console_socket(websocket: WebSocket, rig_name: str) -> None:
         return
     queue = rig.subscribe()
     state.metrics.consoles.inc()
-    lock = asyncio.Lock()
-
-    async def send(frame: dict) -> None:
-        async with lock:
-            await websocket.send_json(frame)
+    sender = FrameSender(websocket, SEND_TIMEOUT)
+    send = sender.send
 
     owner = object()  # this connection, as the remote control's owner
-    reader = asyncio.create_task(_read(websocket, send, state, rig, owner))
+    reader = asyncio.create_task(_read(websocket, sender, state, rig, owner))
     try:
         await send({"type": "state", **rig.state()})
         while not reader.done():
@@ -99,18 +108,21 @@ async def _authorized(state: WristPilot, websocket: WebSocket, hello: dict) -> b
     return await session_of(state, websocket.cookies.get(SESSION_COOKIE)) is not None
 
 
-async def _read(websocket: WebSocket, send, state: WristPilot, rig: Rig,  # noqa: ANN001
+async def _read(websocket: WebSocket, sender: FrameSender, state: WristPilot, rig: Rig,
                 owner: object) -> None:
     """What the console sends: remote-control frames; anything else is answered with an
-    error frame and moves nothing."""
-    bucket = TokenBucket(RATE_LIMIT, RATE_BURST)
+    error frame and moves nothing. A flood ends the connection."""
+    limit = FrameRateLimit()
+    send = sender.send
     with contextlib.suppress(WebSocketDisconnect):
         while True:
             raw = await receive_text(websocket)
             try:
-                if not bucket.take():
-                    raise ProtocolError("rate_limited", f"more than {RATE_LIMIT:.0f} frames "
-                                                        "per second; frame dropped")
+                try:
+                    limit.admit()
+                except Flood as flood:
+                    await close_flood(sender, flood, state.metrics.error)
+                    return
                 message = parse_frame(raw)
                 kind = message["type"]
                 state.metrics.messages.labels(

@@ -7,14 +7,17 @@ another watch controls end it with the documented close codes. More than
 RATE_LIMIT frames per second (sustained) are answered rate_limited and dropped; a client
 that goes on far beyond it (DROP_BURST dropped frames, then more than RATE_LIMIT dropped a
 second) is disconnected, which stops the robot: answering it would starve the event loop
-that runs the dead man and the E-stop.
+that runs the dead man and the E-stop (socket_io.FrameRateLimit).
+
+Every send has the rig's dead-man timeout as its deadline: a watch that stops reading its
+socket is dropped then (the rig goes Autonomous and stops), and the console's take-control
+and revoke close the socket without waiting on it (socket_io.FrameSender).
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
-import time
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
@@ -31,7 +34,14 @@ from server.api.protocol import (
     parse_imu,
     parse_ping,
 )
-from server.api.socket_io import receive_text, refuse
+from server.api.socket_io import (
+    Flood,
+    FrameRateLimit,
+    FrameSender,
+    close_flood,
+    receive_text,
+    refuse,
+)
 from server.app import WristPilot
 from server.control.rig import RigBusy
 
@@ -40,36 +50,17 @@ router = APIRouter()
 
 HELLO_TIMEOUT = 10.0
 KNOWN_TYPES = frozenset({"imu", "ping", "hello"})
-RATE_LIMIT = 100.0  # frames per second, sustained; the watch sends about 25
-RATE_BURST = 200.0
-DROP_BURST = 400.0  # frames dropped as rate_limited before a flood ends the connection
-CLOSE_FLOOD = 1008  # policy violation (RFC 6455): the watch app reconnects after a pause
-
-
-class TokenBucket:
-    def __init__(self, rate: float, burst: float) -> None:
-        self.rate, self.burst = rate, burst
-        self.tokens, self.last = burst, time.monotonic()
-
-    def take(self) -> bool:
-        now = time.monotonic()
-        self.tokens = min(self.burst, self.tokens + (now - self.last) * self.rate)
-        self.last = now
-        if self.tokens >= 1.0:
-            self.tokens -= 1.0
-            return True
-        return False
 
 
 @router.websocket("/ws/watch")
 async def watch_socket(websocket: WebSocket) -> None:
     state: WristPilot = websocket.app.state.wristpilot
     await websocket.accept()
-    lock = asyncio.Lock()
-
-    async def send(frame: dict) -> None:
-        async with lock:
-            await websocket.send_json(frame)
+    rig = None
+    # Before the rig is known, a default dead-man time; then the rig's own (it may change).
+    sender = FrameSender(websocket, lambda: rig.controller.settings.safety.timeout
+                         if rig is not None else 0.5)
+    send = sender.send
 
     # Handshake.
     try:
@@ -113,6 +104,7 @@ async def watch_socket(websocket: WebSocket) -> None:
     log.info("watch %s connected to rig %s (%s)", device_id, rig_name, hello.device)
 
     async def close(why: str) -> None:
+        """Within socket_io.CLOSE_GRACE, whatever the watch does: the console waits on it."""
         rig.detach_watch(session)  # the robot stops now, not when the socket is gone
         if why == "control_taken":
             kind, code, reason = ("control_taken", CLOSE_CONTROL_TAKEN,
@@ -120,11 +112,7 @@ async def watch_socket(websocket: WebSocket) -> None:
         else:
             kind, code, reason = ("unauthorized", CLOSE_UNAUTHORIZED,
                                   "token revoked by the console")
-        try:
-            await send(ProtocolError(kind, reason).frame())
-            await websocket.close(code, reason)
-        except (RuntimeError, OSError, WebSocketDisconnect):
-            pass
+        await sender.close(code, reason, ProtocolError(kind, reason).frame())
 
     state.watch_connections[rig.name] = (device_id, close)
     watches = state.metrics.watches.labels(rig=rig.name)
@@ -132,7 +120,7 @@ async def watch_socket(websocket: WebSocket) -> None:
     try:
         await send({"type": "welcome", "protocol": PROTOCOL_VERSION, "rig": rig.name,
                     "mode": str(rig.controller.mode)})
-        await _serve(websocket, send, rig, session)
+        await _serve(websocket, sender, rig, session)
     except (WebSocketDisconnect, RuntimeError, OSError):  # the watch went away
         pass
     finally:
@@ -143,24 +131,19 @@ async def watch_socket(websocket: WebSocket) -> None:
         log.info("watch %s disconnected from rig %s", device_id, rig_name)
 
 
-async def _serve(websocket: WebSocket, send, rig, session) -> None:  # noqa: ANN001
-    bucket = TokenBucket(RATE_LIMIT, RATE_BURST)
-    drops = TokenBucket(RATE_LIMIT, DROP_BURST)
+async def _serve(websocket: WebSocket, sender: FrameSender, rig, session) -> None:  # noqa: ANN001
+    limit = FrameRateLimit()
+    send = sender.send
     last_t_ms = float("-inf")
     metrics = rig.metrics
     while True:
         raw = await receive_text(websocket)
         try:
-            if not bucket.take():
-                if not drops.take():
-                    flood = ProtocolError("rate_limited", f"far more than {RATE_LIMIT:.0f} "
-                                          "frames per second, for too long: disconnected")
-                    metrics.error(flood.code)
-                    await send(flood.frame())
-                    await websocket.close(CLOSE_FLOOD, flood.code)
-                    return
-                raise ProtocolError("rate_limited", f"more than {RATE_LIMIT:.0f} frames per "
-                                                    "second; frame dropped")
+            try:
+                limit.admit()
+            except Flood as flood:
+                await close_flood(sender, flood, metrics.error)
+                return
             message = parse_frame(raw)
             kind = message["type"]
             metrics.messages.labels(socket="watch", type=kind if kind in KNOWN_TYPES

@@ -1,6 +1,7 @@
 // WristPilot console: the Devices page. The paired watches (revoke a token: its watch is
 // disconnected at once and must pair again) and, per rig, who controls it: take control
-// from the watch (it is disconnected and kept out; the robot stops) and give it back.
+// from the watch (it is disconnected and kept out; the robot stops) and give it back,
+// and each rig's pairing code, or that pairing is locked after too many wrong codes.
 
 import { api, rigPath } from './api.js';
 import { busy, dateTime, fill, h } from './study_util.js';
@@ -31,10 +32,26 @@ export class DevicesPage {
       return;
     }
     if (!this.alive) return;
+    const list = rigs.rigs || [];
+    // A rig whose pairing cannot be read still shows; its cell says so.
+    const pairings = await Promise.all(list.map((rig) => api(rigPath(rig.rig, '/pairing'))
+      .catch((err) => ({ error: err.message }))));
+    if (!this.alive) return;
+    list.forEach((rig, i) => { rig.pairing = pairings[i]; });
     fill(this.root,
       h('h1', {}, 'Devices and control'),
-      this.controlCard(rigs.rigs || []),
+      this.controlCard(list),
       this.devicesCard(devices.devices || []));
+  }
+
+  pairingCell(pairing) {
+    if (!pairing) return h('td', {}, '—');
+    if (pairing.error) return h('td', { className: 'sx-error' }, `could not fetch: ${pairing.error}`);
+    if (pairing.locked_for > 0) {
+      return h('td', { className: 'sx-error', dataset: { role: 'pairing-locked' } },
+        `pairing locked for ${Math.ceil(pairing.locked_for)} s after too many wrong codes`);
+    }
+    return h('td', {}, h('span', { className: 'code' }, pairing.code || '------'));
   }
 
   controlCard(rigs) {
@@ -49,6 +66,7 @@ export class DevicesPage {
         h('th', { scope: 'row' }, rig.rig),
         h('td', {}, watch.connected ? `watch ${watch.device || ''} (${watch.hand})` : 'no watch'),
         h('td', {}, rig.input === 'remote' ? 'remote control' : rig.mode),
+        this.pairingCell(rig.pairing),
         h('td', { className: 'actions' }, take, give));
     });
     return h('div', { className: 'card sx-card' },
@@ -56,7 +74,7 @@ export class DevicesPage {
       h('p', { className: 'fine' }, 'Taking control disconnects the watch and stops the robot; that watch ' +
         'cannot reconnect until you give control back. Another paired watch may connect meanwhile.'),
       h('table', { className: 'sx-table' },
-        h('thead', {}, h('tr', {}, ['Rig', 'Watch', 'Mode', ''].map((x) => h('th', { scope: 'col' }, x)))),
+        h('thead', {}, h('tr', {}, ['Rig', 'Watch', 'Mode', 'Pairing', ''].map((x) => h('th', { scope: 'col' }, x)))),
         h('tbody', {}, rows)));
   }
 

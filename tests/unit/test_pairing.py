@@ -54,13 +54,47 @@ def test_rate_limit_lapses_after_the_failure_window():
     assert not codes.rate_limited("c")
 
 
-def test_many_wrong_guesses_from_many_clients_spend_the_code():
-    codes = PairingCodes(initial="123456", max_failures=5)
-    for i in range(5 * 4):
-        assert codes.peek().code == "123456"
-        codes.redeem("654321", f"10.0.1.{i}")
+def test_many_wrong_guesses_from_many_clients_lock_the_rig_and_keep_the_code():
+    # Someone else's guesses must not replace the code the user is typing: pairing for
+    # the rig is locked instead, for every address, the right code included.
+    codes = PairingCodes(initial="123456", max_failures=5, rig_max_failures=20)
+    for i in range(20):
+        assert codes.locked_for() == 0.0, i
+        codes.redeem("654321", f"10.0.1.{i % 4}")
+    assert codes.peek().code == "123456"
+    assert 0.0 < codes.locked_for() <= codes.rig_limiter.window
+    assert not codes.rate_limited("10.0.9.9")  # a new address is not the limit...
+    assert codes.locked_for() > 0.0  # ...the rig's lock is
+
+
+def test_more_addresses_do_not_buy_more_guesses():
+    codes = PairingCodes(initial="123456", max_failures=5, rig_max_failures=20)
+    for i in range(20):
+        codes.redeem("654321", f"10.0.2.{i}")  # one guess from each of 20 addresses
+    assert codes.locked_for() > 0.0
+
+
+def test_the_rig_lock_lapses_after_its_window():
+    codes = PairingCodes(initial="123456", rig_max_failures=3, rig_window=0.05)
+    for i in range(3):
+        codes.redeem("654321", f"c{i}")
+    assert codes.locked_for() > 0.0
+    time.sleep(0.1)
+    assert codes.locked_for() == 0.0
+    assert codes.redeem("123456", "c0") is True
+
+
+def test_a_code_is_spent_only_when_spent():
+    # The pairing route checks the code, saves the device, then spends the code: a
+    # pairing the database refused leaves the code as it was.
+    codes = PairingCodes(initial="123456")
+    assert codes.matches("123456")
+    assert codes.peek().code == "123456"
+    codes.spend("123456")
     assert codes.peek().code != "123456"
-    assert codes.redeem("123456", "10.0.0.2") is False
+    fresh = codes.peek().code
+    codes.spend("123456")  # an old code spends nothing
+    assert codes.peek().code == fresh
 
 
 def test_an_expired_code_rotates():
