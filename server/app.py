@@ -1,5 +1,5 @@
 """The core object, WristPilot: what the running server holds (configuration, database
-stores, rigs and their pairing codes, the telemetry recorders of running trials, the
+stores, rigs and their pairing codes, the telemetry writers of running trials, the
 course catalogue and the automatic scoring of trials on simulated courses) and the
 orchestration between them. The api/ package only routes requests and sockets to it.
 
@@ -27,7 +27,7 @@ from server.recognition.methods import ready_set
 from server.sim.course import Course
 from server.study.auto_scoring import AutoScorer, start_auto_scoring
 from server.study.study_store import StudyStore
-from server.study.trial_recorder import TrialRecorder
+from server.study.telemetry_writer import TelemetryWriter
 from server.training.recordings import RecordingStore
 from server.training.template_sets import TemplateSetStore
 
@@ -40,7 +40,7 @@ class WristPilot:
     sessions: sessionmaker[Session]
     rigs: dict[str, Rig] = field(default_factory=dict)
     pairing: dict[str, PairingCodes] = field(default_factory=dict)
-    trial_recorders: dict[str, TrialRecorder] = field(default_factory=dict)  # by rig
+    telemetry_writers: dict[str, TelemetryWriter] = field(default_factory=dict)  # by rig
     metrics: Metrics = field(default_factory=Metrics)
     # The controlling watch of each rig: (device id, a coroutine function that closes
     # its socket, given why: "control_taken" or "revoked").
@@ -91,25 +91,32 @@ class WristPilot:
         return await asyncio.to_thread(self.devices.find, token)
 
     async def list_devices(self) -> list[dict]:
-        devices = await asyncio.to_thread(self.devices.list)
+        devices = await asyncio.to_thread(self.devices.all)
         for device in devices:
             device["connected"] = self.watch_connections.get(device["rig"], (None,))[0] \
                 == device["id"]
         return devices
 
+    async def _disconnect_device(self, device_id: int) -> None:
+        # Each close is bounded (watch_socket's close drops a watch that does not read).
+        for connected in [c for c in self.watch_connections.values() if c[0] == device_id]:
+            await connected[1]("revoked")
+
     async def revoke_device(self, device_id: int) -> bool:
-        """Revoke a device token; a watch connected with it is disconnected at once."""
+        """Revoke a device token; a watch connected with it is disconnected at once,
+        before the database is asked (which may be slow), and again after, should it have
+        reconnected in between."""
+        await self._disconnect_device(device_id)
         rig = await asyncio.to_thread(self.devices.revoke, device_id)
         if rig is None:
             return False
-        connected = self.watch_connections.get(rig)
-        if connected is not None and connected[0] == device_id:
-            await connected[1]("revoked")
+        await self._disconnect_device(device_id)
         return True
 
     async def take_control(self, rig: str) -> int | None:
         """Disconnect the rig's watch (the rig goes Autonomous and stops) and keep that
-        device out until allow_control; the device id, or None if no watch was on."""
+        device out until allow_control; the device id, or None if no watch was on. The
+        close is bounded: a watch that does not read is dropped, not waited for."""
         connected = self.watch_connections.get(rig)
         if connected is None:
             return None
@@ -123,9 +130,9 @@ class WristPilot:
     # Gesture log --------------------------------------------------------------------
 
     async def log_gesture(self, record: GestureRecord) -> None:
-        recorder = self.trial_recorders.get(record.rig)
-        if recorder is not None:
-            recorder.record_event({"gesture": record.gesture, "score": round(record.score, 3),
+        writer = self.telemetry_writers.get(record.rig)
+        if writer is not None:
+            writer.record_event({"gesture": record.gesture, "score": round(record.score, 3),
                                    "action": record.action, "mode": record.mode,
                                    "refused": record.refused})
         await asyncio.to_thread(self.devices.log_gesture, record.rig, record.device_id,
@@ -136,15 +143,15 @@ class WristPilot:
 
     async def start_trial(self, trial_id: int, rig: Rig) -> dict:
         trial = await asyncio.to_thread(self.study.start_trial, trial_id, rig.name)
-        recorder = TrialRecorder(self.study, rig, trial_id)
-        self.trial_recorders[rig.name] = recorder
-        recorder.start()
+        writer = TelemetryWriter(self.study, rig, trial_id)
+        self.telemetry_writers[rig.name] = writer
+        writer.start()
         scorer = start_auto_scoring(
             rig, trial,
             lambda touched: asyncio.to_thread(self.study.update_trial, trial_id,
                                               add_pins=touched),
             lambda travel: self.stop_trial(trial_id, None, travel_time_s=travel),
-            record_event=recorder.record_event)
+            record_event=writer.record_event)
         if scorer is not None:
             self.auto_scorers[rig.name] = scorer
         return trial
@@ -154,10 +161,10 @@ class WristPilot:
             if scorer.trial_id == trial_id:
                 del self.auto_scorers[rig_name]
                 await scorer.stop()
-        for rig_name, recorder in list(self.trial_recorders.items()):
-            if recorder.trial_id == trial_id:
-                del self.trial_recorders[rig_name]
-                await recorder.stop()
+        for rig_name, writer in list(self.telemetry_writers.items()):
+            if writer.trial_id == trial_id:
+                del self.telemetry_writers[rig_name]
+                await writer.stop()
 
     async def stop_trial(self, trial_id: int, pins: int | None = None,
                          notes: str | None = None, travel_time_s: float | None = None) -> dict:
@@ -176,9 +183,9 @@ class WristPilot:
         for rig_name, scorer in list(self.auto_scorers.items()):
             del self.auto_scorers[rig_name]
             await scorer.stop()
-        for rig_name, recorder in list(self.trial_recorders.items()):
-            del self.trial_recorders[rig_name]
-            await recorder.stop()
+        for rig_name, writer in list(self.telemetry_writers.items()):
+            del self.telemetry_writers[rig_name]
+            await writer.stop()
             await asyncio.to_thread(self.study.interrupt_running, rig_name, reason)
 
     async def recent_gestures(self, rig: str, limit: int = 50) -> list[dict]:

@@ -67,7 +67,7 @@ async def set_rig_course(body: CourseChoice, rig: Annotated[Rig, Depends(get_rig
             raise HTTPException(422, detail=f"course: no course called {body.course!r}; "
                                             f"available: {', '.join(state.courses)}")
     running = await asyncio.to_thread(state.study.running_trial, rig.name)
-    if running is not None or rig.name in state.trial_recorders:
+    if running is not None or rig.name in state.telemetry_writers:
         which = f"trial {running['id']}" if running else "a trial"
         raise HTTPException(409, detail=f"course: {which} is running on rig {rig.name}; "
                                         "stop or abort it before switching the course")

@@ -113,20 +113,32 @@ def health() -> dict:
 @router.post("/pair", response_model=PairResponse)
 async def pair(body: PairRequest, request: Request,
                state: Annotated[WristPilot, Depends(app_state)]) -> PairResponse:
-    """A code pairs the watch with the rig it was shown for (each rig has its own)."""
+    """A code pairs the watch with the rig it was shown for (each rig has its own). The
+    code is spent only once the device is saved: a pairing the database refused (503)
+    can be tried again with the same code."""
     client = request.client.host if request.client else "unknown"
     if body.rig is not None and body.rig not in state.pairing:
         raise HTTPException(404, detail=f"rig: no rig called {body.rig!r}")
     names = [body.rig] if body.rig is not None else list(state.pairing)
-    if any(state.pairing[name].rate_limited(client) for name in names):
-        raise HTTPException(429, detail="code: too many wrong codes; wait a minute")
     for name in names:
-        if state.pairing[name].matches(body.code):
-            state.pairing[name].redeem(body.code, client)
-            token = await state.create_device(name, body.device)
-            return PairResponse(token=token, rig=name)
+        locked = state.pairing[name].locked_for()
+        if locked > 0:
+            wait = max(1, round(locked + 0.5))
+            raise HTTPException(429, detail=f"pairing: locked for {wait} s after too many "
+                                            f"wrong codes (rig {name}); wait",
+                                headers={"Retry-After": str(wait)})
+    if any(state.pairing[name].rate_limited(client) for name in names):
+        raise HTTPException(429, detail="code: too many wrong codes; wait a minute",
+                            headers={"Retry-After": "60"})
+    for name in names:
+        codes = state.pairing[name]
+        async with codes.lock:
+            if codes.matches(body.code):
+                token = await state.create_device(name, body.device)
+                codes.spend(body.code)
+                return PairResponse(token=token, rig=name)
     for name in names:  # a wrong code counts against every rig it could have been for
-        state.pairing[name].redeem(body.code, client)
+        state.pairing[name].fail(client)
     raise HTTPException(401, detail="code: wrong or expired pairing code")
 
 
@@ -143,8 +155,12 @@ async def rig_state(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
 @router.get("/rigs/{rig}/pairing", dependencies=admin)
 async def pairing_code(rig: Annotated[Rig, Depends(get_rig)],
                  state: Annotated[WristPilot, Depends(app_state)]) -> dict:
-    current = state.pairing[rig.name].peek()
-    return {"code": current.code, "expires_in": round(current.expires_at - time.monotonic(), 1)}
+    """The rig's pairing code; locked_for: the seconds pairing stays locked after too
+    many wrong codes (0 when it is not)."""
+    codes = state.pairing[rig.name]
+    current = codes.peek()
+    return {"code": current.code, "expires_in": round(current.expires_at - time.monotonic(), 1),
+            "locked_for": round(codes.locked_for(), 1)}
 
 
 @router.post("/rigs/{rig}/mode", dependencies=admin)

@@ -35,7 +35,7 @@ class DeviceStore:
             device.last_seen_at = datetime.now(UTC)
             return device.id, device.rig
 
-    def list(self) -> list[dict]:
+    def all(self) -> list[dict]:
         with self.sessions.begin() as session:
             rows = session.scalars(select(Device).order_by(Device.id)).all()
             return [{"id": d.id, "rig": d.rig, "description": d.description,

@@ -8,8 +8,8 @@ robot on its start pose when it is standing still: a moving robot is never made 
 
 AutoScorer follows a running trial on such a rig: every touched pin goes into the trial
 as it happens (store.update_trial), and at the goal, or when the last target falls, the
-trial is stopped with the course's travel time. Given the trial's event recorder
-(TrialRecorder.record_event), it also puts the course's events into the trial's
+trial is stopped with the course's travel time. Given the trial's telemetry writer
+(TelemetryWriter.record_event), it also puts the course's events into the trial's
 telemetry as they happen, stamped with the trial's clock, so that a replay can mark
 them: {"course_event": "left_start" | "pin_touched" | "pin_knocked" | "gate_passed" |
 "gate_out_of_order" | "reached_goal", "index": pin or gate (when there is one),
@@ -78,7 +78,7 @@ def reset_course(rig: Rig) -> bool:
 
 PinsWriter = Callable[[int], Awaitable[object]]  # pins newly touched, added to the trial's
 Finisher = Callable[[float], Awaitable[object]]  # the travel time; the pins are counted
-EventRecorder = Callable[[dict], object]  # TrialRecorder.record_event
+EventWriter = Callable[[dict], object]  # TelemetryWriter.record_event
 
 
 class AutoScorer:
@@ -88,7 +88,7 @@ class AutoScorer:
 
     def __init__(self, run: CourseRun, trial_id: int, write_pins: PinsWriter,
                  finish: Finisher, poll: float = POLL_S,
-                 record_event: EventRecorder | None = None) -> None:
+                 record_event: EventWriter | None = None) -> None:
         self.run = run
         self.trial_id = trial_id
         self.write_pins = write_pins
@@ -156,7 +156,7 @@ class AutoScorer:
         if task is None or task is asyncio.current_task():
             return
         self._report_events()  # what happened since the last poll (server/app.py stops the
-        # scorer before the recorder, so these still go into the trial's last chunk)
+        # scorer before the writer, so these still go into the trial's last chunk)
         task.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await task
@@ -164,10 +164,10 @@ class AutoScorer:
 
 def start_auto_scoring(rig: Rig, trial: dict, write_pins: PinsWriter,
                        finish: Finisher,
-                       record_event: EventRecorder | None = None) -> AutoScorer | None:
+                       record_event: EventWriter | None = None) -> AutoScorer | None:
     """For a trial that just started on the rig: reset the course and follow it, when the
     rig scores automatically (simulated, with the trial's course set up). None otherwise:
-    the trial is scored by hand. `record_event` (the trial's TrialRecorder.record_event)
+    the trial is scored by hand. `record_event` (the trial's TelemetryWriter.record_event)
     receives the course's events for the trial's telemetry."""
     run = rig.course
     if run is None or not run.automatic:

@@ -1,4 +1,5 @@
-"""Records a running trial's telemetry: samples the rig at its control rate and appends
+"""Writes a running trial's telemetry (named apart from the gesture recordings of
+server/training): samples the rig at its control rate and appends
 a chunk to the database about once a second, so that a server killed mid-trial loses at
 most the last second. Part of the async shell: the database writes run in a worker
 thread, and a failed write is retried with the next chunk rather than ending the trial.
@@ -20,7 +21,7 @@ from server.study.study_store import StudyStore
 log = logging.getLogger(__name__)
 
 
-class TrialRecorder:
+class TelemetryWriter:
     def __init__(self, store: StudyStore, rig: Rig, trial_id: int,
                  flush_interval: float = 1.0) -> None:
         self.store = store
