@@ -1,6 +1,7 @@
-"""Streaming gesture spotting on the public gesture sets: the original method and
-the verified one, side by side, on streams of test examples embedded in non-gesture
-motion.
+"""Streaming gesture spotting on the public gesture sets: the original method, the
+verified one and the segmented one (segmented.py), side by side, on streams of test
+examples embedded in non-gesture motion; then on six-channel watch streams of the wrist
+model.
 
 Data (`--data-dir DIR`, default the repository's copy in tests/data/ucr, which has the
 Pebble sets whole and not the full Wiimote files; data_dir.py):
@@ -64,15 +65,32 @@ non-gesture motion). The 'any' columns score the same detections whatever gestur
 name: how well gestures are found, apart from how well they are told apart. Latency:
 from the gesture's last sample to the declaration. 'DTW only': the verified method
 without its second opinion (server/recognition/verified.py), side by side.
-Cost: the recognizer's push per sample, microseconds (median and 99th percentile). The
-last lines put it in the watch's terms: the rig's whole per-sample path (bench_pipeline's
-measurement) with the synthetic starters (original method) and with a verified set built
-from the wrist model (20 performances per gesture), on the same stream.
+'repeat': performed gestures with more than one declaration (any name) in their
+window; '/.95c': named recall over 0.95 x the naming ceiling (the target is 1.00 or
+more). The segmented method decides off the loop: the replay lets its worker finish
+each decision before the next sample and places the declaration where the rig would
+make it, the worker's time for it later ('dec ms90': that time's 90th percentile).
+Cost: the recognizer's push per sample, microseconds (median and 99th percentile).
+
+Six-channel watch streams: sets built from the wrist model as the Training page builds
+them (20 epochs per gesture of the templates' performers, sizes TRAIN_SIZES and speeds
+TRAIN_SPEEDS; a recording of them in rest and in driving tilts; a minute each of rest
+and tilting), tested on other performers (sizes and speeds outside those ranges), the
+five gestures embedded in each kind of non-gesture motion, plus SYNTHETIC_NULL_MINUTES
+of pure non-gesture motion per seed: Circle recall and precision, false Circles per
+hour of that motion, all gestures' recall and precision, false detections per 10
+minutes, latency p90.
+
+The last lines put it in the watch's terms: the rig's whole per-sample path
+(bench_pipeline's measurement) with the synthetic starters (original method) and with
+verified and segmented sets built from the wrist model (20 performances per gesture),
+on the same stream, and how many samples took longer than a sample period.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 from collections import Counter
@@ -85,15 +103,25 @@ import numpy as np
 
 from server.recognition.datasets import LabelledExamples, read_ucr, read_ucr_axis
 from server.recognition.evaluation import label_order, make_classifier
-from server.recognition.methods import METHODS, build_recognizer, make_spotter
+from server.recognition.methods import (
+    METHODS,
+    TemplateSetLike,
+    build_recognizer,
+    check_method,
+    make_spotter,
+)
 from server.recognition.replay import Labelled, Stream
+from server.recognition.segmented import METHOD as SEGMENTED
 from server.recognition.starters import load_starters
 from server.recognition.synthetic import (
     GESTURES,
     SIM_RATE_HZ,
     distractor_motion,
+    gesture_angles,
+    gesture_duration,
     imu_from_motion,
     min_jerk,
+    sample_at_rate,
     synth_gesture,
     synth_stream,
 )
@@ -112,6 +140,14 @@ RUN = 20  # examples per run of one non-gesture kind
 NULL_MINUTES_PER_KIND = 10.0  # 40 min per set: a rate of 1 per 10 min is seen 4 times
 TRAIN_NULL_S = 120.0
 TEST_SEED = 1000
+SYNTHETIC_SEEDS = 3
+SYNTHETIC_RATE_HZ = 50.0
+# The templates' performers (as the starters) and the test streams' others: smaller or
+# larger, slower or quicker.
+TRAIN_SIZES, TRAIN_SPEEDS = (0.8, 1.2), (0.85, 1.15)
+TEST_SIZES, TEST_SPEEDS = ((0.65, 0.8), (1.2, 1.4)), ((0.7, 0.85), (1.15, 1.35))
+SYNTHETIC_PER_GESTURE = 12  # per seed, in each test stream
+SYNTHETIC_NULL_MINUTES = 20.0  # per seed, a quarter of each kind: an hour over 3 seeds
 
 
 @dataclass(frozen=True)
@@ -350,25 +386,34 @@ def training_data(train: LabelledExamples, space: ChannelSpace, rng: np.random.G
 # Running and scoring ---------------------------------------------------------------------
 
 
-def run(spotter, stream: np.ndarray) -> tuple[list[tuple[str, int]], list[int]]:
-    """Detections (label, sample index of the declaration) and the cost of each push."""
+def run(spotter, stream: np.ndarray, rate_hz: float = RATE_HZ
+        ) -> tuple[list[tuple[str, int]], list[int]]:
+    """Detections (label, sample index of the declaration) and the cost of each push.
+
+    A recognizer that decides off the loop (segmented) is let finish each decision
+    before the next sample (the replay runs faster than real time), and its declaration
+    is placed where the rig would have it: the worker's time for it later, in samples."""
     detections, costs = [], []
     clock = time.perf_counter_ns
+    wait = getattr(spotter, "wait_idle", None)
     rows = stream.tolist()
     for i, row in enumerate(rows):
         start = clock()
-        event = spotter.push(row, i / RATE_HZ)
+        event = spotter.push(row, i / rate_hz)
         costs.append(clock() - start)
+        if wait is not None:
+            wait()
         if event is not None:
-            detections.append((event.gesture, i))
+            late = math.ceil(getattr(spotter, "last_decision_s", 0.0) * rate_hz)
+            detections.append((event.gesture, i + late))
     return detections, costs
 
 
 def score(detections: list[tuple[str, int]], truths: list[Truth],
-          any_label: bool = False) -> dict:
+          any_label: bool = False, rate_hz: float = RATE_HZ) -> dict:
     """Event-level matching (module notes); any_label: a detection of any gesture in a
     gesture's window counts, which separates finding gestures from naming them."""
-    tolerance = int(TOLERANCE_S * RATE_HZ)
+    tolerance = int(TOLERANCE_S * rate_hz)
     taken = [False] * len(truths)
     latencies, true_positive = [], 0
     starts = np.array([t.start for t in truths])
@@ -383,14 +428,17 @@ def score(detections: list[tuple[str, int]], truths: list[Truth],
                                                               or truth.label == label):
                 taken[j] = True
                 true_positive += 1
-                latencies.append((at - (truth.end - 1)) / RATE_HZ)
+                latencies.append((at - (truth.end - 1)) / rate_hz)
                 break
     per_gesture = {label: (sum(t and x.label == label for t, x in zip(taken, truths,
                                                                       strict=True)),
                            sum(x.label == label for x in truths))
                    for label in sorted({x.label for x in truths}, key=label_order)}
+    ats = np.array(sorted(at for _, at in detections))
+    repeated = sum(int(np.searchsorted(ats, t.end + tolerance) - np.searchsorted(ats, t.start))
+                   > 1 for t in truths)
     return {"tp": true_positive, "detections": len(detections), "gestures": len(truths),
-            "latencies": latencies, "per_gesture": per_gesture}
+            "latencies": latencies, "per_gesture": per_gesture, "repeated": repeated}
 
 
 def summary_us(costs: list[int]) -> tuple[float, float]:
@@ -426,6 +474,8 @@ def evaluate(dataset: Dataset, method: str, seed: int = 0,
     result = score(detections, truths)
     found = score(detections, truths, any_label=True)
     result["found_tp"] = found["tp"]
+    result["found_latencies"] = found["latencies"]
+    result["decision_ms"] = [1000.0 * x for x in getattr(first, "decision_s", [])]
     null_detections, null_costs = run(spotter(), null)
     gesture_samples = sum(t.end - t.start for t in truths)
     if method == VERIFIED and second_opinion:
@@ -439,8 +489,9 @@ def evaluate(dataset: Dataset, method: str, seed: int = 0,
     return result
 
 
-def watch_pipeline_costs(seconds: float = 120.0) -> dict[str, tuple[float, float]]:
-    """Median and p99 microseconds per raw sample of the rig's path, per method."""
+def watch_pipeline_costs(seconds: float = 120.0) -> dict[str, tuple[float, float, int]]:
+    """Median and p99 microseconds per raw sample of the rig's path, per method, and
+    how many samples took longer than a sample period."""
     rng = np.random.default_rng(21)
     epochs = {name: [synth_gesture(name, bench_pipeline.RATE, "right", rng,
                                    amplitude=rng.uniform(0.8, 1.2), speed=rng.uniform(0.85, 1.15),
@@ -449,15 +500,21 @@ def watch_pipeline_costs(seconds: float = 120.0) -> dict[str, tuple[float, float
                      for _ in range(20)] for name in GESTURES}
     null = [synth_stream(60.0, "tilting", rng=np.random.default_rng(22))]
     verified = build_recognizer("verified", epochs, bench_pipeline.RATE, null).templates
+    segmented = build_recognizer(SEGMENTED, epochs, bench_pipeline.RATE, null).templates
     rng = np.random.default_rng(12)
     schedule = [(GESTURES[i % 5], 2.0 + 3.0 * i) for i in range(int(seconds / 3) - 1)]
     samples = synth_stream(seconds, "walking+tilting", schedule, bench_pipeline.RATE, rng=rng)
     times = np.cumsum(rng.uniform(0.016, 0.024, len(samples))).tolist()
     rows = samples.tolist()
-    sets = {"paper": list(load_starters("right")), "verified": verified}
-    return {f"{method} ({len(templates)} templates)":
-            bench_pipeline.summary(bench_pipeline.run_fast(templates, times, rows))
-            for method, templates in sets.items()}
+    sets = {"paper": list(load_starters("right")), "verified": verified,
+            SEGMENTED: segmented}
+    out = {}
+    period_ns = 1e9 / bench_pipeline.RATE
+    for method, templates in sets.items():
+        costs = bench_pipeline.run_fast(templates, times, rows)
+        out[f"{method} ({len(templates)} templates)"] = (
+            *bench_pipeline.summary(costs), sum(c > period_ns for c in costs))
+    return out
 
 
 def naming_ceiling(dataset: Dataset, seed: int = 0) -> float:
@@ -481,17 +538,133 @@ def decision_on_true_spans(spotter: VerifiedSpotter, stream: np.ndarray,
     return shares
 
 
-def main(data: Path | str | None = None) -> None:
+def _watch_motion(seconds: float, kind: str, gestures: list[tuple[str, float, float, float]],
+                  rng: np.random.Generator) -> np.ndarray:
+    """(n, 6) watch samples at SYNTHETIC_RATE_HZ: one kind of non-gesture motion from a
+    random resting posture, the gestures (name, start s, size, speed) on top."""
+    t = np.arange(0.0, seconds, 1.0 / SIM_RATE_HZ)
+    azimuth, elevation, roll, body = distractor_motion(kind, t, rng)
+    posture = (rng.normal(0.0, 0.2), rng.normal(0.0, 0.3), rng.normal(0.0, 0.3))
+    azimuth, elevation, roll = azimuth + posture[0], elevation + posture[1], roll + posture[2]
+    for name, t0, size, speed in gestures:
+        da, de, dr = gesture_angles(name, t, t0, size, speed)
+        azimuth, elevation, roll = azimuth + da, elevation + de, roll + dr
+    imu = imu_from_motion(t, azimuth, elevation, roll, body=body)
+    return sample_at_rate(t, imu, SYNTHETIC_RATE_HZ, rng, 0.05, 0.01)
+
+
+def _performances(count: int, rng: np.random.Generator, sizes, speeds, gap=(2.0, 4.0),
+                  names: tuple[str, ...] = GESTURES) -> list[tuple[str, float, float, float]]:
+    """count of each gesture in random order, gap s of motion between them; sizes and
+    speeds a range or a tuple of ranges (one drawn each time)."""
+    def draw(ranges) -> float:
+        ranges = ranges if isinstance(ranges[0], tuple) else (ranges,)
+        return float(rng.uniform(*ranges[rng.integers(len(ranges))]))
+    order = [n for n in names for _ in range(count)]
+    rng.shuffle(order)
+    out, t = [], 2.0
+    for name in order:
+        size, speed = draw(sizes), draw(speeds)
+        out.append((name, t, size, speed))
+        t += gesture_duration(name, speed) + rng.uniform(*gap)
+    return out
+
+
+def synthetic_set(method: str, seed: int) -> TemplateSetLike:
+    """A set built as the Training page builds one, from the wrist model: epochs of the
+    templates' performers, a recording of them in rest and tilting, non-gesture
+    stretches of rest and tilting."""
+    rng = np.random.default_rng(500 + seed)
+    epochs = {name: [synth_gesture(name, SYNTHETIC_RATE_HZ, "right", rng,
+                                   amplitude=rng.uniform(*TRAIN_SIZES),
+                                   speed=rng.uniform(*TRAIN_SPEEDS),
+                                   margin=rng.uniform(0.08, 0.2),
+                                   posture=tuple(rng.normal(0.0, 0.1, 3)))
+                     for _ in range(20)] for name in GESTURES}
+    null = [_watch_motion(60.0, kind, [], rng) for kind in ("rest", "tilting")]
+    streams = []
+    for kind in ("rest", "tilting"):
+        schedule = _performances(4, rng, TRAIN_SIZES, TRAIN_SPEEDS)
+        seconds = schedule[-1][1] + 4.0
+        samples = _watch_motion(seconds, kind, schedule, rng)
+        labelled = [Labelled(name, t0, t0 + gesture_duration(name, speed))
+                    for name, t0, _, speed in schedule]
+        streams.append((np.arange(len(samples)) / SYNTHETIC_RATE_HZ, samples, labelled))
+    return build_recognizer(method, epochs, SYNTHETIC_RATE_HZ, null, streams)
+
+
+def synthetic_watch(seeds: int = SYNTHETIC_SEEDS, methods: tuple[str, ...] = METHODS
+                    ) -> None:
+    """Circle recall and false Circles per hour on six-channel watch streams (module
+    notes), every method, pooled over the seeds."""
+    print(f"six-channel watch streams (wrist model, {SYNTHETIC_RATE_HZ:.0f} Hz): the five "
+          f"gestures by other performers (sizes {TEST_SIZES}, speeds {TEST_SPEEDS}; the "
+          f"templates' {TRAIN_SIZES}, {TRAIN_SPEEDS}) in rest, driving tilts, walking and "
+          f"both; {seeds} seeds, {SYNTHETIC_PER_GESTURE} of each gesture and "
+          f"{SYNTHETIC_NULL_MINUTES:.0f} min of non-gesture motion per seed")
+    print(f"{'method':<11}{'Circle rec':>11}{'Circle prec':>12}{'false Circle/h':>15}"
+          f"{'all rec':>9}{'all prec':>9}{'FP/10m':>8}{'lat p90':>8}")
+    rate = SYNTHETIC_RATE_HZ
+    totals = {method: Counter() for method in methods}
+    latencies: dict[str, list[float]] = {method: [] for method in methods}
+    for seed in range(seeds):
+        rng = np.random.default_rng(TEST_SEED + 77 * seed)
+        tests, nulls = [], []
+        for k, kind in enumerate(KINDS):
+            count = SYNTHETIC_PER_GESTURE // len(KINDS) + (k < SYNTHETIC_PER_GESTURE
+                                                           % len(KINDS))
+            schedule = _performances(count, rng, TEST_SIZES, TEST_SPEEDS)
+            samples = _watch_motion(schedule[-1][1] + 4.0, kind, schedule, rng)
+            truths = [Truth(name, int(round(t0 * rate)),
+                            int(round((t0 + gesture_duration(name, speed)) * rate)) + 1)
+                      for name, t0, _, speed in schedule]
+            tests.append((samples, truths))
+            nulls.append(_watch_motion(SYNTHETIC_NULL_MINUTES * 60.0 / len(KINDS), kind, [],
+                                       rng))
+        for method in methods:
+            built = synthetic_set(method, seed)
+            total = totals[method]
+            for samples, truths in tests:
+                found, _ = run(make_spotter(built, rate), samples, rate)
+                r = score(found, truths, rate_hz=rate)
+                circle = r["per_gesture"].get("circle", (0, 0))
+                total.update({"right": r["tp"], "declared": len(found),
+                              "performed": len(truths), "circle_right": circle[0],
+                              "circles": circle[1],
+                              "circle_declared": sum(g == "circle" for g, _ in found)})
+                latencies[method] += r["latencies"]
+            for null in nulls:
+                found, _ = run(make_spotter(built, rate), null, rate)
+                total.update({"false_circles": sum(g == "circle" for g, _ in found),
+                              "false": len(found)})
+                total["null_s"] += len(null) / rate
+    for method, total in totals.items():
+        hours = total["null_s"] / 3600.0
+        lat = np.array(latencies[method] or [np.nan])
+        print(f"{method:<11}{total['circle_right'] / max(1, total['circles']):>11.3f}"
+              f"{total['circle_right'] / max(1, total['circle_declared']):>12.3f}"
+              f"{total['false_circles'] / hours:>15.1f}"
+              f"{total['right'] / max(1, total['performed']):>9.3f}"
+              f"{total['right'] / max(1, total['declared']):>9.3f}"
+              f"{total['false'] / (hours * 6.0):>8.1f}{np.percentile(lat, 90):>8.2f}")
+    print("targets: Circle recall >= 0.98, at most 1 false Circle per hour of non-gesture "
+          "motion (the driving motion included)")
+
+
+def main(data: Path | str | None = None, synthetic_seeds: int = SYNTHETIC_SEEDS,
+         methods: tuple[str, ...] = METHODS) -> None:
     root = data_dir.resolve(data)
     print("streaming spotting: test examples embedded in non-gesture motion "
           f"(assumed {RATE_HZ:.0f} Hz), event level")
-    print(f"{'dataset':<18}{'method':<10}{'gest':>5}{'prec':>7}{'recall':>7}{'FP/10m':>8}"
-          f"{'lat p50':>8}{'lat p90':>8}{'us p50':>8}{'us p99':>8}{'build s':>8}"
-          f"{'any prec':>9}{'any rec':>8}")
-    runs = [(method, method, True) for method in METHODS] + [("DTW only", VERIFIED, False)]
+    print(f"{'dataset':<18}{'method':<11}{'gest':>5}{'prec':>7}{'recall':>7}{'/.95c':>7}"
+          f"{'FP/10m':>8}{'lat p50':>8}{'lat p90':>8}{'us p50':>8}{'us p99':>8}"
+          f"{'build s':>8}{'any prec':>9}{'any rec':>8}{'any lat90':>10}{'repeat':>7}"
+          f"{'dec ms90':>9}")
+    runs = [(method, method, True) for method in methods] + \
+        ([("DTW only", VERIFIED, False)] if VERIFIED in methods else [])
     ceilings, per_gesture, decisions = {}, {}, {}
     for dataset in datasets(root):
-        ceilings[dataset.name] = naming_ceiling(dataset)
+        ceilings[dataset.name] = ceiling = naming_ceiling(dataset)
         for label, method, second_opinion in runs:
             r = evaluate(dataset, method, second_opinion=second_opinion)
             precision = r["tp"] / r["detections"] if r["detections"] else 0.0
@@ -499,40 +672,62 @@ def main(data: Path | str | None = None) -> None:
             found_precision = r["found_tp"] / r["detections"] if r["detections"] else 0.0
             fp10 = r["null_fp"] / r["null_minutes"] * 10
             lat = np.array(r["latencies"]) if r["latencies"] else np.array([np.nan])
+            found_lat = np.array(r["found_latencies"] or [np.nan])
+            decision = np.percentile(r["decision_ms"], 90) if r["decision_ms"] else np.nan
             p50, p99 = r["cost"]
-            print(f"{dataset.name:<18}{label:<10}{r['gestures']:>5}{precision:>7.3f}"
-                  f"{recall:>7.3f}{fp10:>8.1f}{np.median(lat):>8.2f}"
-                  f"{np.percentile(lat, 90):>8.2f}{p50:>8.1f}{p99:>8.1f}{r['build_s']:>8.1f}"
-                  f"{found_precision:>9.3f}{r['found_tp'] / r['gestures']:>8.3f}")
+            print(f"{dataset.name:<18}{label:<11}{r['gestures']:>5}{precision:>7.3f}"
+                  f"{recall:>7.3f}{recall / (0.95 * ceiling):>7.2f}{fp10:>8.1f}"
+                  f"{np.median(lat):>8.2f}{np.percentile(lat, 90):>8.2f}{p50:>8.1f}"
+                  f"{p99:>8.1f}{r['build_s']:>8.1f}{found_precision:>9.3f}"
+                  f"{r['found_tp'] / r['gestures']:>8.3f}{np.percentile(found_lat, 90):>10.2f}"
+                  f"{r['repeated']:>7d}{decision:>9.1f}")
+            if second_opinion and method in (VERIFIED, SEGMENTED):
+                per_gesture[(dataset.name, method)] = r["per_gesture"]
             if method == VERIFIED and second_opinion:
-                per_gesture[dataset.name] = r["per_gesture"]
                 decisions[dataset.name] = r["decision"]
-    print(f"targets: precision and recall >= 0.95, at most 1 false detection per 10 min of "
-          f"non-gesture motion ({NULL_MINUTES_PER_KIND * len(KINDS):.0f} min per set); "
-          "latency in s after the gesture's last sample; 'any': a detection of any "
-          "gesture in a gesture's window counts (found, whatever it was named); 'DTW "
-          "only': verified without its second opinion; build s includes fitting it")
+    print("targets: any-name precision and recall >= 0.95 and one declaration per "
+          "performed gesture ('repeat': gestures declared more than once in their "
+          "window); named recall >= 0.95 x the naming ceiling ('/.95c' >= 1.00), named "
+          f"precision >= 0.90; at most 1 false detection per 10 min of non-gesture motion "
+          f"({NULL_MINUTES_PER_KIND * len(KINDS):.0f} min per set); latency p90 <= 0.5 s "
+          "after the gesture's last sample (a segmented declaration placed where the rig "
+          "would make it: after the worker's time, 'dec ms90' its 90th percentile); 'any': "
+          "a detection of any gesture in a gesture's window counts (found, whatever it "
+          "was named); 'DTW only': verified without its second opinion; build s includes "
+          "fitting the classifiers")
     print("naming ceiling (the best offline method on the test examples cut from the "
           "stream at their true spans): " + ", ".join(f"{name} {value:.3f}" for name, value
                                                      in ceilings.items()))
-    print("verified decision on the test examples cut at their true spans (no candidate "
-          "stage, no window to guess; share passing each test):")
+    if decisions:
+        print("verified decision on the test examples cut at their true spans (no "
+              "candidate stage, no window to guess; share passing each test):")
     for name, shares in decisions.items():
         print(f"  {name:<18}" + "  ".join(f"{test} {share:.3f}" for test, share
                                         in shares.items()))
-    print("verified, named rightly per gesture (gesture right/performed):")
-    for name, counts in per_gesture.items():
-        print(f"  {name:<18}" + "  ".join(f"{label} {right}/{total}"
-                                        for label, (right, total) in counts.items()))
+    print("named rightly per gesture (gesture right/performed):")
+    for (name, method), counts in per_gesture.items():
+        print(f"  {name:<18}{method:<11}" + "  ".join(f"{label} {right}/{total}"
+                                                   for label, (right, total)
+                                                   in counts.items()))
+    print()
+    synthetic_watch(synthetic_seeds, methods)
     print()
     print("the watch's per-sample path (sensing + recognition + control, 6 channels, 50 Hz, "
-          "walking + tilting + gestures), microseconds")
-    for label, (p50, p99) in watch_pipeline_costs().items():
-        print(f"{label:<28}{'median':>8}{p50:>8.1f}{'p99':>6}{p99:>8.1f}")
-    print("target: median <= 50 us")
+          "walking + tilting + gestures), microseconds; overruns: samples whose path took "
+          "longer than a sample period (20 ms)")
+    for label, (p50, p99, overruns) in watch_pipeline_costs().items():
+        print(f"{label:<30}{'median':>8}{p50:>8.1f}{'p99':>6}{p99:>8.1f}"
+              f"{'overruns':>10}{overruns:>4d}")
+    print("target: median <= 50 us, no overrun")
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     data_dir.add_argument(parser)
-    main(parser.parse_args().data_dir)
+    parser.add_argument("--synthetic-seeds", type=int, default=SYNTHETIC_SEEDS,
+                        help="seeds of the six-channel watch streams")
+    parser.add_argument("--methods", default=",".join(METHODS),
+                        help="comma-separated methods to run (default: all)")
+    arguments = parser.parse_args()
+    main(arguments.data_dir, arguments.synthetic_seeds,
+         tuple(check_method(m) for m in arguments.methods.split(",")))

@@ -157,6 +157,14 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0, help="seed of the folds")
     ev.add_argument("--method", default="paper", help="paper (the original) or best")
     ev.add_argument("--json", type=Path, help="also write the results as JSON here")
+    spot = gestures_sub.add_parser(
+        "spot", help="evaluate streaming recognition on a labelled continuous recording")
+    spot.add_argument("--train", required=True, help="labelled examples, as eval's --train")
+    spot.add_argument("--stream", required=True, type=Path,
+                      help="CSV: t (s), one column per channel, label (empty: no gesture)")
+    spot.add_argument("--rate", type=float, help="Hz (default: the stream's median rate)")
+    spot.add_argument("--method", default="segmented", help="paper, verified or segmented")
+    spot.add_argument("--json", type=Path, required=True, help="write the figures here")
     _study_parser(sub)
     _user_parser(sub)
     pkg = sub.add_parser("watch-package", help="write an unsigned Tizen .wgt of the watch app")
@@ -173,9 +181,9 @@ def _database_url(args: argparse.Namespace) -> str:
 
 
 def db_upgrade(args: argparse.Namespace) -> int:
-    from server.db.engine import upgrade
+    from server.db.engine import ensure_data_dir, upgrade
 
-    args.data_dir.mkdir(parents=True, exist_ok=True)
+    ensure_data_dir(args.data_dir)
     upgrade(_database_url(args))
     print("database is up to date")
     return 0
@@ -184,7 +192,7 @@ def db_upgrade(args: argparse.Namespace) -> int:
 def serve(args: argparse.Namespace) -> int:
     from server.api.app import RobotFirstServer, create_app
     from server.api.tls import ensure_self_signed, lan_address
-    from server.db.engine import upgrade
+    from server.db.engine import ensure_data_dir, upgrade
     from server.db.pairing import new_code
     from server.logs import configure
     from server.robots.factory import make_driver
@@ -226,7 +234,7 @@ def serve(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"wristpilot: {exc}", file=sys.stderr)
         return 2
-    args.data_dir.mkdir(parents=True, exist_ok=True)
+    ensure_data_dir(args.data_dir)
     # Logging is set up once the arguments are known to be good (a refusal above is a
     # plain message, and leaves the caller's logging alone).
     configure(args.log_format)
@@ -399,9 +407,9 @@ def _print_report(report: dict) -> None:
 @contextlib.contextmanager
 def _migrated_sessions(args: argparse.Namespace):  # noqa: ANN202
     """Sessions of the --data-dir / --database-url database, migrated first."""
-    from server.db.engine import make_engine, session_factory, upgrade
+    from server.db.engine import ensure_data_dir, make_engine, session_factory, upgrade
 
-    args.data_dir.mkdir(parents=True, exist_ok=True)
+    ensure_data_dir(args.data_dir)
     url = _database_url(args)
     upgrade(url)
     engine = make_engine(url)
@@ -521,6 +529,10 @@ def _run(args: argparse.Namespace) -> int:
         return serve(args)
     if args.command == "db":
         return db_upgrade(args)
+    if args.command == "gestures" and args.gestures_command == "spot":
+        from server.recognition.stream_eval import spot_command
+
+        return spot_command(args)
     if args.command == "gestures":
         return gestures_eval(args)
     if args.command == "study":

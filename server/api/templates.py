@@ -25,7 +25,7 @@ class BuildRequest(BaseModel):
     recordings: list[int] = Field(min_length=1, max_length=50)
     participant: str | None = Field(default=None, max_length=64)
     hand: Literal["right", "left"] = "right"
-    method: Literal["paper", "verified"] = "paper"
+    method: Literal["paper", "verified", "segmented"] = "paper"
 
 
 class ParticipantRequest(BaseModel):

@@ -6,6 +6,8 @@ rig runs with it.
   aligned-average template per gesture, correlation threshold, margin, energy gate.
 - `verified`: several templates per gesture propose candidates, banded DTW against the
   gesture's epochs confirms them (verified.py).
+- `segmented`: a motion segmenter cuts the stream, and each closed segment is named
+  once, or rejected, off the control loop (segmented.py).
 
 A set built with `verified` carries the original method's figures beside its own: the
 original is the baseline every report compares with. The method travels with the
@@ -24,13 +26,15 @@ import numpy as np
 from server.recognition import dtw
 from server.recognition.quality import build_template_set
 from server.recognition.replay import Stream, replay
+from server.recognition.segmented import METHOD as SEGMENTED
+from server.recognition.segmented import SegmentedRecognizer, SegmentModel, build_segmented
 from server.recognition.spotter import Spotter, SpotterSettings
 from server.recognition.template import Template
 from server.recognition.verified import METHOD as VERIFIED
 from server.recognition.verified import RADIUS, VerifiedModel, VerifiedSpotter, build_verified
 
 PAPER = "paper"
-METHODS = (PAPER, VERIFIED)
+METHODS = (PAPER, VERIFIED, SEGMENTED)
 
 
 class Recognizer(Protocol):
@@ -86,6 +90,8 @@ def make_spotter(template_set: TemplateSetLike | Sequence[Template], rate_hz: fl
         method = method_of(templates)
     if method == VERIFIED:
         return VerifiedSpotter(VerifiedModel.from_templates(templates), rate_hz, settings)
+    if method == SEGMENTED:
+        return SegmentedRecognizer(SegmentModel.from_templates(templates), rate_hz)
     return Spotter(templates, rate_hz, settings)
 
 
@@ -163,6 +169,8 @@ def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
                                          rate_hz)
     if method == PAPER:
         return templates, report
+    if method == SEGMENTED:
+        return _build_segmented_set(epochs, rate_hz, null_stretches, streams, report)
     # Candidates near a rejected epoch are no evidence of non-gesture motion either.
     rejected = None if every_epoch is None or not streams else [
         [e for e in every if e not in accepted]
@@ -185,6 +193,42 @@ def build_set(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
     return verified_templates, report
 
 
+def _build_segmented_set(epochs: dict[str, list[np.ndarray]], rate_hz: float,
+                         null_stretches: list[np.ndarray] | None, streams: list[Stream] | None,
+                         report: dict) -> tuple[list[Template], dict]:
+    model, details = build_segmented(epochs, rate_hz, null_stretches, streams)
+    templates = with_method(model.to_templates(), SEGMENTED)
+    # Leave-one-out over the training segments (a performance and its partial left out
+    # together): named, confused, or rejected.
+    figures = _method_figures(details["labels"], np.array(details["confusion"]),
+                              details["rejected"])
+    figures["loo_false"] = details["loo_false"]
+    report.update({"method": SEGMENTED, "baseline": PAPER, "segmented": details,
+                   "labels": figures["labels"], "confusion": figures["confusion"],
+                   "loo_accuracy": figures["loo_accuracy"], "rejected": figures["rejected"]})
+    report["methods"][SEGMENTED] = figures
+    if streams:
+        figures["replay"] = replay(lambda: _replaying(templates, rate_hz), streams, rate_hz)
+    return templates, report
+
+
+def _replaying(templates: list[Template], rate_hz: float) -> Recognizer:
+    """A segmented recognizer that decides each segment before the next sample, so that
+    a replay faster than real time scores what the rig would declare."""
+    recognizer = make_spotter(templates, rate_hz)
+
+    class Waiting:
+        def push(self, sample: Sequence[float], t: float):  # noqa: ANN202
+            event = recognizer.push(sample, t)
+            recognizer.wait_idle()
+            return event
+
+        def reset(self) -> None:
+            recognizer.reset()
+
+    return Waiting()
+
+
 def build_recognizer(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: float,
                      null_stretches: list[np.ndarray] | None = None,
                      streams: list[Stream] | None = None) -> TemplateSetLike:
@@ -192,5 +236,8 @@ def build_recognizer(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: 
     if check_method(method) == VERIFIED:
         model, _ = build_verified(epochs, rate_hz, null_stretches, streams)
         return TemplateSetLike(VERIFIED, with_method(model.to_templates(), VERIFIED))
+    if method == SEGMENTED:
+        model, _ = build_segmented(epochs, rate_hz, null_stretches, streams)
+        return TemplateSetLike(SEGMENTED, with_method(model.to_templates(), SEGMENTED))
     templates, _ = build_template_set(epochs, rate_hz, null_stretches, loo=False)
     return TemplateSetLike(PAPER, with_method(templates, PAPER))
