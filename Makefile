@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench browser postgres clean starters
+.PHONY: run test fuzz lint bench browser postgres clean starters
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +24,17 @@ postgres:
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
+# Two workers (the machine's cores); each test file stays on one worker, so a server or a
+# browser shared by a file's tests starts once. Hypothesis runs its "ci" profile: the same
+# examples on every run (tests/conftest.py).
+WORKERS ?= 2
 test: $(STAMP) browser postgres lint
-	$(BIN)/pytest -ra
+	$(BIN)/pytest -ra -n $(WORKERS) --dist loadfile
+
+# Open-ended search: the fuzz suite with ten times the examples, drawn at random, and
+# Hypothesis' example database (.hypothesis/), so a failure found once is tried first.
+fuzz: $(STAMP)
+	$(BIN)/pytest -ra -n $(WORKERS) --dist loadfile --hypothesis-profile=fuzz tests/fuzz
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py

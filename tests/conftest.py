@@ -1,10 +1,21 @@
-"""Fixtures for every test directory: the database backends.
+"""Fixtures and settings for every test directory: the database backends, a migrated
+SQLite template, and the Hypothesis profiles.
 
 `database_url` runs a test once per backend, "sqlite" and "postgresql", each time with a
-new empty database (not migrated). The PostgreSQL server is started once per session,
-only when a test asks for it, from the machine's own binaries (tests/support/postgres.py),
-and stopped at the end of the session. Without those binaries the PostgreSQL tests fail
-under CI and are skipped, with the reason, elsewhere.
+new empty database (not migrated). The PostgreSQL server is started once per session
+(under pytest-xdist: once per worker, each in its own directory on its own port), only
+when a test asks for it, from the machine's own binaries (tests/support/postgres.py), and
+stopped at the end of the session. Without those binaries the PostgreSQL tests fail under
+CI and are skipped, with the reason, elsewhere.
+
+Hypothesis profiles: "ci" (derandomized, a fixed number of examples, no example
+database: the same examples on every run and every machine) is the default, used by CI
+and `make test`; "fuzz" (random, many more examples, with the local example database so
+that a failure found once is replayed first) is for open-ended search, `make fuzz`;
+"dev" is random with the usual number of examples and the example database, for a quick
+search while working on the fuzz tests.
+Choose one with `pytest --hypothesis-profile=NAME` or WRISTPILOT_HYPOTHESIS_PROFILE.
+Neither has a deadline: a round trip to a real server is not a unit of computation.
 """
 
 from __future__ import annotations
@@ -14,8 +25,21 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from tests.support.postgres import PostgresCluster, PostgresUnavailable
+from tests.support.server import migrate_sqlite
+
+SUPPRESSED = [HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
+              HealthCheck.data_too_large]
+settings.register_profile("ci", derandomize=True, database=None, deadline=None,
+                          max_examples=100, print_blob=True,
+                          suppress_health_check=SUPPRESSED)
+settings.register_profile("fuzz", derandomize=False, deadline=None, max_examples=2000,
+                          print_blob=True, suppress_health_check=SUPPRESSED)
+settings.register_profile("dev", derandomize=False, deadline=None, print_blob=True,
+                          suppress_health_check=SUPPRESSED)
+settings.load_profile(os.environ.get("WRISTPILOT_HYPOTHESIS_PROFILE", "ci"))
 
 
 def in_ci() -> bool:
@@ -63,3 +87,10 @@ def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str
         yield url
     finally:
         cluster.drop_database(url.rsplit("/", 1)[1])
+
+
+@pytest.fixture(scope="session")
+def migrated_sqlite(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A SQLite database with every migration applied, made once per session (per
+    worker); InProcessServer copies it, so no test pays for the migrations."""
+    return migrate_sqlite(tmp_path_factory.mktemp("template") / "wristpilot.db")

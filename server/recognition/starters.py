@@ -13,7 +13,6 @@ import json
 from functools import cache
 from pathlib import Path
 
-from server.recognition.synthetic import starter_templates
 from server.recognition.template import Template
 
 STARTER_PATH = Path(__file__).with_name("starter_templates.json")
@@ -23,6 +22,10 @@ NOTE = ("Synthetic starter templates from the wrist model of server/recognition/
 
 
 def generate() -> dict:
+    # Here, not at import: the wrist model needs scipy (seconds to load), and a server
+    # only loads the shipped file.
+    from server.recognition.synthetic import starter_templates
+
     return {
         "note": NOTE,
         "rate_hz": RATE_HZ,

@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import correlate
 
 from server.recognition.channels import channel_scale
 
@@ -91,7 +90,9 @@ def best_lag(epoch: np.ndarray, reference: np.ndarray, max_lag: int,
     e = _prepare(epoch)
     r = _prepare(reference)
     n_e, n_r = len(e), len(r)
-    raw = sum(correlate(r[:, c], e[:, c], mode="full") for c in range(e.shape[1]))
+    # numpy's correlate, not scipy.signal's (which calls it for arrays this short):
+    # importing scipy.signal took about 2 s of every server start.
+    raw = sum(np.correlate(r[:, c], e[:, c], mode="full") for c in range(e.shape[1]))
     lags = np.arange(-(n_e - 1), n_r)  # correlate's 'full' output order
     # Overlap energies for each lag from cumulative sums of squares.
     ce = np.concatenate([[0.0], np.cumsum((e * e).sum(axis=1))])

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 __all__ = [
     "INSTRUMENTS",
@@ -131,6 +130,8 @@ def _signed_ranks(diff: np.ndarray) -> tuple[float, float]:
     nonzero = diff[diff != 0]
     if nonzero.size == 0:
         return 0.0, 0.0
+    from scipy import stats  # here, not at import: scipy.stats takes seconds to load
+
     ranks = stats.rankdata(np.abs(nonzero))
     return float(ranks[nonzero > 0].sum()), float(ranks[nonzero < 0].sum())
 
@@ -150,6 +151,10 @@ def _paired_tests(a: np.ndarray, b: np.ndarray) -> dict[str, Any]:
     if n < 2:
         out["note"] = f"{n} pair(s): at least 2 are needed for tests and effect sizes"
         return out
+    # Imported here, not with the module: scipy.stats takes seconds to load, and every
+    # server start (the study store imports this module) would pay for it.
+    from scipy import stats
+
     notes: list[str] = []
     # Equal differences make sd 0: t would be infinite or undefined, so report none.
     if np.all(diff == diff[0]):

@@ -1,5 +1,8 @@
 """Real Chromium (Debian's package) driven by Playwright, against a real server.
 
+The server is the app served from this process on a real port (InProcessServer, over a
+copy of the session's migrated database): nothing here needs a process of its own.
+
 Never skipped: without Chromium the suite fails and says how to install it
 (`make test` installs it when it runs as root).
 """
@@ -10,14 +13,18 @@ import os
 from pathlib import Path
 
 import pytest
-from playwright.sync_api import sync_playwright
+from playwright.sync_api import expect, sync_playwright
 
-from tests.support.server import ServerProcess
+from tests.support.pages import WAIT_MS
+from tests.support.server import InProcessServer
 
 CHROMIUM = Path(os.environ.get("WRISTPILOT_CHROMIUM", "/usr/bin/chromium"))
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
         "--disable-component-update", "--no-first-run", "--disable-sync",
         "--disable-dev-shm-usage"]
+# How long an expect() waits for its condition (Playwright's default is 5 s): generous,
+# for a loaded machine; it returns as soon as the condition holds.
+expect.set_options(timeout=WAIT_MS)
 
 
 # Module scope, not session: Playwright's sync API keeps an asyncio loop running in this
@@ -34,7 +41,7 @@ def browser():
 
 
 @pytest.fixture
-def server(tmp_path):
-    process = ServerProcess(tmp_path / "data").start()
-    yield process
-    process.stop()
+def server(tmp_path, migrated_sqlite):
+    running = InProcessServer(tmp_path / "data", template=migrated_sqlite).start()
+    yield running
+    running.stop()

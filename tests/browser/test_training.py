@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from server.recognition.synthetic import synth_gesture
-from tests.support.pages import open_console, open_paired_watch
+from tests.support.pages import WAIT_MS, WAIT_S, open_console, open_paired_watch
 from tests.support.stored_sets import rewrite_stored_set
 from tests.support.streams import rest_stream
 
@@ -59,12 +59,12 @@ def test_record_review_build_and_use_templates(browser, server):
     gestures = {name: _rows(synth_gesture(name, 50.0, "right", rng, margin=0.0))
                 for name in ("up", "down")}
     watch.evaluate(WATCH_DRIVER, [_rows(rest_stream(10.0)), gestures, REACTION_ROWS])
-    state = server.wait_for(lambda s: s["watch"]["connected"] and not s["stale"], 10.0)
+    state = server.wait_for(lambda s: s["watch"]["connected"] and not s["stale"], WAIT_S)
     assert state["watch"]["connected"] and not state["stale"], state
 
     # Start a recording on the Training page.
     console.click("#nav a[data-page='training']")
-    console.wait_for_selector("#tr-start", timeout=5000)
+    console.wait_for_selector("#tr-start", timeout=WAIT_MS)
     assert console.is_checked("#tr-g-circle")
     assert console.input_value("#tr-reps") == "20"
     console.fill("#tr-participant", "P01")
@@ -74,19 +74,19 @@ def test_record_review_build_and_use_templates(browser, server):
     console.fill("#tr-reps", "3")
     console.fill("#tr-period", "2")
     console.click("#tr-start")
-    console.wait_for_selector("#tr-stop:not([hidden])", timeout=5000)
+    console.wait_for_selector("#tr-stop:not([hidden])", timeout=WAIT_MS)
     console.wait_for_function(
         "() => /\\d+ \\/ 6/.test(document.querySelector('#tr-progress').textContent)",
-        timeout=5000)
+        timeout=WAIT_MS)
 
     # It finishes (6 prompts, 2 s apart) and opens by itself; it is in the list too.
     console.wait_for_selector("#tr-stop[hidden]", state="attached", timeout=40000)
-    console.wait_for_selector("#tr-recordings [data-id]", timeout=5000)
-    console.wait_for_selector("#tr-epochs .tr-accept", timeout=10000)
+    console.wait_for_selector("#tr-recordings [data-id]", timeout=WAIT_MS)
+    console.wait_for_selector("#tr-epochs .tr-accept", timeout=WAIT_MS)
     assert len(watch.evaluate("window.__performed")) == 6
     recording_id = int(console.get_attribute(".tr-view", "data-recording"))
     console.click(f"#tr-recordings [data-id='{recording_id}']")
-    console.wait_for_selector("#tr-epochs .tr-accept", timeout=10000)
+    console.wait_for_selector("#tr-epochs .tr-accept", timeout=WAIT_MS)
     with server.client(admin=True) as c:
         recording = c.get(f"/api/recordings/{recording_id}", params={"samples": False}).json()
     assert recording["participant"] == "P01"
@@ -107,13 +107,13 @@ def test_record_review_build_and_use_templates(browser, server):
     console.mouse.up()
     console.wait_for_function(
         "() => document.querySelector('[data-role=\"dirty\"]').textContent.includes('unsaved')",
-        timeout=5000)
+        timeout=WAIT_MS)
 
     console.click("#tr-accept-all")
     console.click("#tr-save")
     console.wait_for_function(
         "() => document.querySelector('[data-role=\"dirty\"]').textContent === 'saved'",
-        timeout=5000)
+        timeout=WAIT_MS)
     with server.client(admin=True) as c:
         saved = c.get(f"/api/recordings/{recording_id}", params={"samples": False}).json()
     assert all(e["status"] == "accepted" for e in saved["epochs"])
@@ -123,7 +123,7 @@ def test_record_review_build_and_use_templates(browser, server):
 
     # Build: the report at once.
     console.click("#tr-build")
-    console.wait_for_selector("#tr-report #tr-accuracy", timeout=20000)
+    console.wait_for_selector("#tr-report #tr-accuracy", timeout=WAIT_MS)
     accuracy = console.text_content("#tr-accuracy")
     assert accuracy.strip().endswith("%"), accuracy
     assert console.locator("#tr-report .tr-conf-cell").count() == 4
@@ -133,10 +133,10 @@ def test_record_review_build_and_use_templates(browser, server):
     console.wait_for_function(
         "() => document.querySelector('[data-role=\"set-state\"]').textContent"
         ".includes('active') && !document.querySelector('[data-role=\"set-state\"]')"
-        ".textContent.includes('not active')", timeout=5000)
+        ".textContent.includes('not active')", timeout=WAIT_MS)
     console.click("#tr-use")
     console.wait_for_function(
-        "() => document.querySelector('#tr-source').textContent.includes('P01')", timeout=5000)
+        "() => document.querySelector('#tr-source').textContent.includes('P01')", timeout=WAIT_MS)
     templates = server.rig()["templates"]
     assert templates["source"] in ("participant", "shared"), templates
     assert templates["participant"] == "P01"
@@ -147,10 +147,10 @@ def test_record_review_build_and_use_templates(browser, server):
     watch.evaluate("window.__perform('up')")
     watch.wait_for_function(
         "() => document.querySelector('#gesture').textContent.trim().toLowerCase() === 'up'",
-        timeout=10000)
+        timeout=WAIT_MS)
     assert len(watch.evaluate("window.__vibrations")) > buzzes
     assert server.wait_for(lambda s: (s["last_gesture"] or {}).get("gesture") == "up",
-                           5.0)["last_gesture"]["gesture"] == "up"
+                           WAIT_S)["last_gesture"]["gesture"] == "up"
 
     # Damaged in the database, the set is passed over: the rig falls back to the
     # starters (no shared set) and the page says which set and why.
@@ -159,7 +159,7 @@ def test_record_review_build_and_use_templates(browser, server):
         [built] = c.get("/api/template-sets").json()["template_sets"]
     rewrite_stored_set(server.data_dir, built["id"], lambda template: template.pop("signal"))
     console.click("#tr-use")
-    console.wait_for_selector("#tr-source-problems", state="visible", timeout=5000)
+    console.wait_for_selector("#tr-source-problems", state="visible", timeout=WAIT_MS)
     problem = console.text_content("#tr-source-problems")
     who = "shared" if built["participant"] is None else "participant"
     assert f"template set {built['id']} ({who}) cannot be used" in problem, problem

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from server.recognition.synthetic import synth_gesture
-from tests.support.pages import open_console, open_console_with_account
+from tests.support.pages import WAIT_MS, open_console, open_console_with_account
 
 HEADER = "example,label,t_ms,ax,ay,az,gx,gy,gz"
 
@@ -33,21 +33,21 @@ def test_import_export_build_verified_and_download_the_confusion(browser, server
                                                                  sign_in):
     console = sign_in(browser, server)
     console.click("#nav a[data-page='training']")
-    console.wait_for_selector("#tr-import", state="attached", timeout=5000)
+    console.wait_for_selector("#tr-import", state="attached", timeout=WAIT_MS)
     console.fill("#tr-participant", "P05")
 
     # Import: the file becomes a recording in the list, and opens.
     console.set_input_files("#tr-import", files=[{
         "name": "performances.csv", "mimeType": "text/csv", "buffer": performances_csv(3)}])
-    console.wait_for_selector("#tr-epochs .tr-accept", timeout=10000)
+    console.wait_for_selector("#tr-epochs .tr-accept", timeout=WAIT_MS)
     recording_id = int(console.get_attribute(".tr-view", "data-recording"))
     row = console.locator(f"#tr-recordings [data-id='{recording_id}']")
-    row.wait_for(timeout=5000)
+    row.wait_for(timeout=WAIT_MS)
     assert "P05" in row.text_content() and "imported" in row.text_content()
     assert console.locator("#tr-epochs .tr-epoch").count() == 12
 
     # Export: the download is the documented CSV of the accepted epochs.
-    with console.expect_download(timeout=10000) as download_info:
+    with console.expect_download(timeout=WAIT_MS) as download_info:
         console.click("#tr-export")
     download = download_info.value
     assert download.suggested_filename == f"recording-{recording_id}.csv"
@@ -92,7 +92,7 @@ def test_import_export_build_verified_and_download_the_confusion(browser, server
             assert (shown.get_attribute("class") == "tr-warn") == weak
 
     # The confusion matrix of either method downloads as an SVG file.
-    with console.expect_download(timeout=10000) as download_info:
+    with console.expect_download(timeout=WAIT_MS) as download_info:
         console.click("#tr-report .tr-method-col[data-method='verified'] .tr-svg")
     download = download_info.value
     assert download.suggested_filename == f"template-set-{sets[0]['id']}-verified-confusion.svg"

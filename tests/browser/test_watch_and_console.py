@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from tests.support.pages import open_console, open_paired_watch
+from tests.support.pages import WAIT_MS, WAIT_S, open_console, open_paired_watch
 from tests.support.streams import drive_stream
 
 # Dispatches W3C devicemotion events from (ax, ay, az, gx, gy, gz) rows at the given
@@ -41,7 +41,7 @@ def test_drive_from_the_watch_page_seen_on_theopen_console(browser, server):
 
     context, watch = open_paired_watch(browser, server, code)
     # Connected; stale until samples flow.
-    console.wait_for_selector("#watch:not([data-state='disconnected'])", timeout=10000)
+    console.wait_for_selector("#watch:not([data-state='disconnected'])", timeout=WAIT_MS)
 
     samples, _ = drive_stream(roll_angle=math.radians(30.0), hold=2.0)
     before = _pose(console)
@@ -54,15 +54,15 @@ def test_drive_from_the_watch_page_seen_on_theopen_console(browser, server):
     # The console shows the robot having driven forward.
     console.wait_for_function(
         "() => parseFloat(document.querySelector(\"#pose [data-role='x']\").textContent"
-        ".replace('\u2212', '-')) > 0.3", timeout=5000)
+        ".replace('\u2212', '-')) > 0.3", timeout=WAIT_MS)
     after = _pose(console)
     assert after[0] - before[0] > 0.3
     assert console.text_content("#mode").strip() == "Teleoperated"
     assert server.rig()["pose"]["x"] > 0.3
     # The stream stops: the watch and the console say stale, the robot stops.
-    console.wait_for_selector("#watch[data-state='stale']", timeout=5000)
-    watch.wait_for_selector("#stale:not([hidden])", timeout=5000)
-    assert server.wait_for(lambda s: s["v"] == 0.0, 3.0)["v"] == 0.0
+    console.wait_for_selector("#watch[data-state='stale']", timeout=WAIT_MS)
+    watch.wait_for_selector("#stale:not([hidden])", timeout=WAIT_MS)
+    assert server.wait_for(lambda s: s["v"] == 0.0, WAIT_S)["v"] == 0.0
     context.close()
     console.close()
 
@@ -70,7 +70,7 @@ def test_drive_from_the_watch_page_seen_on_theopen_console(browser, server):
 def test_console_estop_stops_and_blocks_teleoperation(browser, server):
     console = open_console(browser, server)
     console.click("#estop")
-    console.wait_for_selector("#estop-banner:not([hidden])", timeout=5000)
+    console.wait_for_selector("#estop-banner:not([hidden])", timeout=WAIT_MS)
     assert server.rig()["estop"] is True
     assert console.text_content("#estop").strip() == "Release E-STOP"
     # The second tap of a double press does not release it...
@@ -78,10 +78,10 @@ def test_console_estop_stops_and_blocks_teleoperation(browser, server):
     assert server.rig()["estop"] is True
     assert console.get_attribute("#estop", "data-guard") == "on"
     # ...a tap once the button offers release does.
-    console.wait_for_selector("#estop:not([data-guard])", timeout=5000)
+    console.wait_for_selector("#estop:not([data-guard])", timeout=WAIT_MS)
     console.click("#estop")
     console.wait_for_function("() => document.querySelector('#estop').textContent.trim()"
-                              " === 'E-STOP'", timeout=5000)
+                              " === 'E-STOP'", timeout=WAIT_MS)
     assert server.rig()["estop"] is False
     console.close()
 
@@ -91,16 +91,16 @@ def test_the_study_training_and_devices_pages_have_an_estop_and_esc(browser, ser
     for page in ("study", "training", "devices"):
         console.goto(f"{server.base_url}/console/#/{page}")
         button = console.locator("#shell-estop")
-        button.wait_for(state="visible", timeout=5000)
+        button.wait_for(state="visible", timeout=WAIT_MS)
         if page == "training":
             console.keyboard.press("Escape")
         else:
             button.click()
-        console.wait_for_selector("#estop-banner:not([hidden])", timeout=5000)
+        console.wait_for_selector("#estop-banner:not([hidden])", timeout=WAIT_MS)
         assert server.rig()["estop"] is True
         with server.client(admin=True) as api:
             assert api.post("/api/rigs/sim/estop", json={"engaged": False}).status_code == 200
-        console.wait_for_selector("#estop-banner[hidden]", state="attached", timeout=5000)
+        console.wait_for_selector("#estop-banner[hidden]", state="attached", timeout=WAIT_MS)
     console.goto(f"{server.base_url}/console/#/live")
     console.wait_for_selector("#estop")
     assert console.locator("#shell-estop").is_hidden()  # the big one is there
@@ -114,5 +114,5 @@ def test_watch_page_rejects_a_wrong_code_plainly(browser, server):
     page.fill("#code", wrong)
     page.click("#pair")
     page.wait_for_function("() => document.querySelector('#message').textContent"
-                           ".includes('wrong or expired')", timeout=5000)
+                           ".includes('wrong or expired')", timeout=WAIT_MS)
     page.close()

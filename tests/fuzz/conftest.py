@@ -1,34 +1,28 @@
-"""Fixtures and settings of the fuzz suite: one real server per test module, checked
-after every example, and reproducible Hypothesis settings.
+"""Fixtures of the fuzz suite: one real server per test module, checked after every
+example, and the number of examples per test.
 
-Profiles: "ci" (derandomized, no example database: the same examples on every run) is
-loaded when the CI environment variable is set; "dev" (random, with the local example
-database, so that a failure found once is replayed first) otherwise. Both have no
-deadline: a round trip to a real server over a socket is not a unit of computation.
-Select one explicitly with `pytest --hypothesis-profile=ci`.
+The Hypothesis profiles are tests/conftest.py's: "ci" (derandomized, the same examples
+on every run) unless another is chosen; `make fuzz` chooses "fuzz", under which every
+test here draws FUZZ_SCALE times its usual number of examples, at random.
 """
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, settings
+from hypothesis import settings
 
 from tests.support.server import ServerProcess
 
-SUPPRESSED = [HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
-              HealthCheck.data_too_large]
+FUZZ_SCALE = 10
 
-settings.register_profile("ci", derandomize=True, database=None, deadline=None,
-                          print_blob=True, suppress_health_check=SUPPRESSED)
-settings.register_profile("dev", deadline=None, print_blob=True,
-                          suppress_health_check=SUPPRESSED)
-settings.load_profile("ci" if os.environ.get("CI", "").strip().lower()
-                      not in ("", "0", "false", "no") else "dev")
+
+def examples(usual: int) -> int:
+    """A test's max_examples: its usual number, or FUZZ_SCALE times it under "fuzz"."""
+    return usual * FUZZ_SCALE if settings.get_current_profile_name() == "fuzz" else usual
 
 
 class ServerLog:

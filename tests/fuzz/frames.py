@@ -132,12 +132,14 @@ class WatchStream:
         return [[round(t0 + 20.0 * k, 3), 0.0, 0.0, G, 0.0, 0.0, 0.0] for k in range(n)]
 
     def valid(self, n: int) -> Frame:
-        rows = self.rest_rows(n)
+        return self.valid_rows(self.rest_rows(n), "valid batch at rest")
+
+    def valid_rows(self, rows: list[list[float]], what: str) -> Frame:
+        """The next batch, of these rows (which must be valid after the last batch)."""
         self.seq += 1
         self.t_ms = rows[-1][0]
         self.sent_valid = True
-        return Frame(dumps({"type": "imu", "seq": self.seq, "samples": rows}), None,
-                     "valid batch at rest")
+        return Frame(dumps({"type": "imu", "seq": self.seq, "samples": rows}), None, what)
 
     def imu(self, what: str, seq: object = DEFAULT, samples: object = DEFAULT,
             drop: str | None = None, raw: str | None = None) -> Frame:
@@ -157,8 +159,8 @@ def watch_step(draw: st.DrawFn, stream: WatchStream) -> Frame:
     kind = draw(st.sampled_from([
         "valid", "seq_type", "seq_negative", "seq_not_after", "no_seq", "samples_type",
         "no_samples", "count", "row_shape", "value_type", "non_finite", "huge", "accel",
-        "rate", "t_negative", "t_before", "t_backwards", "t_beyond", "ping", "ping_bad",
-        "hello_again", "garbage"]))
+        "rate", "t_negative", "t_negative_zero", "t_before", "t_backwards", "t_beyond",
+        "ping", "ping_bad", "hello_again", "garbage"]))
     rows = stream.rest_rows(draw(st.integers(1, 3)))
     if kind == "valid":
         return stream.valid(draw(st.integers(1, MAX_SAMPLES)))
@@ -207,9 +209,21 @@ def watch_step(draw: st.DrawFn, stream: WatchStream) -> Frame:
             draw(st.sampled_from([1, -1]))
         return stream.imu("angular rate beyond the limit", samples=rows)
     if kind == "t_negative":
-        rows = stream.rest_rows(len(rows), start=draw(st.floats(-1e12, -1e-9)))
+        # At most -0.001: rest_rows rounds times to 3 decimals, and a smaller start
+        # rounds to -0.0, which is time zero, not a negative time.
+        rows = stream.rest_rows(len(rows), start=draw(st.floats(-1e12, -0.001)))
+        assert rows[0][0] < 0, rows
         return stream.imu("negative time", samples=rows)
-    if kind == "t_before" and stream.sent_valid:
+    if kind == "t_negative_zero":
+        # -0.0 == 0: the protocol's clock starts there, so a first batch from -0.0 is
+        # valid (as the server has it), and so is one after a batch that ended at time
+        # zero (a batch may start at the previous one's last time, not before it).
+        rows = stream.rest_rows(len(rows), start=0.0)
+        rows[0][0] = -0.0  # 0.0 + -0.0 is 0.0: set, not computed
+        if stream.sent_valid and stream.t_ms > 0:
+            return stream.imu("time -0.0, before the previous batch", samples=rows)
+        return stream.valid_rows(rows, "valid batch from time -0.0")
+    if kind == "t_before" and stream.sent_valid and stream.t_ms > 0:
         before = draw(st.floats(0.0, stream.t_ms, exclude_max=True))
         return stream.imu("time before the previous batch",
                           samples=[[before, 0.0, 0.0, G, 0.0, 0.0, 0.0]])

@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
-from tests.fuzz.conftest import FuzzedServer
+from tests.fuzz.conftest import FuzzedServer, examples
 from tests.fuzz.frames import Frame, console_hellos, console_step, dumps
 from tests.support.server import ADMIN_TOKEN
 
@@ -63,7 +63,7 @@ def refused_with(ws: ClientConnection) -> tuple[dict, int | None]:
     return reply, closed.value.rcvd.code if closed.value.rcvd else None
 
 
-@settings(max_examples=80)
+@settings(max_examples=examples(80))
 @given(data=st.data())
 def test_a_first_frame_authenticates_or_is_refused_with_its_close_code(
         target: ConsoleTarget, data: st.DataObject) -> None:
@@ -82,7 +82,7 @@ def test_a_first_frame_authenticates_or_is_refused_with_its_close_code(
     target.server.check_healthy()
 
 
-@settings(max_examples=25)
+@settings(max_examples=examples(25))
 @given(rig=st.text(min_size=1, max_size=30).filter(lambda r: r != "sim" and "/" not in r
                                                   and r not in (".", "..")))
 def test_a_console_for_no_such_rig_is_refused(target: ConsoleTarget, rig: str) -> None:
@@ -92,7 +92,7 @@ def test_a_console_for_no_such_rig_is_refused(target: ConsoleTarget, rig: str) -
     target.server.check_healthy()
 
 
-@settings(max_examples=150)
+@settings(max_examples=examples(150))
 @given(data=st.data())
 def test_bad_remote_frames_are_answered_and_move_nothing(target: ConsoleTarget,
                                                          data: st.DataObject) -> None:

@@ -25,7 +25,7 @@ from schemathesis import checks
 
 from server.api.app import create_app
 from server.config import ServerConfig
-from tests.fuzz.conftest import FuzzedServer, start_server
+from tests.fuzz.conftest import FuzzedServer, examples, start_server
 from tests.support.server import ADMIN_TOKEN
 
 AUTH = {"Authorization": f"Bearer {ADMIN_TOKEN}"}
@@ -70,7 +70,7 @@ def test_the_server_serves_the_schema_under_test(api: FuzzedServer) -> None:
 
 
 @schema.parametrize()
-@settings(max_examples=EXAMPLES_PER_OPERATION)
+@settings(max_examples=examples(EXAMPLES_PER_OPERATION))
 def test_no_server_error_and_documented_answers(case, api: FuzzedServer,  # noqa: ANN001
                                                 session: requests.Session) -> None:
     response = case.call(base_url=api.process.base_url, session=session, headers=AUTH,

@@ -14,7 +14,7 @@ import json
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tests.fuzz.conftest import FuzzedServer
+from tests.fuzz.conftest import FuzzedServer, examples
 from tests.fuzz.frames import dumps, json_values, unicode_text
 
 CONTENT_TYPES = st.sampled_from([
@@ -52,7 +52,7 @@ def check_answer(response, allow_ok: bool = False) -> None:  # noqa: ANN001
         assert response.headers.get("retry-after") or "wait" in detail
 
 
-@settings(max_examples=300)
+@settings(max_examples=examples(300))
 @given(body=bodies({"code": st.from_regex(r"\A[0-9]{6}\Z") | unicode_text,
                     "rig": st.sampled_from(["sim", "nope", ""]) | unicode_text,
                     "device": st.text(max_size=250) | unicode_text}),
@@ -65,7 +65,7 @@ def test_pairing_never_fails_on_the_server(fuzzed: FuzzedServer, body: bytes,
     fuzzed.check_healthy()
 
 
-@settings(max_examples=300)
+@settings(max_examples=examples(300))
 @given(body=bodies({"username": st.text(max_size=70) | unicode_text,
                     "password": st.text(max_size=80) | unicode_text}),
        content_type=CONTENT_TYPES)

@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
-from tests.fuzz.conftest import FuzzedServer
+from tests.fuzz.conftest import FuzzedServer, examples
 from tests.fuzz.frames import Frame, WatchStream, dumps, hellos, watch_step
 from tests.support.server import ServerProcess
 
@@ -67,7 +67,7 @@ def hello(ws: ClientConnection, token: str) -> None:
     assert receive(ws)["type"] == "welcome"
 
 
-@settings(max_examples=150)
+@settings(max_examples=examples(150))
 @given(data=st.data())
 def test_a_hello_is_welcomed_or_refused_with_its_close_code(target: WatchTarget,
                                                             data: st.DataObject) -> None:
@@ -92,7 +92,7 @@ def test_a_hello_is_welcomed_or_refused_with_its_close_code(target: WatchTarget,
     target.server.check_healthy()
 
 
-@settings(max_examples=200)
+@settings(max_examples=examples(200))
 @given(data=st.data())
 def test_bad_frames_are_answered_and_move_nothing(target: WatchTarget,
                                                   data: st.DataObject) -> None:
@@ -137,6 +137,35 @@ def test_times_beyond_any_clock_are_refused_and_the_server_keeps_serving(
             assert reply["type"] == "error" and "clock" in reply["detail"], reply
         ws.send(dumps({"type": "ping", "t": SENTINEL_T}))
         assert receive(ws) == {"type": "pong", "t": SENTINEL_T}
+    target.server.assert_unmoved(target.pose)
+    target.server.check_healthy()
+
+
+def test_a_first_batch_at_minus_zero_is_time_zero_and_a_negative_time_is_refused(
+        target: WatchTarget) -> None:
+    """What a clean-clone run found: a batch from -0.0 ms, which the test's model called
+    a negative time. -0.0 == 0, and the watch's clock starts at 0 (performance.now()),
+    so the server accepts it as the first batch; -0.001 ms is refused. And the next find:
+    a batch may start at the previous one's last time, -0.0 after -0.0 too."""
+    with target.connect() as ws:
+        hello(ws, target.token)
+        ws.send('{"type": "imu", "seq": 1, "samples": [[-0.001, 0, 0, 9.80665, 0, 0, 0]]}')
+        reply = receive(ws)
+        assert reply["type"] == "error" and "negative" in reply["detail"], reply
+        ws.send('{"type": "imu", "seq": 1, "samples": [[-0.0, 0, 0, 9.80665, 0, 0, 0], '
+                '[20.0, 0, 0, 9.80665, 0, 0, 0]]}')
+        ws.send(dumps({"type": "ping", "t": SENTINEL_T}))
+        assert receive(ws) == {"type": "pong", "t": SENTINEL_T}  # no error before it
+        ws.send('{"type": "imu", "seq": 2, "samples": [[-0.0, 0, 0, 9.80665, 0, 0, 0]]}')
+        reply = receive(ws)
+        assert reply["type"] == "error" and "before the previous" in reply["detail"], reply
+    with target.connect() as ws:
+        hello(ws, target.token)
+        for seq in (1, 2):
+            ws.send(f'{{"type": "imu", "seq": {seq}, '
+                    '"samples": [[-0.0, 0, 0, 9.80665, 0, 0, 0]]}')
+        ws.send(dumps({"type": "ping", "t": SENTINEL_T}))
+        assert receive(ws) == {"type": "pong", "t": SENTINEL_T}  # no error before it
     target.server.assert_unmoved(target.pose)
     target.server.check_healthy()
 

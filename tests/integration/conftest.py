@@ -1,10 +1,16 @@
-"""Fixtures: a fresh real server per test, on a free port, over real HTTP/WebSockets."""
+"""Fixtures: a fresh real server per test, on a free port, over real HTTP/WebSockets.
+
+`server` is a `wristpilot serve` subprocess, for tests where the process matters;
+`app_server` is the same app served from this process (tests/support/server.py) over a
+copy of the session's migrated database: a test file whose tests need no process of its
+own takes it, as `server`, with a fixture of its own.
+"""
 
 from __future__ import annotations
 
 import pytest
 
-from tests.support.server import ServerProcess
+from tests.support.server import InProcessServer, ServerProcess
 
 
 @pytest.fixture
@@ -12,3 +18,10 @@ def server(tmp_path):
     process = ServerProcess(tmp_path / "data").start()
     yield process
     process.stop()
+
+
+@pytest.fixture
+def app_server(tmp_path, migrated_sqlite):
+    running = InProcessServer(tmp_path / "data", template=migrated_sqlite).start()
+    yield running
+    running.stop()

@@ -14,7 +14,7 @@ import httpx
 import pytest
 from websockets.asyncio.client import connect
 
-from tests.support.server import ADMIN_TOKEN, ServerProcess
+from tests.support.server import ADMIN_TOKEN, InProcessServer, ServerProcess
 
 PASSWORD = "correct horse battery"
 
@@ -27,10 +27,11 @@ def add_user(data_dir, username: str = "alice", password: str = PASSWORD):
 
 @pytest.fixture
 def accounts_server(tmp_path):
+    """The app served from this process, over the database `wristpilot user add` made."""
     data_dir = tmp_path / "data"
     created = add_user(data_dir)
     assert created.returncode == 0, created.stderr
-    server = ServerProcess(data_dir).start()
+    server = InProcessServer(data_dir).start()
     yield server
     server.stop()
 

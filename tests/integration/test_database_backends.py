@@ -145,7 +145,7 @@ def exercise_stores(url: str) -> dict:
         out["csv"] = recordings.export_csv(recording_id)
         out["imported_id"] = recordings.import_csv(out["csv"], "sim", None)
         out["imported"] = recordings.get(out["imported_id"])
-        out["recordings"] = recordings.list()
+        out["recordings"] = recordings.all()
         with pytest.raises(RecordingNotFound):
             recordings.get(4242)
         with pytest.raises(RecordingNotFound):
@@ -155,7 +155,7 @@ def exercise_stores(url: str) -> dict:
         out["none_active"] = template_sets.active_sets("P01", "right")
         out["activated"] = template_sets.activate(out["built"]["id"])
         out["activated_shared"] = template_sets.activate(out["shared"]["id"])
-        out["template_sets"] = template_sets.list()
+        out["template_sets"] = template_sets.all()
         for who in ("P01", "P99", None):
             out[f"active_{who}"] = [(s.who, s.id, s.templates)
                                     for s in template_sets.active_sets(who, "right")]

@@ -18,6 +18,13 @@ from tests.support.streams import drive_stream
 from tests.support.watch import WatchClient
 
 
+@pytest.fixture
+def server(app_server):
+    """The tests that take `server` need no process of their own: the app served from
+    this process (the others start `wristpilot serve` with flags of their own)."""
+    return app_server
+
+
 def metric(text: str, name: str, **labels: str) -> float:
     """The value of one sample in Prometheus text, 0 when absent."""
     for line in text.splitlines():

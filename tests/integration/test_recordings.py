@@ -16,6 +16,12 @@ from tests.support.streams import rest_stream
 from tests.support.watch import WatchClient
 
 
+@pytest.fixture
+def server(app_server):
+    """These tests need no process of their own: the app served from this process."""
+    return app_server
+
+
 def test_prompted_recording_is_saved_with_proposed_epochs_and_round_trips_as_csv(server):
     token = server.pair()
 

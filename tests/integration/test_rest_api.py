@@ -7,9 +7,17 @@ import contextlib
 import json
 import math
 
+import pytest
+
 from tests.support.server import ADMIN_TOKEN, FIRST_PAIRING_CODE
 from tests.support.streams import circle_stream, drive_stream, rest_stream
 from tests.support.watch import WatchClient
+
+
+@pytest.fixture
+def server(app_server):
+    """These tests need no process of their own: the app served from this process."""
+    return app_server
 
 
 def test_health_needs_no_auth_and_rigs_do(server):

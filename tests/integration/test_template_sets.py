@@ -7,12 +7,19 @@ import asyncio
 import threading
 
 import numpy as np
+import pytest
 
 from server.recognition.synthetic import synth_gesture
 from tests.support.prompts import perform_prompts
 from tests.support.stored_sets import rewrite_stored_set
 from tests.support.streams import rest_stream
 from tests.support.watch import WatchClient
+
+
+@pytest.fixture
+def server(app_server):
+    """These tests need no process of their own: the app served from this process."""
+    return app_server
 
 
 async def acks_of_an_up(server, token: str) -> list[dict]:

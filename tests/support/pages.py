@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 from tests.support.server import ADMIN_TOKEN
+
+# How long a test waits for a condition (on the page, or in the rig's state) before it
+# fails: long, because a loaded machine can be slow, and a wait ends as soon as its
+# condition holds, so a passing test pays nothing for it. How promptly the server acts
+# (the dead man's 0.5 s) is the unit tests' business, on a clock of their own.
+WAIT_MS = 30_000
+WAIT_S = WAIT_MS / 1000
 
 ACCOUNT = ("erin", "a long enough password")
 
@@ -22,18 +26,23 @@ def open_console(browser, server):
     page.click("#token-fields summary")
     page.fill("#admin-token", ADMIN_TOKEN)
     page.click("#sign-in")
-    page.wait_for_selector("#live[data-state='live']", timeout=10000)
+    page.wait_for_selector("#live[data-state='live']", timeout=WAIT_MS)
     return page
 
 
 def add_account(server) -> tuple[str, str]:
-    """(username, password) of an experimenter account made with `wristpilot user add`."""
+    """(username, password) of an experimenter account, added to the server's database
+    as `wristpilot user add` adds it (the command itself is tested in
+    tests/integration/test_accounts.py; a subprocess here cost seconds of imports)."""
+    from server.db.accounts import AccountStore
+    from server.db.engine import default_url, make_engine, session_factory
+
     username, password = ACCOUNT
-    created = subprocess.run([sys.executable, "-m", "server.cli", "user", "add", username,
-                              "--password-stdin", "--data-dir", str(server.data_dir)],
-                             input=password + "\n", capture_output=True, text=True,
-                             timeout=60)
-    assert created.returncode == 0, created.stderr
+    engine = make_engine(default_url(server.data_dir))
+    try:
+        AccountStore(session_factory(engine)).add_user(username, password)
+    finally:
+        engine.dispose()
     return username, password
 
 
@@ -46,7 +55,7 @@ def open_console_with_account(browser, server):
     page.fill("#username", username)
     page.fill("#password", password)
     page.click("#sign-in")
-    page.wait_for_selector("#live[data-state='live']", timeout=10000)
+    page.wait_for_selector("#live[data-state='live']", timeout=WAIT_MS)
     return page
 
 
@@ -59,7 +68,7 @@ def open_paired_watch(browser, server, code: str):
     watch.goto(f"{server.base_url}/watch/")
     watch.fill("#code", code)
     watch.click("#pair")
-    watch.wait_for_selector("#start", state="visible", timeout=10000)
+    watch.wait_for_selector("#start", state="visible", timeout=WAIT_MS)
     watch.click("#start")
-    watch.wait_for_selector("#conn[data-state='connected']", timeout=10000)
+    watch.wait_for_selector("#conn[data-state='connected']", timeout=WAIT_MS)
     return context, watch
