@@ -69,6 +69,9 @@ def test_drive_from_the_watch_page_seen_on_theopen_console(browser, server):
 
 def test_console_estop_stops_and_blocks_teleoperation(browser, server):
     console = open_console(browser, server)
+    # The page's timers stand still until told (Playwright's clock): the release guard's
+    # 1.5 s is then the page's own, however slowly a loaded machine runs this test.
+    console.clock.install()
     console.click("#estop")
     console.wait_for_selector("#estop-banner:not([hidden])", timeout=WAIT_MS)
     assert server.rig()["estop"] is True
@@ -78,6 +81,7 @@ def test_console_estop_stops_and_blocks_teleoperation(browser, server):
     assert server.rig()["estop"] is True
     assert console.get_attribute("#estop", "data-guard") == "on"
     # ...a tap once the button offers release does.
+    console.clock.run_for(2000)
     console.wait_for_selector("#estop:not([data-guard])", timeout=WAIT_MS)
     console.click("#estop")
     console.wait_for_function("() => document.querySelector('#estop').textContent.trim()"
