@@ -220,10 +220,11 @@ def serve(args: argparse.Namespace) -> int:
         print("wristpilot: --cert and --key go together", file=sys.stderr)
         return 2
     try:
+        database_url = _database_url(args)
         config = ServerConfig(
             host=args.host, port=args.port, http=args.http, cert=args.cert, key=args.key,
             robots=robots, course=args.course, data_dir=args.data_dir,
-            database_url=_database_url(args), max_roll_deg=args.max_roll,
+            database_url=database_url, max_roll_deg=args.max_roll,
             max_pitch_deg=args.max_pitch, dead_band_deg=args.dead_band,
             max_linear=args.max_linear, max_angular=args.max_angular,
             max_linear_accel=args.max_linear_accel, max_angular_accel=args.max_angular_accel,
@@ -238,7 +239,7 @@ def serve(args: argparse.Namespace) -> int:
     # Logging is set up once the arguments are known to be good (a refusal above is a
     # plain message, and leaves the caller's logging alone).
     configure(args.log_format)
-    upgrade(config.database_url)
+    upgrade(database_url)
 
     loopback = args.host in ("127.0.0.1", "localhost", "::1")
     address = "127.0.0.1" if loopback else lan_address()

@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import json
 from collections.abc import AsyncIterator, Callable, Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,16 @@ def _encode_column(column: np.ndarray) -> str:
     return json.dumps(_values(column), separators=(",", ":"), allow_nan=False)[1:-1]
 
 
+def _encode_column_rows(array: np.ndarray, column: int, start: int, stop: int) -> str:
+    """Rows start:stop of one column of a 2-D array, as _encode_column gives them."""
+    return _encode_column(array[start:stop, column])
+
+
+def _encode_member(name: str, value: Any) -> str:
+    """`,"name":value`: one more member of a JSON object."""
+    return "," + json.dumps(name) + ":" + json.dumps(value, separators=(",", ":"))
+
+
 def _head(document: dict[str, Any], key: str) -> str:
     """The document's JSON up to the opening of its last member, `key`."""
     text = json.dumps({k: v for k, v in document.items() if k != key},
@@ -63,7 +74,7 @@ def _chunked(count: int, encode: Callable[[int, int], str]) -> list[Callable[[],
         if start:
             parts.append(",")
         stop = min(start + ROWS_PER_CHUNK, count)
-        parts.append(lambda start=start, stop=stop: encode(start, stop))
+        parts.append(partial(encode, start, stop))
     return parts
 
 
@@ -84,11 +95,10 @@ def columns_response(document: dict[str, Any], key: str, names: Sequence[str],
     parts: list[Callable[[], str] | str] = [lambda: _head(document, key) + "{"]
     for i, name in enumerate(names):
         parts.append(("," if i else "") + json.dumps(name) + ":[")
-        parts += _chunked(len(array), lambda a, b, i=i: _encode_column(array[a:b, i]))
+        parts += _chunked(len(array), partial(_encode_column_rows, array, i))
         parts.append("]")
     parts.append("}")
     for name, value in (after or {}).items():
-        parts.append(lambda name=name, value=value: "," + json.dumps(name) + ":"
-                     + json.dumps(value, separators=(",", ":")))
+        parts.append(partial(_encode_member, name, value))
     parts.append("}")
     return StreamingResponse(_pieces(parts), media_type="application/json")

@@ -12,6 +12,7 @@ import json
 import math
 import re
 from dataclasses import dataclass
+from typing import TypeGuard
 
 import numpy as np
 
@@ -107,7 +108,8 @@ def _is_unicode(message: object) -> bool:
     return True
 
 
-def _is_number(value: object) -> bool:
+def _is_number(value: object) -> TypeGuard[int | float]:
+    """An int or a float (not a bool, nor a subclass)."""
     return type(value) in (int, float)
 
 

@@ -83,7 +83,7 @@ async def stop_recording(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
 
 @router.get("/recordings")
 async def list_recordings(state: Annotated[WristPilot, Depends(app_state)]) -> dict:
-    return {"recordings": await asyncio.to_thread(state.recordings.list)}
+    return {"recordings": await asyncio.to_thread(state.recordings.all)}
 
 
 @router.get("/recordings/{recording_id}", response_model=None)

@@ -40,7 +40,8 @@ async def receive_text(websocket: WebSocket) -> str | bytes:
     message = await websocket.receive()
     if message["type"] == "websocket.disconnect":
         raise WebSocketDisconnect(message.get("code", 1000))
-    return message.get("text") if message.get("text") is not None else message.get("bytes", b"")
+    text = message.get("text")
+    return text if text is not None else message.get("bytes", b"")
 
 
 def transport_of(send: Callable) -> asyncio.Transport | None:

@@ -40,7 +40,7 @@ async def build_set(body: BuildRequest, state: Annotated[WristPilot, Depends(app
 
 @router.get("/template-sets")
 async def list_sets(state: Annotated[WristPilot, Depends(app_state)]) -> dict:
-    return {"template_sets": await asyncio.to_thread(state.template_sets.list)}
+    return {"template_sets": await asyncio.to_thread(state.template_sets.all)}
 
 
 @router.get("/template-sets/{set_id}")

@@ -135,7 +135,9 @@ def _ts_headers(path: Path, lines: list[str]) -> tuple[int, set[str] | None]:
             if flag != "true":
                 raise DatasetError(f"{path}:{index + 1}: @classLabel false: the examples "
                                    "must be labelled")
-            declared = {_label_text(w) for w in words[1:]} or None
+            # A NaN or infinite word names no label (and no label is ever None).
+            texts = [_label_text(w) for w in words[1:]]
+            declared = {t for t in texts if t is not None} if texts else None
     raise DatasetError(f"{path}: no @data line: not a .ts file")
 
 

@@ -74,7 +74,7 @@ def confusion_svg(labels: Sequence[str], confusion: Sequence[Sequence[int]], tit
                          f"fill='#0f172a' text-anchor='middle'>{count}</text>")
         parts.append(f"<text x='{left + CELL * n + CELL / 2}' y='{y + CELL / 2 + 4}' {FONT} "
                      f"font-size='12' fill='#475569' text-anchor='middle'>{total}</text>")
-        if extra == 2:
+        if extra == 2 and rejected is not None:  # extra == 2 only when rejected is given
             parts.append(f"<text x='{left + CELL * (n + 1) + CELL / 2}' y='{y + CELL / 2 + 4}' "
                          f"{FONT} font-size='12' fill='#b45309' text-anchor='middle'>"
                          f"{int(rejected[i])}</text>")

@@ -215,7 +215,7 @@ def _build_segmented_set(epochs: dict[str, list[np.ndarray]], rate_hz: float,
 def _replaying(templates: list[Template], rate_hz: float) -> Recognizer:
     """A segmented recognizer that decides each segment before the next sample, so that
     a replay faster than real time scores what the rig would declare."""
-    recognizer = make_spotter(templates, rate_hz)
+    recognizer = SegmentedRecognizer(SegmentModel.from_templates(templates), rate_hz)
 
     class Waiting:
         def push(self, sample: Sequence[float], t: float):  # noqa: ANN202
@@ -234,10 +234,10 @@ def build_recognizer(method: str, epochs: dict[str, list[np.ndarray]], rate_hz: 
                      streams: list[Stream] | None = None) -> TemplateSetLike:
     """A template set of method from epochs, without the quality report."""
     if check_method(method) == VERIFIED:
-        model, _ = build_verified(epochs, rate_hz, null_stretches, streams)
-        return TemplateSetLike(VERIFIED, with_method(model.to_templates(), VERIFIED))
+        verified, _ = build_verified(epochs, rate_hz, null_stretches, streams)
+        return TemplateSetLike(VERIFIED, with_method(verified.to_templates(), VERIFIED))
     if method == SEGMENTED:
-        model, _ = build_segmented(epochs, rate_hz, null_stretches, streams)
-        return TemplateSetLike(SEGMENTED, with_method(model.to_templates(), SEGMENTED))
+        segmented, _ = build_segmented(epochs, rate_hz, null_stretches, streams)
+        return TemplateSetLike(SEGMENTED, with_method(segmented.to_templates(), SEGMENTED))
     templates, _ = build_template_set(epochs, rate_hz, null_stretches, loo=False)
     return TemplateSetLike(PAPER, with_method(templates, PAPER))

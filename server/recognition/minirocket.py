@@ -95,15 +95,22 @@ class MiniRocket:
     # fitted state
     length_: int = field(init=False, default=0)
     n_channels_: int = field(init=False, default=0)
-    dilations_: np.ndarray = field(init=False, repr=False, default=None)
-    features_per_dilation_: np.ndarray = field(init=False, repr=False, default=None)
+    dilations_: np.ndarray | None = field(init=False, repr=False, default=None)
+    features_per_dilation_: np.ndarray | None = field(init=False, repr=False, default=None)
     channels_: list = field(init=False, repr=False, default_factory=list)  # per (d, k)
     biases_: list = field(init=False, repr=False, default_factory=list)  # per (d, k)
     stacked_: list = field(init=False, repr=False, default_factory=list)  # per d, small_block
 
+    @staticmethod
+    def _fitted(value: np.ndarray | None) -> np.ndarray:
+        """A fitted attribute, or a clear error when fit has not been called."""
+        if value is None:
+            raise RuntimeError("MiniRocket is not fitted: call fit() first")
+        return value
+
     @property
     def n_features_out(self) -> int:
-        return int(self.features_per_dilation_.sum()) * N_KERNELS
+        return int(self._fitted(self.features_per_dilation_).sum()) * N_KERNELS
 
     # -- convolution core -------------------------------------------------------------
     @staticmethod
@@ -141,13 +148,12 @@ class MiniRocket:
         rng = np.random.default_rng(self.random_state)
         per_kernel = max(1, self.num_features // N_KERNELS)
         self.length_, self.n_channels_ = L, c
-        self.dilations_, self.features_per_dilation_ = _dilations(
-            L, per_kernel, self.max_dilations)
+        dilations, features_per_dilation = _dilations(L, per_kernel, self.max_dilations)
+        self.dilations_, self.features_per_dilation_ = dilations, features_per_dilation
         max_ch = np.log2(min(c, KERNEL_LENGTH) + 1)
         self.channels_, self.biases_, self.stacked_ = [], [], []
         q_index = 1
-        for di, (d, k) in enumerate(zip(self.dilations_, self.features_per_dilation_,
-                                        strict=True)):
+        for di, (d, k) in enumerate(zip(dilations, features_per_dilation, strict=True)):
             # one random training example per (kernel, dilation) supplies the biases
             picks = rng.integers(0, n, size=N_KERNELS)
             taps, total = self._shift_sums(X[picks], int(d))
@@ -179,7 +185,7 @@ class MiniRocket:
     def _transform_block(self, X: np.ndarray) -> np.ndarray:
         feats = []
         combo = 0
-        for di, d in enumerate(self.dilations_):
+        for di, d in enumerate(self._fitted(self.dilations_)):
             taps, total = self._shift_sums(X, int(d))
             for ki in range(N_KERNELS):
                 conv = self._conv(taps, total, ki, self.channels_[combo], (ki + di) % 2 == 0,
@@ -193,9 +199,9 @@ class MiniRocket:
         kernels are zero padded (84,), from the per-(dilation, kernel) lists."""
         if not self.stacked_:
             combo = 0
-            for di in range(len(self.dilations_)):
+            for di in range(len(self._fitted(self.dilations_))):
                 rows = range(combo, combo + N_KERNELS)
-                weights = np.zeros((N_KERNELS, self.n_channels_), dtype=self.dtype)
+                weights: np.ndarray = np.zeros((N_KERNELS, self.n_channels_), dtype=self.dtype)
                 for ki, r in enumerate(rows):
                     weights[ki, self.channels_[r]] = 1
                 padded = np.array([(ki + di) % 2 == 0 for ki in range(N_KERNELS)])
@@ -208,7 +214,7 @@ class MiniRocket:
         """The same features as _transform_block, all 84 kernels of a dilation at once."""
         n, _, length = X.shape
         feats = []
-        for d, (biases, weights, padded) in zip(self.dilations_, self._stacked(),
+        for d, (biases, weights, padded) in zip(self._fitted(self.dilations_), self._stacked(),
                                                 strict=True):
             taps, total = self._shift_sums(X, int(d))
             a, b, c = KERNEL_INDICES.T

@@ -12,10 +12,14 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from server.sensing.resample import FixedRateResampler
+
+if TYPE_CHECKING:  # methods imports this module
+    from server.recognition.methods import Recognizer
 
 TOLERANCE_S = 0.5
 
@@ -30,7 +34,7 @@ class Labelled:
 Stream = tuple[Sequence[float], np.ndarray, list[Labelled]]  # times s, raw samples, epochs
 
 
-def detections(make: Callable[[], object], times: Sequence[float], samples: np.ndarray,
+def detections(make: Callable[[], Recognizer], times: Sequence[float], samples: np.ndarray,
                rate_hz: float) -> list[tuple[str, float]]:
     """(gesture, time of the declaration in s) of a new recognizer over the stream."""
     recognizer = make()
@@ -77,7 +81,7 @@ def score(found: list[tuple[str, float]], truths: list[Labelled], duration_s: fl
     }
 
 
-def replay(make: Callable[[], object],
+def replay(make: Callable[[], Recognizer],
            streams: list[Stream],
            rate_hz: float) -> dict:
     """Scores of one recognizer over several (times s, samples, labelled epochs) streams,

@@ -88,13 +88,13 @@ class SegmentModel:
         return int(self.segments[0].shape[1])
 
     def to_templates(self) -> list[Template]:
-        out = []
+        out: list[Template] = []
         for gesture in self.gestures:
             mine = [s for s, label in zip(self.segments, self.labels, strict=True)
                     if label == gesture]
             median = sorted(mine, key=len)[len(mine) // 2]
-            meta = {"method": METHOD,
-                    "segments": [np.round(s, DECIMALS).tolist() for s in mine]}
+            meta: dict[str, object] = {
+                "method": METHOD, "segments": [np.round(s, DECIMALS).tolist() for s in mine]}
             if not out:
                 meta.update({"segmenter": self.settings.to_json(), "margin": self.margin,
                              "null_segments": [np.round(s, DECIMALS).tolist() for s, label
@@ -159,7 +159,7 @@ class SegmentClassifier:
         self.margin = margin
         self.model = TwoViewMiniRocket()
         self.model.fit(list(segments), list(labels))
-        self.classes = [str(c) for c in self.model.ridge.classes_]
+        self.classes = [str(c) for c in self.model.ridge.fitted_classes]
 
     def scores(self, segments: Sequence[np.ndarray]) -> np.ndarray:
         return self.model.ridge.decision_function(self.model.features(list(segments)))
@@ -303,10 +303,11 @@ def build_segmented(epochs: dict[str, list[np.ndarray]], rate_hz: float,
     confusion = np.zeros((len(named), len(named)), dtype=int)
     rejected = [0] * len(named)
     for i in gestures:
-        if decided[i] is None:
+        guess = decided[i]
+        if guess is None:
             rejected[named.index(labels[i])] += 1
         else:
-            confusion[named.index(labels[i]), named.index(decided[i])] += 1
+            confusion[named.index(labels[i]), named.index(guess)] += 1
     report = {
         "segmenter": settings.to_json(), "margin": margin,
         "labels": named, "confusion": confusion.tolist(), "rejected": rejected,

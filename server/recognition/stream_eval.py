@@ -53,7 +53,9 @@ def read_stream(path: Path, known: Sequence[str], channels: int
                            f"training examples have {channels}")
     t_col, label_col = header.index("t"), header.index("label")
     known_set = set(known)
-    times, rows, labels = [], [], []
+    times: list[float] = []
+    rows: list[list[float]] = []
+    labels: list[str] = []
     for number, fields in enumerate(reader, start=2):
         if not fields:
             continue

@@ -163,7 +163,7 @@ class ShapeClassifier:
         features = self.rocket.fit_transform(shapes.transpose(0, 2, 1))
         self.ridge = RidgeClassifierLOO().fit(features, names)
         self._training = (features, names, groups) if keep_training else None
-        classes = [str(c) for c in self.ridge.classes_]
+        classes = [str(c) for c in self.ridge.fitted_classes]
         self._null = classes.index(NULL) if NULL in classes else None
         self._gestures = [i for i, c in enumerate(classes) if c != NULL]
         self._classes = classes
@@ -259,7 +259,7 @@ class VerifiedModel:
 
     def to_templates(self) -> list[Template]:
         """The templates with the verification data in their meta (module notes)."""
-        out = []
+        out: list[Template] = []
         for g in self.gestures:
             start = 0
             for template in g.templates:
@@ -574,15 +574,19 @@ class VerifiedSpotter:
     def push(self, sample, t: float) -> GestureEvent | None:  # noqa: ANN001
         """One fixed-rate sample; returns a gesture when one is declared."""
         self._history.append(sample)
+        scored: tuple[np.ndarray | list[float], np.ndarray | list[float]] | None
         if self._open_count or not self._skippable:
             scored = self.spotter.update(sample)
         else:  # mostly nothing is near a gesture, and that is cheap to tell
             scored = self.spotter.update_if_near(sample, self._inverse_thresholds)
         count = self.spotter.count
         if scored is not None and count > self._block_until:
-            scores, energies = scored
-            if not isinstance(scores, list):
-                scores, energies = scores.tolist(), energies.tolist()
+            # Arrays on the spotter's array path, lists of floats on the other.
+            raw_scores, raw_energies = scored
+            scores: list[float] = raw_scores if isinstance(raw_scores, list) \
+                else raw_scores.tolist()
+            energies: list[float] = raw_energies if isinstance(raw_energies, list) \
+                else raw_energies.tolist()
             if self._open_count or any(s >= threshold for s, threshold
                                        in zip(scores, self._threshold_list, strict=True)):
                 self._track(scores, energies, t)

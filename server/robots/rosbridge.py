@@ -313,13 +313,19 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
             await self._sleep(delay)
         self._state, self._detail = "disconnected", "closed"
 
+    def _wake_event(self) -> asyncio.Event:
+        """The event that wakes the driver task: start() makes it before the task runs."""
+        if self._wake is None:
+            raise RuntimeError("rosbridge driver: not started")
+        return self._wake
+
     async def _sleep(self, delay: float) -> None:
         """Sleep, but wake up at once when the driver closes."""
         deadline = time.monotonic() + delay
         while not self._closing and time.monotonic() < deadline:
-            self._wake.clear()
+            self._wake_event().clear()
             with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self._wake.wait(), deadline - time.monotonic())
+                await asyncio.wait_for(self._wake_event().wait(), deadline - time.monotonic())
 
     async def _publish(self, ws: ClientConnection, v: float, omega: float) -> None:
         message = publish(self.options.cmd_vel,
@@ -354,14 +360,14 @@ class RosbridgeDriver(LimitsFromOptions, RobotDriver):
             self._state, self._detail = "connected", ""
             log.info("rosbridge %s: connected (no odometry)", self.url)
         reader = asyncio.create_task(self._read(ws), name="rosbridge-reader")
-        reader.add_done_callback(lambda _task: self._wake.set())
+        reader.add_done_callback(lambda _task: self._wake_event().set())
         self._in_session = True
         try:
             while True:
-                if not self._wake.is_set():
+                if not self._wake_event().is_set():
                     with contextlib.suppress(TimeoutError):
-                        await asyncio.wait_for(self._wake.wait(), 0.05)
-                self._wake.clear()
+                        await asyncio.wait_for(self._wake_event().wait(), 0.05)
+                self._wake_event().clear()
                 if self._closing:
                     await self._goodbye(ws)
                     raise _Closing

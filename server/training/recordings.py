@@ -70,7 +70,7 @@ class RecordingStore:
                                           end_ms=p.end_ms, status="proposed", found=p.found)
                                     for i, p in enumerate(proposals)]
 
-    def list(self) -> list[dict]:
+    def all(self) -> list[dict]:
         with self.sessions.begin() as session:
             counts = dict(session.execute(select(Epoch.recording_id, func.count(Epoch.id))
                                           .group_by(Epoch.recording_id)).all())
@@ -120,7 +120,8 @@ class RecordingStore:
             times = unpack(recording.samples)[:, 0]
             first, last = (float(times[0]), float(times[-1])) if len(times) else (0.0, 0.0)
             for n, change in enumerate(changes):
-                epoch = by_id.get(change.get("id"))
+                epoch_id = change.get("id")
+                epoch = by_id.get(epoch_id) if epoch_id is not None else None
                 if epoch is None:
                     raise RecordingError(f"epochs[{n}].id: no epoch {change.get('id')} in "
                                          f"recording {recording_id}")

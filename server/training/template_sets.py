@@ -134,7 +134,7 @@ class TemplateSetStore:
                 raise RecordingNotFound(f"template set {set_id}: not found")
             return self._describe(row)
 
-    def list(self) -> list[dict]:
+    def all(self) -> list[dict]:
         with self.sessions.begin() as session:
             rows = session.scalars(select(TemplateSet).order_by(TemplateSet.id.desc())).all()
             return [self._describe(r) for r in rows]
