@@ -25,9 +25,11 @@ from server.limits import FailureLimiter
 from server.metrics import Metrics
 from server.recognition.methods import ready_set
 from server.sim.course import Course
-from server.study.auto_scoring import AutoScorer, start_auto_scoring
+from server.sim.course_run import CourseRun
+from server.study.auto_scoring import AutoScorer, course_clock, start_auto_scoring
 from server.study.study_store import StudyStore
 from server.study.telemetry_writer import TelemetryWriter
+from server.study.trial_runner import prepare_trial
 from server.training.recordings import RecordingStore
 from server.training.template_sets import TemplateSetStore
 
@@ -51,6 +53,7 @@ class WristPilot:
     locked_out: dict[str, int] = field(default_factory=dict)
     courses: dict[str, Course] = field(default_factory=dict)  # the catalogue, by name
     auto_scorers: dict[str, AutoScorer] = field(default_factory=dict)  # by rig
+    start_locks: dict[str, asyncio.Lock] = field(default_factory=dict)  # by rig
 
     def __post_init__(self) -> None:
         self.recordings = RecordingStore(self.sessions)
@@ -141,7 +144,18 @@ class WristPilot:
 
     # Trials: the state change is committed first, then telemetry starts or ends ----
 
-    async def start_trial(self, trial_id: int, rig: Rig) -> dict:
+    async def start_trial(self, trial_id: int, rig: Rig,
+                          at_start_confirmed: bool = False) -> dict:
+        """The runner checks the rig and sets it up for the trial (server/study/
+        trial_runner.py: refused with nothing recorded), then the start is committed.
+        One start at a time per rig, so that two never set the same rig up at once."""
+        lock = self.start_locks.setdefault(rig.name, asyncio.Lock())
+        async with lock:
+            setup = await prepare_trial(self, trial_id, rig, at_start_confirmed)
+            trial = await self._begin_trial(trial_id, rig)
+        return {**trial, "setup": setup}
+
+    async def _begin_trial(self, trial_id: int, rig: Rig) -> dict:
         trial = await asyncio.to_thread(self.study.start_trial, trial_id, rig.name)
         writer = TelemetryWriter(self.study, rig, trial_id)
         self.telemetry_writers[rig.name] = writer
@@ -166,15 +180,36 @@ class WristPilot:
                 del self.telemetry_writers[rig_name]
                 await writer.stop()
 
+    def _course_of(self, trial_id: int) -> CourseRun | None:
+        """The automatically scored course a running trial is on, if any."""
+        for scorer in self.auto_scorers.values():
+            if scorer.trial_id == trial_id:
+                return scorer.run
+        return None
+
     async def stop_trial(self, trial_id: int, pins: int | None = None,
                          notes: str | None = None, travel_time_s: float | None = None) -> dict:
-        trial = await asyncio.to_thread(self.study.stop_trial, trial_id, pins, travel_time_s,
-                                        notes)
+        """Complete the trial with both clocks (Start to Stop, and the course's, whose
+        timer stops here); the study's timing rule says which counts. travel_time_s: the
+        course's time at the finish, from the auto scorer."""
+        run = self._course_of(trial_id)
+        course_time = course_clock(run)
+        if travel_time_s is not None:
+            course_time = travel_time_s
+        try:
+            trial = await asyncio.to_thread(self.study.finish_trial, trial_id, pins, notes,
+                                            course_time, run is not None)
+        except Exception:
+            if run is not None:  # the trial runs on: so does its course's timer
+                run.resume_timer()
+            raise
         await self._end_recording(trial_id)
         return trial
 
     async def abort_trial(self, trial_id: int, reason: str) -> dict:
+        run = self._course_of(trial_id)
         trial = await asyncio.to_thread(self.study.abort_trial, trial_id, reason)
+        course_clock(run)  # aborted: the course's timer stops with it
         await self._end_recording(trial_id)
         return trial
 

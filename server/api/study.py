@@ -9,14 +9,16 @@ import asyncio
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, Request
-from fastapi.responses import PlainTextResponse
+from fastapi.responses import PlainTextResponse, StreamingResponse
 from pydantic import BaseModel, Field
 
 from server.api.auth import require_admin
+from server.api.json_stream import columns_response
 from server.api.rest import app_state, get_rig
 from server.api.uploads import read_text_body
 from server.app import WristPilot
 from server.control.rig import Rig
+from server.study import telemetry
 from server.study.questionnaires import (
     SUS_ITEMS,
     SUS_MAX,
@@ -43,6 +45,9 @@ class StudyRequest(BaseModel):
     penalty_per_pin_s: float = Field(default=5.0, ge=0, le=600)
     counterbalancing: str = Field(default="blocked", max_length=32)
     notes: str = Field(default="", max_length=5000)
+    timing: Literal["course", "manual"] = Field(
+        default="course", description="the clock that counts: course (left the start "
+                                      "zone to the goal) or manual (Start to Stop)")
 
 
 class StudyChange(BaseModel):
@@ -78,6 +83,9 @@ class ReorderRequest(BaseModel):
 
 class StartRequest(BaseModel):
     rig: str = Field(default="sim", max_length=64)
+    at_start_confirmed: bool = Field(
+        default=False, description="a real robot: the experimenter placed it at the "
+                                   "course's start (the sim robot is put there)")
 
 
 class StopRequest(BaseModel):
@@ -112,7 +120,7 @@ State = Annotated[WristPilot, Depends(app_state)]
 async def create_study(body: StudyRequest, state: State) -> dict:
     return await asyncio.to_thread(state.study.create_study, body.name, body.interfaces,
                                    body.courses, body.penalty_per_pin_s,
-                                   body.counterbalancing, body.notes)
+                                   body.counterbalancing, body.notes, body.timing)
 
 
 @router.get("/studies")
@@ -242,7 +250,29 @@ async def get_trial(trial_id: int, state: State) -> dict:
 @router.post("/trials/{trial_id}/start")
 async def start_trial(trial_id: int, body: StartRequest, state: State) -> dict:
     rig = get_rig(body.rig, state)
-    return await state.start_trial(trial_id, rig)
+    return await state.start_trial(trial_id, rig, body.at_start_confirmed)
+
+
+class TimingRequest(BaseModel):
+    timing: Literal["course", "manual"]
+
+
+class HandRequest(BaseModel):
+    hand: Literal["left", "right"] | None
+
+
+@router.put("/studies/{study_id}/timing")
+async def set_study_timing(study_id: int, body: TimingRequest, state: State) -> dict:
+    """The study's timing rule: `course` (left the start zone to the goal) or `manual`
+    (Start to Stop)."""
+    return await asyncio.to_thread(state.study.set_timing, study_id, body.timing)
+
+
+@router.put("/participants/{participant_id}/hand")
+async def set_participant_hand(participant_id: int, body: HandRequest,
+                               state: State) -> dict:
+    """The wrist the participant wears the watch on (null: not said)."""
+    return await asyncio.to_thread(state.study.set_hand, participant_id, body.hand)
 
 
 @router.post("/trials/{trial_id}/stop")
@@ -268,8 +298,12 @@ async def update_trial(trial_id: int, body: TrialChange, state: State) -> dict:
 
 
 @router.get("/trials/{trial_id}/telemetry")
-async def trial_telemetry(trial_id: int, state: State) -> dict:
-    return await asyncio.to_thread(state.study.telemetry, trial_id)
+async def trial_telemetry(trial_id: int, state: State) -> StreamingResponse:
+    # An hour at the control rate is megabytes of JSON: streamed, a piece at a time.
+    document, array, events = await asyncio.to_thread(state.study.telemetry_array,
+                                                      trial_id)
+    return columns_response(document, "data", telemetry.COLUMNS, array,
+                            after={"events": events})
 
 
 @router.get("/rigs/{rig}/running")

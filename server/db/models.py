@@ -161,6 +161,9 @@ class Study(Base):
     penalty_per_pin_s: Mapped[float] = mapped_column(Float, default=5.0)
     counterbalancing: Mapped[str] = mapped_column(String(32), default="blocked")
     notes: Mapped[str] = mapped_column(Text, default="")
+    # Which clock a trial's travel time is: "course" (left the start zone to the goal, by
+    # the simulated course) or "manual" (Start to Stop); None is "course".
+    timing: Mapped[str | None] = mapped_column(String(16))
 
 
 class Participant(Base):
@@ -182,6 +185,7 @@ class Participant(Base):
     prior_experience: Mapped[str | None] = mapped_column(String(200))
     consent_at: Mapped[datetime | None] = mapped_column(UtcDateTime)
     notes: Mapped[str] = mapped_column(Text, default="")
+    hand: Mapped[str | None] = mapped_column(String(8))  # the wrist of the watch: left, right
 
 
 class ParticipantIdentity(Base):
@@ -246,6 +250,11 @@ class Trial(Base):
     reorder_reason: Mapped[str] = mapped_column(Text, default="")
     notes: Mapped[str] = mapped_column(Text, default="")
     source: Mapped[str] = mapped_column(String(16), default="console")  # console, import
+    # Both clocks of a run; travel_time_s is the one `timing` (the study's rule when the
+    # trial ended) counts. None: not measured (an import, a robot without a course).
+    course_time_s: Mapped[float | None] = mapped_column(Float)
+    manual_time_s: Mapped[float | None] = mapped_column(Float)
+    timing: Mapped[str | None] = mapped_column(String(16))
 
 
 class QuestionnaireResponse(Base):

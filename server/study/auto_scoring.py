@@ -8,7 +8,8 @@ robot on its start pose when it is standing still: a moving robot is never made 
 
 AutoScorer follows a running trial on such a rig: every touched pin goes into the trial
 as it happens (store.update_trial), and at the goal, or when the last target falls, the
-trial is stopped with the course's travel time. Given the trial's telemetry writer
+trial is stopped with the course's travel time. course_clock() stops the course's timer
+when the trial stops and reads it. Given the trial's telemetry writer
 (TelemetryWriter.record_event), it also puts the course's events into the trial's
 telemetry as they happen, stamped with the trial's clock, so that a replay can mark
 them: {"course_event": "left_start" | "pin_touched" | "pin_knocked" | "gate_passed" |
@@ -36,7 +37,7 @@ log = logging.getLogger(__name__)
 POLL_S = 0.05
 
 
-def _standing_still(rig: Rig) -> bool:
+def standing_still(rig: Rig) -> bool:
     """Not told to move: a simulated robot held by a pin measures no speed, yet would
     drive off from wherever it is put."""
     driver = rig.driver
@@ -69,11 +70,23 @@ def reset_course(rig: Rig) -> bool:
         return False
     driver = rig.driver
     moved = False
-    if isinstance(driver, SimDriver) and _standing_still(rig):
+    if isinstance(driver, SimDriver) and standing_still(rig):
         driver.reset_pose(run.course.start())
         moved = True
     run.reset(driver.pose)
     return moved
+
+
+def course_clock(run: CourseRun | None) -> float | None:
+    """The course's time as the trial stops: its timer is stopped there (it would run on
+    while the robot rolls or is driven after Stop); the travel time at the goal, the
+    timer's reading if stopped on the way, None if the robot never left the start."""
+    if run is None:
+        return None
+    current = run.stop_timer()
+    if current is None or current.started_at is None:
+        return None
+    return current.elapsed_s
 
 
 PinsWriter = Callable[[int], Awaitable[object]]  # pins newly touched, added to the trial's

@@ -11,16 +11,18 @@ from __future__ import annotations
 import random
 import re
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from dataclasses import field as dataclass_field
+from datetime import UTC, datetime, timedelta
 from typing import TypeVar
 
 import numpy as np
-from sqlalchemy import case, func, select, update
+from sqlalchemy import Dialect, Executable, Table, bindparam, case, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.db.engine import TextError
 from server.db.models import (
     Participant,
     ParticipantIdentity,
@@ -34,6 +36,9 @@ from server.study import telemetry
 from server.study.counterbalance import plan_trials
 from server.study.csv_format import (
     IDENTITY_COLUMNS,
+    MAX_COURSES,
+    MAX_INTERFACES,
+    MAX_PARTICIPANTS,
     STUDY_COLUMNS,
     CsvImportError,
     ImportedTrial,
@@ -50,6 +55,9 @@ NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.\-]{0,99}$")
 CONDITION_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_\-]{0,31}$")
 CODE_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]{0,31}$")
 WRITE_ATTEMPTS = 8
+TIMING_RULES = ("course", "manual")  # which clock a study counts (see finish_trial)
+DEFAULT_TIMING = "course"
+HANDS = ("left", "right")
 T = TypeVar("T")
 
 
@@ -96,6 +104,9 @@ def check_conditions(kind: str, names: Sequence[str]) -> list[str]:
         raise StudyError("interfaces: a comparison needs at least two interfaces")
     if kind == "courses" and not names:
         raise StudyError("courses: at least one course is needed")
+    limit = MAX_INTERFACES if kind == "interfaces" else MAX_COURSES
+    if len(names) > limit:
+        raise StudyError(f"{kind}: {len(names)} {kind}; a study has at most {limit}")
     for name in names:
         if not CONDITION_PATTERN.match(name):
             raise StudyError(f"{kind}: {name!r} is not a valid name (lower-case letters, "
@@ -131,10 +142,15 @@ class StudyStore:
 
     def create_study(self, name: str, interfaces: Sequence[str], courses: Sequence[str],
                      penalty_per_pin_s: float = 5.0, counterbalancing: str = "blocked",
-                     notes: str = "") -> dict:
+                     notes: str = "", timing: str = DEFAULT_TIMING) -> dict:
+        if timing not in TIMING_RULES:
+            raise StudyError(f"timing: {timing!r} is not a timing rule; one of "
+                             f"{', '.join(TIMING_RULES)}")
+
         def work(session: Session) -> dict:
             study = self._insert_study(session, name, interfaces, courses, penalty_per_pin_s,
                                        counterbalancing, notes)
+            study.timing = timing
             return self._describe_study(session, study)
         return self._write(work)
 
@@ -199,12 +215,24 @@ class StudyStore:
         return _get(session, Study, study_id)
 
     @staticmethod
+    def _lock_study(session: Session, study_id: int) -> Study:
+        """The study, its row locked until the transaction ends, before anything of it is
+        read: writers that number its participants take turns instead of all reading
+        the same highest number and all but one colliding (a retry would only collide
+        again with the next writer, until the retries ran out). A write, because SQLite
+        locks only on writing (and then the whole database), PostgreSQL the row."""
+        session.execute(update(Study).where(Study.id == study_id)
+                        .values(id=Study.id).execution_options(synchronize_session=False))
+        return _get(session, Study, study_id)
+
+    @staticmethod
     def _describe_study(session: Session, study: Study) -> dict:
         participants = session.scalar(select(func.count(Participant.id))
                                       .where(Participant.study_id == study.id))
         return {"id": study.id, "name": study.name, "interfaces": list(study.interfaces),
                 "courses": list(study.courses), "penalty_per_pin_s": study.penalty_per_pin_s,
                 "counterbalancing": study.counterbalancing, "notes": study.notes,
+                "timing": study.timing or DEFAULT_TIMING,
                 "created_at": _iso(study.created_at), "participants": participants}
 
     # Participants -------------------------------------------------------------------
@@ -216,7 +244,7 @@ class StudyStore:
         """A participant with the next free number (code P01, P02, ... unless given) and
         the run sheet planned from the counterbalancing scheme."""
         def work(session: Session) -> dict:
-            study = self._study(session, study_id)
+            study = self._lock_study(session, study_id)
             participant = self._new_participant(session, study, code)
             participant.age_band = age_band or None
             participant.handedness = handedness or None
@@ -242,25 +270,8 @@ class StudyStore:
     def _new_participant(session: Session, study: Study, code: str | None) -> Participant:
         taken = session.execute(select(Participant.number, Participant.code)
                                 .where(Participant.study_id == study.id)).all()
-        numbers = {number for number, _ in taken}
-        codes = {existing.lower() for _, existing in taken}
-        if code is None or not code.strip():
-            number = max(numbers, default=0) + 1
-            code = f"P{number:02d}"
-            while code.lower() in codes:
-                number += 1
-                code = f"P{number:02d}"
-        else:
-            code = code.strip()
-            if not CODE_PATTERN.match(code):
-                raise StudyError(f"code: {code!r} is not a valid participant code (letters, "
-                                 "digits, - and _, up to 32 characters)")
-            if code.lower() in codes:
-                raise StudyConflict(f"code: participant {code} exists already in this study")
-            digits = re.search(r"(\d+)$", code)
-            number = int(digits.group(1)) if digits else 0
-            if number < 1 or number in numbers:
-                number = max(numbers, default=0) + 1
+        code, number = _number_participant(code, {number for number, _ in taken},
+                                           {existing.lower() for _, existing in taken})
         participant = Participant(study_id=study.id, code=code, number=number, notes="")
         session.add(participant)
         session.flush()
@@ -326,6 +337,7 @@ class StudyStore:
         return {"id": participant.id, "study_id": participant.study_id,
                 "code": participant.code, "number": participant.number,
                 "age_band": participant.age_band, "handedness": participant.handedness,
+                "hand": participant.hand,
                 "prior_experience": participant.prior_experience,
                 "consent_at": _iso(participant.consent_at), "notes": participant.notes,
                 "trials": {state: counts.get(state, 0) for state in TRIAL_STATES}}
@@ -557,13 +569,29 @@ class StudyStore:
                 last = session.scalar(select(func.max(TelemetryChunk.index))
                                       .where(TelemetryChunk.trial_id == trial.id))
                 trial.state = "interrupted"
-                trial.ended_at = _now()
+                # It ended when the server died, as far as anyone knows: at its last
+                # recorded telemetry, not now (the restart may come days later).
+                trial.ended_at = self._last_recorded(session, trial, last)
                 note = "server stopped while the trial was running"
                 if last is not None:
                     note += f"; telemetry kept up to chunk {last}"
                 trial.abort_reason = note
                 trial.counted = False
             return [trial.id for trial in running]
+
+    @staticmethod
+    def _last_recorded(session: Session, trial: Trial, last_index: int | None
+                       ) -> datetime | None:
+        """The time of a trial's last telemetry row or event (its start without any)."""
+        if trial.started_at is None or last_index is None:
+            return trial.started_at
+        chunk = session.scalar(select(TelemetryChunk).where(
+            TelemetryChunk.trial_id == trial.id, TelemetryChunk.index == last_index))
+        rows = telemetry.unpack(chunk.data)
+        times = [float(rows[-1, 0])] if len(rows) else []
+        times += [float(e["t"]) for e in chunk.events
+                  if isinstance(e, dict) and isinstance(e.get("t"), int | float)]
+        return trial.started_at + timedelta(seconds=max(times, default=0.0))
 
     def interrupt_running(self, rig: str, reason: str) -> int | None:
         """A trial running on a rig that is going away (server shutdown) is interrupted."""
@@ -621,7 +649,8 @@ class StudyStore:
                 "penalty_s": trial.penalty_s, "total_time_s": trial.total_time_s,
                 "counted": trial.counted, "abort_reason": trial.abort_reason,
                 "reorder_reason": trial.reorder_reason, "notes": trial.notes,
-                "source": trial.source}
+                "source": trial.source, "course_time_s": trial.course_time_s,
+                "manual_time_s": trial.manual_time_s, "timing": trial.timing}
 
     # Telemetry ----------------------------------------------------------------------
 
@@ -633,6 +662,16 @@ class StudyStore:
 
     def telemetry(self, trial_id: int) -> dict:
         """A trial's telemetry as columns, and its gesture events."""
+        document, array, events = self.telemetry_array(trial_id)
+        return {**document,
+                "data": {name: np.round(array[:, i].astype(float), 5).tolist()
+                         for i, name in enumerate(telemetry.COLUMNS)},
+                "events": events}
+
+    def telemetry_array(self, trial_id: int) -> tuple[dict, np.ndarray, list]:
+        """What telemetry() gives, in pieces: the document without "data" and "events",
+        the (n, len(COLUMNS)) array and the events, for a response that encodes the
+        columns a piece at a time."""
         with self.sessions.begin() as session:
             self._trial(session, trial_id)
             chunks = list(session.scalars(select(TelemetryChunk)
@@ -640,11 +679,8 @@ class StudyStore:
                                           .order_by(TelemetryChunk.index)))
             array = telemetry.concatenate([chunk.data for chunk in chunks])
             events = [event for chunk in chunks for event in chunk.events]
-        return {"trial_id": trial_id, "columns": list(telemetry.COLUMNS),
-                "rows": int(len(array)),
-                "data": {name: np.round(array[:, i].astype(float), 5).tolist()
-                         for i, name in enumerate(telemetry.COLUMNS)},
-                "events": events}
+        return ({"trial_id": trial_id, "columns": list(telemetry.COLUMNS),
+                 "rows": int(len(array))}, array, events)
 
     # Questionnaires -----------------------------------------------------------------
 
@@ -711,9 +747,11 @@ class StudyStore:
             study = self._study(session, study_id)
             trials, responses = self._results(session, study)
             interfaces, courses = list(study.interfaces), list(study.courses)
-            name = study.name
+            name, timing = study.name, study.timing or DEFAULT_TIMING
         report = study_report(interfaces, courses, trials, responses)
-        return {"study": name, **report}
+        # Which clock the travel times are (a trial on a rig without a course model is
+        # counted Start to Stop even so: its own `timing` says so).
+        return {"study": name, "timing": timing, **report}
 
     @staticmethod
     def _results(session: Session, study: Study
@@ -784,85 +822,403 @@ class StudyStore:
         and courses in order of first appearance; an existing one refuses unknown ones.
         Unknown participants are created; a trial that is already there (same participant
         and trial number) is not added again. A trial exported while it ran comes in
-        interrupted: it did not end where it ran, and cannot end here."""
+        interrupted: it did not end where it ran, and cannot end here.
+
+        Linear in the rows. The file is read and checked before the transaction; inside
+        it the study's trials are read once and the new ones written in bulk, so other
+        writers (pairing, a running trial's telemetry) wait a moment, not the import."""
+        existing = self.find_study(study_name)
+        penalty = existing["penalty_per_pin_s"] if existing is not None else 5.0
+        imported = parse_long_csv(text, penalty)
+        if not imported:
+            raise StudyError("the file has no trials")
+        named = list(dict.fromkeys(row.study for row in imported if row.study))
+        if len(named) > 1:
+            raise StudyError(f"column study: the file holds trials of several studies "
+                             f"({', '.join(named)}); import them one at a time")
+        new_study: dict | None = None
+        if existing is None:
+            definition = _study_definition(imported)
+            new_study = {
+                "interfaces": (definition["study_interfaces"].split()
+                               if "study_interfaces" in definition
+                               else list(dict.fromkeys(row.interface for row in imported))),
+                "courses": (definition["study_courses"].split()
+                            if "study_courses" in definition
+                            else list(dict.fromkeys(row.course for row in imported))),
+                "counterbalancing": definition.get("study_counterbalancing", "blocked")}
+            if "study_penalty_per_pin_s" in definition:
+                penalty = check_penalty(float(definition["study_penalty_per_pin_s"]))
+                imported = parse_long_csv(text, penalty)
+            new_study["penalty_per_pin_s"] = penalty
+            # The definition is checked now, not under the lock.
+            check_conditions("interfaces", new_study["interfaces"])
+            check_conditions("courses", new_study["courses"])
+            interfaces, courses = new_study["interfaces"], new_study["courses"]
+        else:
+            interfaces, courses = existing["interfaces"], existing["courses"]
+        for row in imported:
+            for kind, value, known in (("interface", row.interface, interfaces),
+                                       ("course", row.course, courses)):
+                if value not in known:
+                    raise CsvImportError(row.row, kind, f"{value!r} is not one of the "
+                                         f"study's {kind}s {list(known)}")
+
         def work(session: Session) -> dict:
             study = session.scalar(select(Study).where(Study.name == study_name))
-            penalty = study.penalty_per_pin_s if study is not None else 5.0
-            imported = parse_long_csv(text, penalty)
-            if not imported:
-                raise StudyError("the file has no trials")
-            named = list(dict.fromkeys(row.study for row in imported if row.study))
-            if len(named) > 1:
-                raise StudyError(f"column study: the file holds trials of several studies "
-                                 f"({', '.join(named)}); import them one at a time")
+            if (study is None) != (existing is None) or (
+                    study is not None and (study.penalty_per_pin_s != penalty
+                                           or list(study.interfaces) != interfaces
+                                           or list(study.courses) != courses)):
+                raise StudyConflict(f"study {study_name!r} changed while the file was "
+                                    "read; nothing was imported, import it again")
+            # Planned from what the study holds now, before any lock: other writers wait
+            # only for the writes (a collision with one of them plans again).
+            plan = _plan_import(session, None if study is None else study.id, imported)
             if study is None:
-                definition = _study_definition(imported)
-                interfaces = (definition["study_interfaces"].split()
-                              if "study_interfaces" in definition
-                              else list(dict.fromkeys(row.interface for row in imported)))
-                courses = (definition["study_courses"].split() if "study_courses" in definition
-                           else list(dict.fromkeys(row.course for row in imported)))
-                if "study_penalty_per_pin_s" in definition:
-                    penalty = float(definition["study_penalty_per_pin_s"])
-                    imported = parse_long_csv(text, check_penalty(penalty))
-                study = self._insert_study(
-                    session, study_name, interfaces, courses, penalty,
-                    definition.get("study_counterbalancing", "blocked"))
-            for row in imported:
-                for kind, value, known in (("interface", row.interface, study.interfaces),
-                                           ("course", row.course, study.courses)):
-                    if value not in known:
-                        raise CsvImportError(row.row, kind, f"{value!r} is not one of the "
-                                             f"study's {kind}s {list(known)}")
-            participants = {p.code: p for p in session.scalars(
-                select(Participant).where(Participant.study_id == study.id))}
-            added = skipped = created = 0
-            for row in imported:
-                participant = participants.get(row.participant)
-                if participant is None:
-                    try:
-                        participant = self._new_participant(session, study, row.participant)
-                    except StudyError as exc:
-                        raise CsvImportError(row.row, "participant", str(exc)) from None
-                    participants[row.participant] = participant
-                    created += 1
-                    identity = {key: row.extra.get(key) or "" for key in IDENTITY_COLUMNS}
-                    if any(identity.values()):  # an export made with identities
-                        session.add(ParticipantIdentity(participant_id=participant.id,
-                                                        **identity))
-                target = self._import_target(session, participant, row)
-                if target is None:
-                    skipped += 1
-                    continue
-                for name in ("attempt", "started_at", "ended_at", "travel_time_s",
-                             "pins", "penalty_s", "total_time_s", "counted"):
-                    setattr(target, name, getattr(row, name))
-                for name in ("abort_reason", "reorder_reason", "notes"):
-                    setattr(target, name, getattr(row, name) or "")
-                target.state = row.state
-                if row.state == "running":
-                    target.state = "interrupted"
-                    target.abort_reason = (row.abort_reason
-                                           or "running when exported; imported as interrupted")
-                target.source = "import"
-                added += 1
-            session.flush()
-            self._check_counted(session, study, participants.values())
-            return {"study": self._describe_study(session, study), "added": added,
-                    "skipped": skipped, "participants_created": created}
+                study = self._insert_study(session, study_name, **new_study)
+            else:
+                study = self._lock_study(session, study.id)
+            return self._apply_import(session, study, plan)
         return self._write(work)
 
+    def _apply_import(self, session: Session, study: Study, plan: _ImportPlan) -> dict:
+        """An import's plan written into the locked study in a few bulk statements:
+        participants created, planned trials filled in, new trials added."""
+        ids = dict(plan.participant_ids)
+        if plan.created:
+            names = ("study_id", "code", "number", "notes", "created_at")
+            bind = _bound(session.get_bind().dialect, names, Participant.__table__)
+            now = _now()
+            _execute_many(session, Participant.__table__.insert(),
+                          f"INSERT INTO participants ({', '.join(names)}) VALUES "
+                          "({}, {}, {}, {}, {})", names,
+                          [bind((study.id, code, number, "", now))
+                           for code, number, _ in plan.created])
+            ids.update(session.execute(select(Participant.code, Participant.id).where(
+                Participant.study_id == study.id)).all())
+            for code, _, identity in plan.created:
+                if any(identity.values()):  # an export made with identities
+                    session.add(ParticipantIdentity(participant_id=ids[code], **identity))
+            session.flush()
+        trials = Trial.__table__
+        if plan.fills:
+            fill_ids = [fill[-1] for fill in plan.fills]
+            for start in range(0, len(fill_ids), 500):
+                # Still planned, and locked for the update (PostgreSQL; SQLite's lock is
+                # the whole database, taken already): a trial started meanwhile is not
+                # overwritten.
+                changed = session.scalars(
+                    select(Trial.id).where(Trial.id.in_(fill_ids[start:start + 500]),
+                                           Trial.state != "planned")
+                    .with_for_update()).first()
+                if changed is not None:
+                    raise IntegrityError("trial changed during the import", None,
+                                         ValueError(changed))
+            _execute_many(session, trials.update()
+                          .where(trials.c.id == bindparam("fill_id"))
+                          .values({name: bindparam(name) for name in FILLED_COLUMNS}),
+                          f"UPDATE trials SET {', '.join(f'{n} = {{}}' for n in FILLED_COLUMNS)}"
+                          " WHERE id = {}", (*FILLED_COLUMNS, "fill_id"),
+                          plan.fills)
+        if plan.additions:
+            _execute_many(session, trials.insert(),
+                          f"INSERT INTO trials ({', '.join(ADDED_COLUMNS)}) VALUES "
+                          f"({', '.join('{}' for _ in ADDED_COLUMNS)})", ADDED_COLUMNS,
+                          [(ids[addition[0]], *addition[1:]) for addition in plan.additions])
+        self._check_counted(session, study)
+        return {"study": self._describe_study(session, study),
+                "added": len(plan.fills) + len(plan.additions), "skipped": plan.skipped,
+                "participants_created": len(plan.created)}
+
     @staticmethod
-    def _import_target(session: Session, participant: Participant, row: ImportedTrial
-                       ) -> Trial | None:
+    def _check_counted(session: Session, study: Study) -> None:
+        """At most one counted completed trial per participant, interface and course."""
+        seen: set[tuple[str, str, str]] = set()
+        for code, interface, course in session.execute(
+                select(Participant.code, Trial.interface, Trial.course).join(Participant)
+                .where(Participant.study_id == study.id, Trial.counted.is_(True))
+                .order_by(Participant.number, Trial.id)):
+            if (code, interface, course) in seen:
+                raise StudyError(f"counted: {code} has more than one counted trial for "
+                                 f"{interface}/{course}")
+            seen.add((code, interface, course))
+
+    # The trial runner (server/study/trial_runner.py) ---------------------------------
+
+    def trial_setup(self, trial_id: int) -> dict:
+        """What the runner needs to set a trial up: the trial, its participant's code,
+        consent and wrist, and the study's timing rule."""
+        with self.sessions.begin() as session:
+            trial = self._trial(session, trial_id)
+            participant = _get(session, Participant, trial.participant_id)
+            study = self._study(session, participant.study_id)
+            return {"trial": self._describe_trial(trial, participant.code),
+                    "participant": {"id": participant.id, "code": participant.code,
+                                    "hand": participant.hand,
+                                    "consent": participant.consent_at is not None},
+                    "study": {"id": study.id, "timing": study.timing or DEFAULT_TIMING}}
+
+    def set_timing(self, study_id: int, timing: str) -> dict:
+        """The study's timing rule; only while no trial has a result (the times already
+        counted were counted by the other rule)."""
+        if timing not in TIMING_RULES:
+            raise StudyError(f"timing: {timing!r} is not a timing rule; one of "
+                             f"{', '.join(TIMING_RULES)}")
+        with self.sessions.begin() as session:
+            study = self._study(session, study_id)
+            if timing != (study.timing or DEFAULT_TIMING):
+                scored = session.scalar(
+                    select(func.count(Trial.id)).join(Participant)
+                    .where(Participant.study_id == study.id,
+                           Trial.total_time_s.is_not(None)))
+                if scored:
+                    raise StudyConflict("timing: the study already has scored trials; "
+                                        "create a new study to time by another rule")
+                study.timing = timing
+            return self._describe_study(session, study)
+
+    def set_hand(self, participant_id: int, hand: str | None) -> dict:
+        """The wrist the participant wears the watch on (None: not said)."""
+        if hand not in (*HANDS, None):
+            raise StudyError(f"hand: {hand!r} is not a wrist; left or right")
+        with self.sessions.begin() as session:
+            participant = self._participant(session, participant_id)
+            participant.hand = hand
+            return self._describe_participant(session, participant)
+
+    def finish_trial(self, trial_id: int, pins: int | None = None, notes: str | None = None,
+                     course_time_s: float | None = None, course_timed: bool = False) -> dict:
+        """Complete a running trial with both clocks: manual_time_s from Start to now, and
+        course_time_s from the course (course_timed: the rig scored the course; None: the
+        timer never started). The counted travel time follows the study's rule; on a rig
+        without a course model a `course` study counts the manual clock, and the trial's
+        `timing` says which one counted. A `course` trial whose robot never left the start
+        zone has no time to count: refused (abort it instead)."""
+        with self.sessions.begin() as session:
+            trial = self._trial(session, trial_id)
+            if trial.state != "running":
+                raise StudyConflict(f"trial {trial.number}: it is {trial.state}, not running")
+            study = self._study_of(session, trial)
+            rule = study.timing or DEFAULT_TIMING
+            if rule == "course" and course_timed and course_time_s is None:
+                raise StudyConflict(
+                    f"trial {trial.number}: no course time, the robot has not left the start "
+                    "zone; drive the course, or abort the trial with a reason")
+            ended = _now()
+            started = trial.started_at
+            assert started is not None  # every running trial has started
+            manual_time_s = (ended - started).total_seconds()
+            timing = "course" if rule == "course" and course_timed else "manual"
+            counted = course_time_s if timing == "course" else manual_time_s
+            self._check_result(pins, counted)
+            trial.ended_at = ended
+            trial.state = "completed"
+            if pins is not None:
+                trial.pins = pins
+            if notes is not None:
+                trial.notes = notes
+            trial.manual_time_s = manual_time_s
+            trial.course_time_s = course_time_s
+            trial.timing = timing
+            self._score(trial, study, counted)
+            self._recount(session, trial)
+            participant = _get(session, Participant, trial.participant_id)
+            return self._describe_trial(trial, participant.code)
+
+
+def _number_participant(code: str | None, numbers: set[int],
+                        codes: set[str]) -> tuple[str, int]:
+    """A new participant of the study: the code given, or the next free P01, P02, ...;
+    the number from the code's digits unless taken, else the next free one. `numbers`
+    and `codes` (lower case) are those taken, and get the new ones."""
+    if code is None or not code.strip():
+        number = max(numbers, default=0) + 1
+        code = f"P{number:02d}"
+        while code.lower() in codes:
+            number += 1
+            code = f"P{number:02d}"
+    else:
+        code = code.strip()
+        if not CODE_PATTERN.match(code):
+            raise StudyError(f"code: {code!r} is not a valid participant code (letters, "
+                             "digits, - and _, up to 32 characters)")
+        if code.lower() in codes:
+            raise StudyConflict(f"code: participant {code} exists already in this study")
+        digits = re.search(r"(\d+)$", code)
+        number = int(digits.group(1)) if digits else 0
+        if number < 1 or number in numbers:
+            number = max(numbers, default=0) + 1
+    numbers.add(number)
+    codes.add(code.lower())
+    return code, number
+
+
+def _imported_values(row: ImportedTrial) -> dict:
+    """The columns an imported row sets on its trial. A trial that was running when
+    exported comes in interrupted."""
+    values = {name: getattr(row, name) for name in (
+        "attempt", "started_at", "ended_at", "travel_time_s", "pins", "penalty_s",
+        "total_time_s", "counted")}
+    for name in ("abort_reason", "reorder_reason", "notes"):
+        values[name] = getattr(row, name) or ""
+    values["state"] = row.state
+    if row.state == "running":
+        values["state"] = "interrupted"
+        values["abort_reason"] = (row.abort_reason
+                                  or "running when exported; imported as interrupted")
+    values["source"] = "import"
+    return values
+
+
+FILLED_COLUMNS = ("attempt", "started_at", "ended_at", "travel_time_s", "pins", "penalty_s",
+                  "total_time_s", "counted", "abort_reason", "reorder_reason", "notes",
+                  "state", "source")
+DRIVER_PLACEHOLDERS = {"qmark": "?", "format": "%s", "pyformat": "%s"}
+ADDED_COLUMNS = ("participant_id", "number", "order_index", "interface", "course",
+                 *FILLED_COLUMNS)
+
+
+@dataclass
+class _ImportPlan:
+    """What an import writes: participants to create (code, number, identity), the ids
+    of those there already, planned trials to fill in and trials to add (keyed by
+    participant code until the new participants have ids)."""
+
+    participant_ids: dict[str, int]
+    created: list[tuple[str, int, dict[str, str]]]
+    fills: list[tuple]  # FILLED_COLUMNS, then the trial's id
+    additions: list[tuple]  # ADDED_COLUMNS, the participant's code first
+    skipped: int
+
+
+def _execute_many(session: Session, statement: Executable, driver_sql: str,
+                  names: Sequence[str], rows: list[tuple]) -> None:
+    """One statement for many rows of bound values (in the order of `names`, already
+    through the columns' bind processors), handed to the driver as they are: SQLAlchemy's
+    own executemany costs as much per row again, and the import holds the write lock
+    meanwhile. `driver_sql` has {} for each value; other paramstyles take `statement`."""
+    dialect = session.get_bind().dialect
+    placeholder = DRIVER_PLACEHOLDERS.get(dialect.paramstyle)
+    if placeholder is None:
+        session.execute(statement, [dict(zip(names, row, strict=True)) for row in rows])
+        return
+    session.connection().exec_driver_sql(
+        driver_sql.format(*(placeholder for _ in names)), rows)
+
+
+def _bound(dialect: Dialect, names: Sequence[str],
+           table: Table = Trial.__table__) -> Callable[[Sequence], tuple]:
+    """Values for the driver, in the order of `names`: each through its column's bind
+    processor (timestamps, booleans), as SQLAlchemy would."""
+    processors = ([table.c[name].type.bind_processor(dialect) for name in names]
+                  if dialect.paramstyle in DRIVER_PLACEHOLDERS else [None] * len(names))
+
+    def bind(values: Sequence) -> tuple:
+        return tuple(value if process is None else process(value)
+                     for process, value in zip(processors, values, strict=True))
+    return bind
+
+
+def _plan_import(session: Session, study_id: int | None,
+                 imported: Sequence[ImportedTrial]) -> _ImportPlan:
+    """Where each row of an import goes, from the study's participants and trials read
+    once (None: a new study), in time linear in the rows. Trials to fill in and to add
+    come as rows of values for the driver (see _execute_many)."""
+    dialect = session.get_bind().dialect
+    bind_fill = _bound(dialect, (*FILLED_COLUMNS, "id"))
+    bind_added = _bound(dialect, ADDED_COLUMNS[1:])
+    taken = [] if study_id is None else session.execute(
+        select(Participant.id, Participant.code, Participant.number)
+        .where(Participant.study_id == study_id)).all()
+    ids = {code: participant_id for participant_id, code, _ in taken}
+    numbers = {number for _, _, number in taken}
+    codes = {code.lower() for code in ids}
+    sheets: dict[str, _Sheet] = {code: _Sheet() for code in ids}
+    created: list[tuple[str, int, dict[str, str]]] = []
+    for row in imported:
+        if row.participant in sheets:
+            continue
+        if len(sheets) >= MAX_PARTICIPANTS:
+            raise CsvImportError(row.row, "participant", f"{len(sheets) + 1} participants; "
+                                 f"a study has at most {MAX_PARTICIPANTS}")
+        try:
+            code, number = _number_participant(row.participant, numbers, codes)
+        except StudyError as exc:
+            raise CsvImportError(row.row, "participant", str(exc)) from None
+        sheets[row.participant] = _Sheet()
+        created.append((code, number, {key: row.extra.get(key) or ""
+                                       for key in IDENTITY_COLUMNS}))
+    if study_id is not None:
+        by_id = {participant_id: code for code, participant_id in ids.items()}
+        for trial in session.execute(
+                select(Trial.id, Trial.participant_id, Trial.number, Trial.order_index,
+                       Trial.interface, Trial.course, Trial.attempt, Trial.state,
+                       Trial.source).join(Participant)
+                .where(Participant.study_id == study_id).order_by(Trial.id)):
+            sheets[by_id[trial.participant_id]].add(_SheetTrial(
+                trial.id, trial.number, trial.order_index, trial.interface, trial.course,
+                trial.attempt, trial.state, trial.source))
+    fills: list[tuple] = []
+    additions: list[tuple] = []
+    skipped = 0
+    for row in imported:
+        sheet = sheets[row.participant]
+        target = sheet.target(row)
+        if target is None:
+            skipped += 1
+            continue
+        values = _imported_values(row)
+        for name, value in values.items():
+            # The bulk statements bypass the flush that refuses these.
+            if isinstance(value, str) and "\x00" in value:
+                raise TextError(f"{name}: text may not contain the NUL character (\\x00)")
+        sheet.filled(target, values["attempt"], values["state"])
+        if target.id is None:
+            additions.append((row.participant, *bind_added(
+                (target.number, target.order_index, row.interface, row.course,
+                 *(values[name] for name in FILLED_COLUMNS)))))
+        else:
+            fills.append(bind_fill((*(values[name] for name in FILLED_COLUMNS), target.id)))
+    return _ImportPlan(ids, created, fills, additions, skipped)
+
+
+@dataclass
+class _SheetTrial:
+    id: int | None  # None: added by this import
+    number: int
+    order_index: int
+    interface: str
+    course: str
+    attempt: int
+    state: str
+    source: str
+
+
+@dataclass
+class _Sheet:
+    """A participant's trials during an import, indexed so that each row finds its
+    trial in constant time (a query per row made long imports quadratic)."""
+
+    by_number: dict[int, _SheetTrial] = dataclass_field(default_factory=dict)
+    by_cell: dict[tuple[str, str, int], _SheetTrial] = dataclass_field(
+        default_factory=dict)
+    max_number: int = 0
+    max_order: int = -1
+
+    def add(self, trial: _SheetTrial) -> None:
+        self.by_number.setdefault(trial.number, trial)
+        self.by_cell.setdefault((trial.interface, trial.course, trial.attempt), trial)
+        self.max_number = max(self.max_number, trial.number)
+        self.max_order = max(self.max_order, trial.order_index)
+
+    def target(self, row: ImportedTrial) -> _SheetTrial | None:
         """Where an imported row goes: a new trial, a planned one it fills in, or None
         when the trial is there already. A row with a trial number is that trial of the
         participant; a row without one is the attempt of its interface and course (so a
         file of results can fill in run sheets planned in the console)."""
-        trials = list(session.scalars(select(Trial).where(
-            Trial.participant_id == participant.id)))
         if row.numbered:
-            same = next((t for t in trials if t.number == row.trial), None)
+            same = self.by_number.get(row.trial)
             if same is not None:
                 if (same.interface, same.course) != (row.interface, row.course):
                     raise StudyError(
@@ -872,30 +1228,22 @@ class StudyStore:
                 return same if same.state == "planned" and same.source != "import" else None
             number = row.trial
         else:
-            same = next((t for t in trials if (t.interface, t.course, t.attempt) == (
-                row.interface, row.course, row.attempt)), None)
+            same = self.by_cell.get((row.interface, row.course, row.attempt))
             if same is not None:
                 return same if same.state == "planned" else None
-            number = max((t.number for t in trials), default=0) + 1
-        trial = Trial(participant_id=participant.id, number=number,
-                      order_index=max((t.order_index for t in trials), default=-1) + 1,
-                      interface=row.interface, course=row.course)
-        session.add(trial)
+            number = self.max_number + 1
+        trial = _SheetTrial(None, number, self.max_order + 1, row.interface, row.course,
+                            row.attempt, "planned", "import")
+        self.add(trial)
         return trial
 
-    @staticmethod
-    def _check_counted(session: Session, study: Study,
-                       participants: Iterable[Participant]) -> None:
-        """At most one counted completed trial per participant, interface and course."""
-        for participant in participants:
-            seen: set[tuple[str, str]] = set()
-            for trial in session.scalars(select(Trial).where(
-                    Trial.participant_id == participant.id, Trial.counted.is_(True))):
-                cell = (trial.interface, trial.course)
-                if cell in seen:
-                    raise StudyError(f"counted: {participant.code} has more than one counted "
-                                     f"trial for {trial.interface}/{trial.course}")
-                seen.add(cell)
+    def filled(self, trial: _SheetTrial, attempt: int, state: str) -> None:
+        """The row's values are now the trial's: later rows see them."""
+        cell = (trial.interface, trial.course, trial.attempt)
+        if self.by_cell.get(cell) is trial and attempt != trial.attempt:
+            del self.by_cell[cell]
+        trial.attempt, trial.state, trial.source = attempt, state, "import"
+        self.by_cell.setdefault((trial.interface, trial.course, attempt), trial)
 
 
 def _study_definition(imported: Sequence[ImportedTrial]) -> dict[str, str]:

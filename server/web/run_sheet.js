@@ -6,7 +6,11 @@
 // console's rig, shows a recording badge and a timer computed from the server's clock
 // (a reload mid-trial asks the rig which trial runs and restores the timer), counts
 // touched pins (each change is saved at once), takes notes, stops, aborts with a reason
-// and shows the saved result at once.
+// and shows the saved result at once. Start sets the rig up for the trial (server/study/
+// trial_runner.py): a start the rig cannot run is refused with the reason, shown above
+// Start until the next attempt; on a real robot the experimenter first confirms the robot
+// stands at the course's start. The hint under Start says which clock counts (the
+// study's timing rule), and the saved result shows both clocks.
 
 import { api } from './api.js';
 import { openReplay } from './replay.js';
@@ -46,6 +50,8 @@ export class RunSheetView {
     this.draft = null;          // trial ids in a new order not yet saved
     this.tickTimer = null;
     this.watchTimer = null;
+    this.refusal = '';          // why the last Start was refused (kept across redraws)
+    this.realRobot = false;     // the rig drives a real robot: confirm it is at the start
   }
 
   mount(root) {
@@ -92,6 +98,13 @@ export class RunSheetView {
     }
     if (!this.alive) return;
     this.ctx.reached();
+    if (this.rig) {
+      try {
+        const rig = await api(`/api/rigs/${encodeURIComponent(this.rig)}`);
+        this.realRobot = Boolean(rig.driver && rig.driver.kind !== 'sim');
+      } catch { /* the sheet works without it; the server still asks for the confirmation */ }
+      if (!this.alive) return;
+    }
     this.apply(sheet, rigState.trial);
   }
 
@@ -147,12 +160,28 @@ export class RunSheetView {
         h('button', { type: 'button', className: 'quiet', id: 'sr-consent', onclick: (e) => this.recordConsent(e.currentTarget) },
           'Record consent'));
     const facts = [p.age_band, p.handedness && `${p.handedness}-handed`, p.prior_experience].filter(Boolean).join(' · ');
+    // The wrist the watch is worn on: Start applies it to the rig (and refuses a watch on
+    // the other wrist).
+    const wrist = h('select', { id: 'sr-hand', 'aria-label': 'Watch wrist',
+      onchange: () => this.saveHand(wrist) },
+    [['', 'not said'], ['left', 'left wrist'], ['right', 'right wrist']].map(([value, label]) =>
+      h('option', { value, selected: (p.hand || '') === value }, label)));
     fill(this.head,
       h('div', { className: 'sx-title' },
         h('h1', {}, `${p.code}`, h('span', { className: 'sx-sub' }, ` · ${study.name}`)),
-        h('p', { className: 'sx-meta' }, facts || 'no details recorded', ' · ', consent)),
+        h('p', { className: 'sx-meta' }, facts || 'no details recorded', ' · ', consent,
+          ' · watch on the ', wrist)),
       h('a', { className: 'quiet sx-button', href: paths.study(study.id) }, 'Participants'),
       h('a', { className: 'quiet sx-button', href: paths.results(study.id) }, 'Results'));
+  }
+
+  async saveHand(select) {
+    try {
+      await api(`/api/study/participants/${this.participantId}/hand`, { method: 'PUT',
+        body: { hand: select.value || null } });
+      this.ctx.notify(`${this.sheet.participant.code}'s watch wrist saved.`);
+      await this.load();
+    } catch (err) { this.ctx.fail('Watch wrist not saved', err); }
   }
 
   async recordConsent(button) {
@@ -186,8 +215,10 @@ export class RunSheetView {
       if (!this.rig) blocked = 'The server runs no rig: trials cannot start.';
       else if (!p.consent_at) blocked = `Record ${p.code}'s consent before running trials.`;
       else if (otherOnRig) blocked = `Rig ${this.rig} is running trial ${otherOnRig.number} of ${otherOnRig.participant}: stop it first.`;
-      const start = h('button', { type: 'button', id: 'sr-start', className: 'sr-start', disabled: Boolean(blocked),
-        onclick: (e) => this.start(next, e.currentTarget) }, 'Start');
+      const confirm = this.realRobot && !blocked ? h('input', { type: 'checkbox', id: 'sr-at-start',
+        onchange: () => { start.disabled = !confirm.checked; } }) : null;
+      const start = h('button', { type: 'button', id: 'sr-start', className: 'sr-start', disabled: Boolean(blocked) || Boolean(confirm),
+        onclick: (e) => this.start(next, e.currentTarget, confirm ? confirm.checked : false) }, 'Start');
       parts.push(h('div', { className: 'sr-runner-main' },
         h('div', { className: 'sr-trial-title' },
           h('span', { className: 'sr-kicker' }, 'Next trial'),
@@ -195,7 +226,17 @@ export class RunSheetView {
         start),
       blocked ? h('p', { className: 'sr-blocked', role: 'status' }, blocked,
         otherOnRig ? h('a', { href: paths.runSheet(this.studyId, otherOnRig.participant_id) }, ` Open ${otherOnRig.participant}'s run sheet.`) : null)
-        : h('p', { className: 'fine' }, `Runs on rig ${this.rig}; the travel time is measured by the server from Start to Stop.`));
+        : h('p', { className: 'fine', id: 'sr-clock-rule' }, `Runs on rig ${this.rig}, which Start puts on the ${title(next.course)} course. `,
+          this.sheet.study.timing === 'manual'
+            ? 'The travel time is measured by the server from Start to Stop.'
+            : 'The travel time is the course’s: from leaving the start zone to the goal (or the last target), where the trial ends by itself.'));
+      if (confirm) {
+        parts.push(h('label', { className: 'sr-confirm', id: 'sr-at-start-label' }, confirm,
+          ` The robot stands at the start of ${title(next.course)}, facing along the course (rig ${this.rig} drives a real robot: the server cannot put it there).`));
+      }
+      if (this.refusal) {
+        parts.push(h('p', { className: 'sx-error', id: 'sr-refusal', role: 'alert' }, `Not started: ${this.refusal}`));
+      }
     }
     parts.push(error);
     fill(this.runner, ...parts);
@@ -276,7 +317,10 @@ export class RunSheetView {
       h('p', { className: 'sr-result-title' }, h('b', {}, `Saved: trial ${t.number}`),
         ` · ${title(t.interface)} · ${title(t.course)}`),
       h('dl', { className: 'sr-result-values' },
-        h('div', {}, h('dt', {}, 'Travel'), h('dd', { dataset: { role: 'travel' } }, secs(t.travel_time_s, 2))),
+        h('div', {}, h('dt', {}, t.timing ? `Travel (${t.timing === 'course' ? 'course clock' : 'Start → Stop'})` : 'Travel'),
+          h('dd', { dataset: { role: 'travel' } }, secs(t.travel_time_s, 2))),
+        t.timing ? h('div', { className: 'fine' }, h('dt', {}, 'Clocks'), h('dd', { dataset: { role: 'clocks' } },
+          `course ${secs(t.course_time_s, 2)} · Start → Stop ${secs(t.manual_time_s, 2)}`)) : null,
         h('div', {}, h('dt', {}, 'Pins'), h('dd', { dataset: { role: 'pins' } }, String(t.pins))),
         h('div', {}, h('dt', {}, 'Penalty'), h('dd', { dataset: { role: 'penalty' } }, secs(t.penalty_s, 1))),
         h('div', { className: 'total' }, h('dt', {}, 'Total'), h('dd', { dataset: { role: 'total' } }, secs(t.total_time_s, 2)))),
@@ -356,18 +400,26 @@ export class RunSheetView {
     this.pinStateEl.textContent = { saving: 'saving…', saved: 'saved', error: 'not saved: sent again with Stop' }[state];
   }
 
-  async start(trial, button) {
+  async start(trial, button, atStartConfirmed = false) {
     showError(this.runnerError, null);
+    this.refusal = '';
+    document.getElementById('sr-refusal')?.remove();
     await busy(button, async () => {
       let started;
       try {
-        started = await api(`/api/study/trials/${trial.id}/start`, { method: 'POST', body: { rig: this.rig } });
+        started = await api(`/api/study/trials/${trial.id}/start`, { method: 'POST',
+          body: { rig: this.rig, at_start_confirmed: atStartConfirmed } });
       } catch (err) {
         showError(this.runnerError, err);
         if (err.status === 0) this.ctx.fail('', err);
-        if (err.status === 409) this.load();
+        if (err.status === 409) {
+          // Shown above Start, through the redraw: the rig was not ready for the trial.
+          this.refusal = err.message || String(err);
+          this.load();
+        }
         return;
       }
+      this.refusal = '';
       this.lastResult = null;
       this.rigTrial = started;
       this.running = { trial: started, baseMs: elapsedAtAnswer(started, started.server_time), baseAt: performance.now() };

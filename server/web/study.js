@@ -101,6 +101,9 @@ class StudiesView {
       scheme: h('select', { id: 'st-new-scheme', onchange: () => { schemeHint.textContent = schemeText(); } },
         SCHEMES.map(([value, label]) => h('option', { value }, label))),
       notes: h('textarea', { id: 'st-new-notes', rows: 2, maxlength: 5000 }),
+      timing: h('select', { id: 'st-new-timing' },
+        h('option', { value: 'course' }, 'Course: leaving the start zone to the goal (simulated courses)'),
+        h('option', { value: 'manual' }, 'Manual: Start to Stop (real robots without a course model)')),
     };
     this.createButton = h('button', { id: 'st-create', type: 'submit', className: 'primary' }, 'Create study');
     const form = h('form', { className: 'sx-form', novalidate: true, onsubmit: (e) => { e.preventDefault(); this.create(); } },
@@ -110,6 +113,7 @@ class StudiesView {
         field('Interfaces', f.interfaces, 'comma-separated; the first two are compared (A vs B)'),
         field('Courses', f.courses, 'comma-separated, in the order of the Latin square'),
         h('label', { className: 'sx-field' }, h('span', { className: 'sx-label' }, 'Counterbalancing'), f.scheme, schemeHint),
+        field('Timing', f.timing, 'which clock counts as the travel time; both are kept on every trial'),
         field('Notes', f.notes)),
       this.createError,
       h('div', { className: 'sx-actions' }, this.createButton));
@@ -188,7 +192,8 @@ class StudiesView {
     await busy(this.createButton, async () => {
       try {
         const study = await api('/api/study/studies', { method: 'POST', body: {
-          name, interfaces, courses, penalty_per_pin_s: penalty, counterbalancing: f.scheme.value, notes: f.notes.value } });
+          name, interfaces, courses, penalty_per_pin_s: penalty, counterbalancing: f.scheme.value, notes: f.notes.value,
+          timing: f.timing.value } });
         this.ctx.notify(`Study “${study.name}” created.`);
         this.ctx.go(paths.study(study.id));
       } catch (err) {

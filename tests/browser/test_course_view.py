@@ -15,15 +15,18 @@ import re
 import pytest
 from playwright.sync_api import expect
 
-from tests.support.server import ADMIN_TOKEN, ServerProcess
+from tests.support.held_input import held_input
+from tests.support.pages import WAIT_MS, WAIT_S
+from tests.support.server import ADMIN_TOKEN, InProcessServer
 
 
 @pytest.fixture(scope="module")
-def slalom_server(tmp_path_factory):
-    process = ServerProcess(tmp_path_factory.mktemp("course-view") / "data",
-                            extra_args=["--course", "slalom"]).start()
-    yield process
-    process.stop()
+def slalom_server(tmp_path_factory, migrated_sqlite):
+    """The app of `wristpilot serve --course slalom`, served from this process."""
+    running = InProcessServer(tmp_path_factory.mktemp("course-view") / "data",
+                              template=migrated_sqlite, course="slalom").start()
+    yield running
+    running.stop()
 
 
 def open_console(browser, server):
@@ -35,7 +38,7 @@ def open_console(browser, server):
     page.click("#token-fields summary")
     page.fill("#admin-token", ADMIN_TOKEN)
     page.click("#sign-in")
-    page.wait_for_selector("#live[data-state='live']", timeout=10000)
+    page.wait_for_selector("#live[data-state='live']", timeout=WAIT_MS)
     return page
 
 
@@ -78,7 +81,8 @@ def test_live_page_course_picker_and_the_replay_of_a_trial(browser, slalom_serve
                                json={"consent": True}).json()
         trial = api.get(f"/api/study/participants/{participant['id']}/run-sheet"
                         ).json()["trials"][0]
-        started = api.post(f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"})
+        with held_input(server, trial["interface"]):  # the trial's input must be on
+            started = api.post(f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"})
         assert started.status_code == 200, started.text
     page.select_option("#cc-select", "targets")
     page.click("#cc-apply")
@@ -89,14 +93,14 @@ def test_live_page_course_picker_and_the_replay_of_a_trial(browser, slalom_serve
     # (the course's timer starts), then the pin is touched.
     remote = page.context.new_page()
     remote.goto(f"{server.base_url}/console/#/remote")
-    expect(remote.locator("#live")).to_have_attribute("data-state", "live", timeout=10000)
+    expect(remote.locator("#live")).to_have_attribute("data-state", "live", timeout=WAIT_MS)
     remote.click("#rm-claim")
     expect(remote.locator(".remote")).to_have_attribute("data-claimed", "true")
     remote.keyboard.down("ArrowUp")
-    touched = server.wait_for(lambda s: s["course"]["pins_touched"] == 1, 20.0)
+    touched = server.wait_for(lambda s: s["course"]["pins_touched"] == 1, WAIT_S)
     remote.keyboard.up("ArrowUp")
     assert touched["course"]["pins_touched"] == 1, touched
-    assert server.wait_for(lambda s: s["v"] == 0.0, 5.0)["v"] == 0.0
+    assert server.wait_for(lambda s: s["v"] == 0.0, WAIT_S)["v"] == 0.0
     remote.click("#rm-release")
     remote.close()
 

@@ -7,17 +7,23 @@ letting go of its dead-man button, or unplugging it, stops the robot. A second c
 is refused with rig_busy. On the building course the robot's-eye view renders walls, and
 while a building trial runs the page shows only that view.
 
-No timed assertions: expect() auto-waits, and loops poll with generous deadlines."""
+No timed assertions: expect() auto-waits, and loops poll with generous deadlines. On a
+loaded machine the remote's frames can arrive late enough for the dead man to trip (the
+robot stops; the server re-arms only a press with the stick centred): the server has the
+longest dead-man timeout it allows, and the closed-loop pilot lets go and presses again
+when that happened, as an operator would, and says so in a warning."""
 
 from __future__ import annotations
 
 import math
 import time
+import warnings
 
 import pytest
 from playwright.sync_api import expect
 
-from tests.support.pages import open_console
+from tests.support.held_input import held_input
+from tests.support.pages import WAIT_MS, WAIT_S, open_console
 from tests.support.server import ADMIN_TOKEN, ServerProcess
 
 # A fake gamepad: tests change window.__pad's axes and buttons; __padPresent = false
@@ -40,6 +46,9 @@ PIN_Y = 1.65
 # 0.7 m to one side, alternately left and right, heading along the course (a waypoint
 # just before and just after the pin), and crosses the centre line between two pins.
 SIDE = 0.7
+# The longest dead-man timeout the server takes (--dead-man): these tests stop the robot
+# by letting go, never by silence, and a loaded machine delays the page's frames.
+DEAD_MAN_S = 2.0
 
 
 def slalom_waypoints() -> list[tuple[float, float]]:
@@ -52,8 +61,13 @@ def slalom_waypoints() -> list[tuple[float, float]]:
 
 @pytest.fixture(scope="module")
 def slalom_server(tmp_path_factory):
+    """One server for the module; each test puts the course back first (reset_course).
+    A process of its own, not the app in this one: the closed-loop pilots poll it at
+    50 Hz while the browser drives, and the robot's control loop must not wait on this
+    process's interpreter lock for its turn."""
     process = ServerProcess(tmp_path_factory.mktemp("remote") / "data",
-                            extra_args=["--course", "slalom"]).start()
+                            extra_args=["--course", "slalom",
+                                        "--dead-man", str(DEAD_MAN_S)]).start()
     yield process
     process.stop()
 
@@ -68,9 +82,9 @@ def open_remote(browser, server, gamepad: bool = False):
     page.click("#token-fields summary")
     page.fill("#admin-token", ADMIN_TOKEN)
     page.click("#sign-in")
-    page.wait_for_selector("#live[data-state='live']", timeout=10000)
+    page.wait_for_selector("#live[data-state='live']", timeout=WAIT_MS)
     page.goto(f"{server.base_url}/console/#/remote")
-    expect(page.locator("#live")).to_have_attribute("data-state", "live", timeout=10000)
+    expect(page.locator("#live")).to_have_attribute("data-state", "live", timeout=WAIT_MS)
     return context, page
 
 
@@ -91,12 +105,20 @@ def wait_for(fetch, predicate, timeout: float, interval: float = 0.05):
 
 def reset_course(server, name: str = "slalom") -> dict:
     """The course afresh and the robot on its start pose (it must stand still)."""
-    wait_for(server.rig, lambda s: s["v"] == 0.0 and s["omega"] == 0.0, 10.0)
+    wait_for(server.rig, lambda s: s["v"] == 0.0 and s["omega"] == 0.0, WAIT_S)
     with server.client(admin=True) as api:
         answer = api.put("/api/rigs/sim/course", json={"course": name})
     assert answer.status_code == 200, answer.text
     assert answer.json()["robot_reset"] is True
     return answer.json()
+
+
+def driving_forward(speed: float, past: float = 0.0):
+    """A predicate of the rig's state: driving forward faster than speed (m/s) beyond x =
+    past, or already past x = 1 m, half a metre down the course from the start. On a loaded
+    machine the robot can cover the metre to the first pin between two polls, and stand
+    there, stopped by the pin: its pose tells that it drove."""
+    return lambda s: (s["v"] > speed and s["pose"]["x"] > past) or s["pose"]["x"] > 1.0
 
 
 def wrap(angle: float) -> float:
@@ -109,8 +131,10 @@ class Pilot:
     ANGULAR_ACCEL = 3.0  # rad/s^2, the server's default limit: how far a turn coasts
 
     def __init__(self, server) -> None:
+        self.server = server
         self.api = server.client(admin=True)
         self.state: dict = {}
+        self.rearms = 0
 
     def close(self) -> None:
         self.api.close()
@@ -131,15 +155,24 @@ class Pilot:
         heading = math.atan2(target[1] - y, target[0] - x)
         return math.hypot(target[0] - x, target[1] - y), wrap(heading - theta - coast)
 
-    def fly(self, waypoints, steer, tolerance: float, timeout: float) -> dict:
+    def fly(self, waypoints, steer, tolerance: float, timeout: float, rearm) -> dict:
         """Calls steer(distance, heading_error) until every waypoint is reached, or the
-        course is finished; the last state."""
+        course is finished; the last state. When the dead man tripped (held, not armed),
+        calls rearm() first: let go, and press again with the stick centred."""
         deadline = time.monotonic() + timeout
         remaining = list(waypoints)
         while remaining and time.monotonic() < deadline:
             state = self.read()
             if state["course"]["finished"]:
                 break
+            remote = state["remote"] or {}
+            if remote.get("held") and not remote.get("armed"):
+                self.rearms += 1
+                warnings.warn(f"the remote's dead man tripped mid-course (a late frame on "
+                              f"a loaded machine?); pressed again (#{self.rearms})",
+                              stacklevel=2)
+                rearm()
+                continue
             distance, error = self.errors(remaining[0])
             if distance < tolerance:
                 remaining.pop(0)
@@ -189,11 +222,11 @@ def test_keyboard_drives_the_robot_through_the_slalom_and_the_dead_man_stops_it(
 
         # Hold ArrowUp: the key is the dead man and drives forward.
         page.keyboard.down("ArrowUp")
-        moving = server.wait_for(lambda s: s["v"] > 0.2 and s["pose"]["x"] > 0.6, 10.0)
-        assert moving["v"] > 0.2 and moving["pose"]["x"] > 0.6, moving
+        moving = server.wait_for(driving_forward(0.2, past=0.6), WAIT_S)
+        assert driving_forward(0.2, past=0.6)(moving), moving
         expect(page.locator(".remote")).to_have_attribute("data-held", "true")
         page.keyboard.up("ArrowUp")
-        stopped = server.wait_for(lambda s: s["v"] == 0.0 and s["omega"] == 0.0, 5.0)
+        stopped = server.wait_for(lambda s: s["v"] == 0.0 and s["omega"] == 0.0, WAIT_S)
         assert stopped["v"] == 0.0, stopped
         expect(page.locator(".remote")).to_have_attribute("data-held", "false")
 
@@ -226,16 +259,22 @@ def test_keyboard_drives_the_robot_through_the_slalom_and_the_dead_man_stops_it(
                 wanted.add("ArrowUp")
             keys.set(wanted)
 
+        def rearm() -> None:
+            keys.release()
+            server.wait_for(lambda s: not (s["remote"] or {}).get("held"), WAIT_S)
+
         try:
-            final = pilot.fly(slalom_waypoints(), steer, tolerance=0.1, timeout=150.0)
+            final = pilot.fly(slalom_waypoints(), steer, tolerance=0.1, timeout=150.0,
+                              rearm=rearm)
         finally:
             keys.release()
             pilot.close()
         summary = final["course"]
-        assert summary["finished"] is True, final
+        assert summary["finished"] is True, (summary, final["pose"], final["remote"],
+                                             pilot.rearms)
         assert summary["pins_touched"] == 0, summary
         assert final["pose"]["x"] >= 8.0  # in the goal
-        stopped = server.wait_for(lambda s: s["v"] == 0.0 and s["omega"] == 0.0, 5.0)
+        stopped = server.wait_for(lambda s: s["v"] == 0.0 and s["omega"] == 0.0, WAIT_S)
         assert stopped["v"] == 0.0
         expect(page.locator("#cc-timer")).to_have_attribute("data-state", "finished")
         expect(page.locator("#rm-world")).to_have_attribute("data-pins-touched", "0")
@@ -268,27 +307,28 @@ def test_a_gamepad_drives_the_robot_through_the_slalom_and_its_dead_man_stops_it
         assert server.rig()["v"] == 0.0
         # Pressed with the stick deflected: held, not armed (the server's rule).
         set_pad(page, a=True)
-        held = server.wait_for(lambda s: (s["remote"] or {}).get("held") is True, 5.0)
+        held = server.wait_for(lambda s: (s["remote"] or {}).get("held") is True, WAIT_S)
         assert held["remote"] == {"held": True, "armed": False} and held["v"] == 0.0
         expect(page.locator("#rm-drive-state")).to_contain_text("centre the stick")
         # Centre it: armed; forward: it drives.
         set_pad(page, axes=[0, 0, 0, 0])
-        server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, 5.0)
+        server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, WAIT_S)
         set_pad(page, axes=[0, -0.8, 0, 0])
-        moving = server.wait_for(lambda s: s["v"] > 0.2, 10.0)
-        assert moving["v"] > 0.2, moving
+        moving = server.wait_for(driving_forward(0.2), WAIT_S)
+        assert driving_forward(0.2)(moving), moving
         # Let go of the dead-man button: it stops, the stick still forward.
         set_pad(page, a=False)
-        stopped = server.wait_for(lambda s: s["v"] == 0.0, 5.0)
+        stopped = server.wait_for(lambda s: s["v"] == 0.0, WAIT_S)
         assert stopped["v"] == 0.0, stopped
 
-        # Unplugging the pad while held stops it too.
+        # Unplugging the pad while held stops it too (from the start again: room to drive).
+        reset_course(server)
         set_pad(page, axes=[0, 0, 0, 0], a=True)
-        server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, 5.0)
+        server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, WAIT_S)
         set_pad(page, axes=[0, -0.6, 0, 0])
-        assert server.wait_for(lambda s: s["v"] > 0.1, 10.0)["v"] > 0.1
+        assert driving_forward(0.1)(server.wait_for(driving_forward(0.1), WAIT_S))
         set_pad(page, present=False)
-        stopped = server.wait_for(lambda s: s["v"] == 0.0, 5.0)
+        stopped = server.wait_for(lambda s: s["v"] == 0.0, WAIT_S)
         assert stopped["v"] == 0.0, stopped
         expect(page.locator(".remote")).to_have_attribute("data-gamepad", "none")
 
@@ -297,7 +337,7 @@ def test_a_gamepad_drives_the_robot_through_the_slalom_and_its_dead_man_stops_it
         expect(page.locator(".remote")).to_have_attribute("data-gamepad", "connected")
         reset_course(server)
         set_pad(page, a=True)  # pressed with the stick centred: armed
-        server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, 5.0)
+        server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, WAIT_S)
         pilot = Pilot(server)
 
         def steer(distance: float, error: float) -> None:
@@ -307,16 +347,24 @@ def test_a_gamepad_drives_the_robot_through_the_slalom_and_its_dead_man_stops_it
             # the left stick: x to the right, y down
             set_pad(page, axes=[-turn, -forward, 0, 0])
 
+        def rearm() -> None:
+            set_pad(page, axes=[0, 0, 0, 0], a=False)
+            server.wait_for(lambda s: not (s["remote"] or {}).get("held"), WAIT_S)
+            set_pad(page, a=True)
+            server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, WAIT_S)
+
         try:
-            final = pilot.fly(slalom_waypoints(), steer, tolerance=0.12, timeout=150.0)
+            final = pilot.fly(slalom_waypoints(), steer, tolerance=0.12, timeout=150.0,
+                              rearm=rearm)
         finally:
             set_pad(page, axes=[0, 0, 0, 0])
             pilot.close()
         summary = final["course"]
-        assert summary["finished"] is True, final
+        assert summary["finished"] is True, (summary, final["pose"], final["remote"],
+                                             pilot.rearms)
         assert summary["pins_touched"] == 0, summary
         set_pad(page, a=False)
-        stopped = server.wait_for(lambda s: s["v"] == 0.0 and s["omega"] == 0.0, 5.0)
+        stopped = server.wait_for(lambda s: s["v"] == 0.0 and s["omega"] == 0.0, WAIT_S)
         assert stopped["v"] == 0.0
     finally:
         context.close()
@@ -349,10 +397,12 @@ def test_robots_eye_view_and_only_it_during_a_building_trial(browser, slalom_ser
             trials = api.get(f"/api/study/participants/{participant['id']}/run-sheet"
                              ).json()["trials"]
             trial_id = trials[0]["id"]
-            started = api.post(f"/api/study/trials/{trial_id}/start", json={"rig": "sim"})
+            with held_input(server, trials[0]["interface"]):  # its input must be on
+                started = api.post(f"/api/study/trials/{trial_id}/start",
+                                   json={"rig": "sim"})
             assert started.status_code == 200, started.text
         expect(page.locator(".remote")).to_have_attribute("data-building-trial", "true",
-                                                          timeout=10000)
+                                                          timeout=WAIT_MS)
         expect(page.locator("#rm-topdown")).to_be_hidden()
         expect(eye).to_be_visible()
         expect(page.locator(".rm-view-pick button[data-view='topdown']")).to_be_disabled()
@@ -362,13 +412,13 @@ def test_robots_eye_view_and_only_it_during_a_building_trial(browser, slalom_ser
         take_control(page)
         frames = int(eye.get_attribute("data-frames"))
         page.keyboard.down("ArrowLeft")
-        turned = server.wait_for(lambda s: s["pose"]["theta"] > 0.5, 10.0)
+        turned = server.wait_for(lambda s: s["pose"]["theta"] > 0.5, WAIT_S)
         page.keyboard.up("ArrowLeft")
         assert turned["pose"]["theta"] > 0.5, turned
         page.wait_for_function(
             f"() => Number(document.querySelector('#rm-eye').dataset.frames) > {frames}")
         assert int(eye.get_attribute("data-visible-walls")) >= 1
-        assert server.wait_for(lambda s: s["omega"] == 0.0, 5.0)["omega"] == 0.0
+        assert server.wait_for(lambda s: s["omega"] == 0.0, WAIT_S)["omega"] == 0.0
         page.click("#rm-release")
 
         # The trial ends: the top-down view comes back.
@@ -378,7 +428,7 @@ def test_robots_eye_view_and_only_it_during_a_building_trial(browser, slalom_ser
             assert aborted.status_code == 200, aborted.text
             trial_id = None
         expect(page.locator(".remote")).to_have_attribute("data-building-trial", "false",
-                                                          timeout=10000)
+                                                          timeout=WAIT_MS)
         expect(page.locator("#rm-topdown")).to_be_visible()
     finally:
         if trial_id is not None:
@@ -402,45 +452,47 @@ def test_hold_button_joystick_and_losing_focus(browser, slalom_server):
         page.mouse.down()
         expect(root).to_have_attribute("data-held", "true")
         expect(page.locator("#rm-hold")).to_have_attribute("aria-pressed", "true")
-        held = server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, 5.0)
+        held = server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, WAIT_S)
         assert held["remote"] == {"held": True, "armed": True}
         page.mouse.up()
         expect(root).to_have_attribute("data-held", "false")
-        released = server.wait_for(lambda s: (s["remote"] or {}).get("held") is False, 5.0)
+        released = server.wait_for(lambda s: (s["remote"] or {}).get("held") is False, WAIT_S)
         assert released["remote"]["held"] is False
 
         # Space holds while the mouse drags the joystick's knob forward: it drives; the
         # knob springs back to the centre when let go, and the robot stops.
         page.keyboard.down("Space")
-        server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, 5.0)
+        armed = server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, WAIT_S)
+        assert armed["remote"] == {"held": True, "armed": True}, armed
         pad = page.locator(".joystick").bounding_box()
         cx, cy = pad["x"] + pad["width"] / 2, pad["y"] + pad["height"] / 2
         page.mouse.move(cx, cy)
         page.mouse.down()
         page.mouse.move(cx, cy - pad["height"], steps=5)  # beyond the rim: full forward
         expect(root).to_have_attribute("data-forward", "1")
-        moving = server.wait_for(lambda s: s["v"] > 0.3, 10.0)
-        assert moving["v"] > 0.3, moving
+        moving = server.wait_for(driving_forward(0.3), WAIT_S)
+        assert driving_forward(0.3)(moving), moving
         page.mouse.up()
         expect(page.locator(".joystick")).to_have_attribute("data-forward", "0.000")
-        stopped = server.wait_for(lambda s: s["v"] == 0.0, 5.0)
+        stopped = server.wait_for(lambda s: s["v"] == 0.0, WAIT_S)
         assert stopped["v"] == 0.0, stopped
         page.keyboard.up("Space")
 
         # Driving on a key, the window loses focus: held false at once, the robot stops.
+        x = stopped["pose"]["x"]
         page.keyboard.down("ArrowDown")
-        backing = server.wait_for(lambda s: s["v"] < -0.1, 10.0)
-        assert backing["v"] < -0.1, backing
+        backing = server.wait_for(lambda s: s["v"] < -0.1 or s["pose"]["x"] < x - 0.3, WAIT_S)
+        assert backing["v"] < -0.1 or backing["pose"]["x"] < x - 0.3, backing
         page.evaluate("() => window.dispatchEvent(new Event('blur'))")
         expect(root).to_have_attribute("data-held", "false")
-        stopped = server.wait_for(lambda s: s["v"] == 0.0, 5.0)
+        stopped = server.wait_for(lambda s: s["v"] == 0.0, WAIT_S)
         assert stopped["v"] == 0.0, stopped
         expect(page.locator("#rm-error")).to_contain_text("Dead man released")
         page.keyboard.up("ArrowDown")
 
         # Give back: the rig is the watch's again.
         page.click("#rm-release")
-        given = server.wait_for(lambda s: s["input"] == "watch", 5.0)
+        given = server.wait_for(lambda s: s["input"] == "watch", WAIT_S)
         assert given["input"] == "watch" and given["mode"] == "autonomous"
     finally:
         context.close()
@@ -459,8 +511,9 @@ def test_course_and_experimenter_pins_add_up_on_the_run_sheet_and_stop_keeps_the
     sheet = open_console(browser, server)
     sheet.goto(f"{server.base_url}/console/#/study/{study['id']}/p/{participant['id']}")
     expect(sheet.locator("#sr-trials tr.sr-next")).to_contain_text("Slalom")
-    sheet.click("#sr-start")
-    expect(sheet.locator("#sr-rec")).to_have_text("REC")
+    with held_input(server, "remote"):  # a remote trial starts with the remote held
+        sheet.click("#sr-start")
+        expect(sheet.locator("#sr-rec")).to_have_text("REC")
     trial_id = sheet.locator("#sr-runner").get_attribute("data-trial-id")
     sheet.click("#sr-pin-plus")  # the experimenter saw one the course will not
     expect(sheet.locator("#sr-pins")).to_have_text("1")
@@ -468,10 +521,10 @@ def test_course_and_experimenter_pins_add_up_on_the_run_sheet_and_stop_keeps_the
     try:
         take_control(remote)
         remote.keyboard.down("ArrowUp")  # straight down the centre line: into pin 0
-        touched = server.wait_for(lambda s: (s.get("course") or {}).get("pins_touched"), 15.0)
+        touched = server.wait_for(lambda s: (s.get("course") or {}).get("pins_touched"), WAIT_S)
         remote.keyboard.up("ArrowUp")
         assert touched["course"]["pins_touched"] == 1, touched["course"]
-        expect(sheet.locator("#sr-pins")).to_have_text("2", timeout=10000)
+        expect(sheet.locator("#sr-pins")).to_have_text("2", timeout=WAIT_MS)
         remote.click("#rm-release")
     finally:
         context.close()

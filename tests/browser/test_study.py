@@ -15,7 +15,8 @@ from pathlib import Path
 
 from playwright.sync_api import expect
 
-from tests.support.pages import open_console
+from tests.support.held_input import held_input
+from tests.support.pages import WAIT_S, open_console
 
 STUDY = "Pilot study"
 # Three more participants with both interfaces on the slalom: with P01's smartwatch
@@ -45,6 +46,8 @@ def test_study_run_sheet_questionnaire_and_results(browser, server):
     expect(page.locator("#st-new-courses")).to_have_value("slalom, targets, building")
     expect(page.locator("#st-new-penalty")).to_have_value("5")
     page.fill("#st-new-name", STUDY)
+    # Start to Stop: this trial is stopped without the robot leaving the start zone.
+    page.select_option("#st-new-timing", "manual")
     page.click("#st-create")
 
     # The study: add P01 with consent (the name is kept apart).
@@ -64,7 +67,9 @@ def test_study_run_sheet_questionnaire_and_results(browser, server):
     next_row = page.locator("#sr-trials tr.sr-next")
     expect(next_row).to_contain_text("Smartwatch")
     expect(next_row).to_contain_text("Slalom")
-    page.click("#sr-start")
+    with held_input(server, "smartwatch"):  # a smartwatch trial starts with its watch on
+        page.click("#sr-start")
+        expect(page.locator("#sr-rec")).to_have_text("REC")
     runner = page.locator("#sr-runner")
     expect(page.locator("#sr-rec")).to_have_text("REC")
     expect(runner).to_have_class(re.compile(r"\brecording\b"))
@@ -187,8 +192,9 @@ def test_trial_notes_are_saved_while_typing_and_survive_a_reload(browser, server
                                json={"consent": True}).json()
     page = open_console(browser, server)
     page.goto(f"{server.base_url}/console/#/study/{study['id']}/p/{participant['id']}")
-    page.click("#sr-start")
-    expect(page.locator("#sr-rec")).to_have_text("REC")
+    with held_input(server, "smartwatch"):  # a smartwatch trial starts with its watch on
+        page.click("#sr-start")
+        expect(page.locator("#sr-rec")).to_have_text("REC")
     trial_id = page.locator("#sr-runner").get_attribute("data-trial-id")
     page.locator("#sr-notes").press_sequentially("pin 3 wobbled")  # focus stays in it
 
@@ -196,7 +202,7 @@ def test_trial_notes_are_saved_while_typing_and_survive_a_reload(browser, server
         with server.client(admin=True) as api:
             return api.get(f"/api/study/trials/{trial_id}").json()["notes"]
 
-    deadline = time.monotonic() + 10.0
+    deadline = time.monotonic() + WAIT_S
     while stored() != "pin 3 wobbled" and time.monotonic() < deadline:
         time.sleep(0.2)
     assert stored() == "pin 3 wobbled"  # saved with the field still focused

@@ -57,13 +57,17 @@ def wait_for(fetch, predicate, timeout: float):
     return value
 
 
-def drive(server: ServerProcess, roll_deg: float, hold: float) -> None:
-    """Pair a watch, Circle into Teleoperated, roll forward and hold it."""
+def drive(server: ServerProcess, roll_deg: float, hold: float, on_connected=None) -> None:
+    """Pair a watch, Circle into Teleoperated, roll forward and hold it. on_connected()
+    runs once the watch is on, before it streams (a smartwatch trial starts only with
+    its watch connected)."""
     token = server.pair()
     samples, _ = drive_stream(roll_angle=math.radians(roll_deg), hold=hold)
 
     async def scenario() -> None:
         async with WatchClient(server.ws_url, token) as watch:
+            if on_connected is not None:
+                await asyncio.to_thread(on_connected)
             await watch.stream(samples)
 
     asyncio.run(scenario())
@@ -108,13 +112,15 @@ def test_pins_touched_go_into_the_running_trial_and_the_course_is_locked(slalom_
     with slalom_server.client(admin=True) as api:
         assert api.put("/api/rigs/sim/course", json={"course": "slalom"}).status_code == 200
         trial = planned_trial(api, "slalom")
-        started = api.post(f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"})
-        assert started.status_code == 200, started.text
-        locked = api.put("/api/rigs/sim/course", json={"course": "targets"})
-        assert locked.status_code == 409 and "running" in locked.json()["detail"]
+
+        def start_and_try_to_switch() -> None:
+            started = api.post(f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"})
+            assert started.status_code == 200, started.text
+            locked = api.put("/api/rigs/sim/course", json={"course": "targets"})
+            assert locked.status_code == 409 and "running" in locked.json()["detail"]
 
         # Straight ahead from the start pose: out of the start zone, into the first pin.
-        drive(slalom_server, roll_deg=30.0, hold=2.5)
+        drive(slalom_server, roll_deg=30.0, hold=2.5, on_connected=start_and_try_to_switch)
 
         def get_trial() -> dict:
             return api.get(f"/api/study/trials/{trial['id']}").json()
@@ -145,10 +151,12 @@ def test_a_trial_driven_into_the_goal_ends_by_itself_with_the_course_time(slalom
         wait_for(server.rig, lambda s: s["v"] == 0.0, 5.0)
         assert api.put("/api/rigs/sim/course", json={"course": "lane"}).status_code == 200
         trial = planned_trial(api, "lane")
-        assert api.post(f"/api/study/trials/{trial['id']}/start",
-                        json={"rig": "sim"}).status_code == 200
 
-        drive(server, roll_deg=45.0, hold=5.0)
+        def start() -> None:
+            assert api.post(f"/api/study/trials/{trial['id']}/start",
+                            json={"rig": "sim"}).status_code == 200
+
+        drive(server, roll_deg=45.0, hold=5.0, on_connected=start)
 
         done = wait_for(lambda: api.get(f"/api/study/trials/{trial['id']}").json(),
                         lambda t: t["state"] != "running", 20.0)

@@ -21,10 +21,15 @@ from tests.conftest import in_ci, started_postgres
 from tests.support.postgres import PostgresCluster
 from tests.support.server import ServerProcess
 
+# Interfaces for which Start needs neither a watch nor the remote (server/study/
+# trial_runner.py), timed Start to Stop: what a crash or fault keeps does not depend on
+# them, and the robot is never driven out of the course's start zone here.
+NO_DEVICE_STUDY = {"interfaces": ["keyboard", "mouse"], "timing": "manual"}
+
 
 def start_a_trial(api, study_name: str) -> dict:
     """A new study's first trial, started on the sim rig and running for 1.5 s."""
-    study = api.post("/api/study/studies", json={"name": study_name}).json()
+    study = api.post("/api/study/studies", json={"name": study_name, **NO_DEVICE_STUDY}).json()
     participant = api.post(f"/api/study/studies/{study['id']}/participants",
                            json={"consent": True}).json()
     trial = api.get(f"/api/study/participants/{participant['id']}/run-sheet"

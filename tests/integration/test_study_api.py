@@ -11,8 +11,20 @@ import time
 
 import pytest
 
+from tests.support.held_input import held_input
 from tests.support.streams import drive_stream
 from tests.support.watch import WatchClient
+
+# Start to Stop: these trials are started and stopped without the robot leaving the
+# course's start zone, which a `course` study's clock needs (tests/integration/
+# test_trial_setup.py tests that rule).
+MANUAL = {"timing": "manual"}
+
+
+@pytest.fixture
+def server(app_server):
+    """These tests need no process of their own: the app served from this process."""
+    return app_server
 
 
 @pytest.fixture
@@ -40,9 +52,12 @@ def run_sheet(api, participant_id: int) -> dict:
     return response.json()
 
 
-def run_trial(api, trial_id: int, travel: float | None = None, pins: int = 0) -> dict:
-    assert api.post(f"/api/study/trials/{trial_id}/start", json={"rig": "sim"}
-                    ).status_code == 200
+def run_trial(api, server, trial_id: int, travel: float | None = None, pins: int = 0) -> dict:
+    """Start (with the input its interface needs held on the rig) and stop a trial."""
+    interface = api.get(f"/api/study/trials/{trial_id}").json()["interface"]
+    with held_input(server, interface):
+        started = api.post(f"/api/study/trials/{trial_id}/start", json={"rig": "sim"})
+    assert started.status_code == 200, started.text
     body: dict = {"pins": pins}
     response = api.post(f"/api/study/trials/{trial_id}/stop", json=body)
     assert response.status_code == 200, response.text
@@ -69,8 +84,8 @@ def test_run_sheets_are_counterbalanced_by_participant(api):
     assert all(t["state"] == "planned" for sheet in sheets for t in sheet["trials"])
 
 
-def test_trial_life_cycle_is_committed_step_by_step(api):
-    study = make_study(api, penalty_per_pin_s=5.0)
+def test_trial_life_cycle_is_committed_step_by_step(api, server):
+    study = make_study(api, penalty_per_pin_s=5.0, **MANUAL)
     participant = add_participant(api, study["id"], consent=False)
     first, second = run_sheet(api, participant["id"])["trials"][:2]
 
@@ -79,7 +94,9 @@ def test_trial_life_cycle_is_committed_step_by_step(api):
     consented = api.patch(f"/api/study/participants/{participant['id']}", json={"consent": True})
     assert consented.json()["consent_at"] is not None
 
-    started = api.post(f"/api/study/trials/{first['id']}/start", json={"rig": "sim"}).json()
+    with held_input(server, first["interface"]):
+        started = api.post(f"/api/study/trials/{first['id']}/start", json={"rig": "sim"}
+                           ).json()
     assert started["state"] == "running" and started["started_at"]
     running = api.get("/api/study/rigs/sim/running").json()["trial"]
     assert running["id"] == first["id"] and running["server_time"] >= running["started_at"]
@@ -100,7 +117,8 @@ def test_trial_life_cycle_is_committed_step_by_step(api):
     assert again.status_code == 409
 
     # Abort needs a reason, is kept, and a redo is a new attempt right after it.
-    api.post(f"/api/study/trials/{second['id']}/start", json={"rig": "sim"})
+    with held_input(server, second["interface"]):
+        api.post(f"/api/study/trials/{second['id']}/start", json={"rig": "sim"})
     no_reason = api.post(f"/api/study/trials/{second['id']}/abort", json={"reason": ""})
     assert no_reason.status_code == 422
     aborted = api.post(f"/api/study/trials/{second['id']}/abort",
@@ -115,15 +133,15 @@ def test_trial_life_cycle_is_committed_step_by_step(api):
 
     # Redoing a completed trial moves "counted" to the new attempt once it completes.
     again_first = api.post(f"/api/study/trials/{first['id']}/redo").json()
-    run_trial(api, again_first["id"], travel=12.0)
+    run_trial(api, server, again_first["id"], travel=12.0)
     trials = {t["id"]: t for t in run_sheet(api, participant["id"])["trials"]}
     assert trials[first["id"]]["counted"] is False
     assert trials[again_first["id"]]["counted"] is True
     assert trials[first["id"]]["state"] == "completed"
 
 
-def test_reorder_needs_a_reason_and_moves_only_planned_trials(api):
-    study = make_study(api)
+def test_reorder_needs_a_reason_and_moves_only_planned_trials(api, server):
+    study = make_study(api, **MANUAL)
     participant = add_participant(api, study["id"])
     trials = run_sheet(api, participant["id"])["trials"]
     ids = [t["id"] for t in trials]
@@ -138,7 +156,7 @@ def test_reorder_needs_a_reason_and_moves_only_planned_trials(api):
     assert [t["id"] for t in sheet] == swapped
     assert sheet[1]["reorder_reason"] == "targets course being reset"
     assert sheet[0]["reorder_reason"] == ""
-    run_trial(api, ids[0], travel=20.0)
+    run_trial(api, server, ids[0], travel=20.0)
     locked = api.post(f"/api/study/participants/{participant['id']}/order",
                       json={"trial_ids": [swapped[1], swapped[0], *swapped[2:]],
                             "reason": "try"})
@@ -184,14 +202,14 @@ def test_questionnaires_are_scored_and_incomplete_forms_are_refused(api):
 
 
 def test_report_export_and_import_round_trip(api, server):
-    study = make_study(api, "Round trip")
+    study = make_study(api, "Round trip", **MANUAL)
     times = {"smartwatch": [31.5, 40.25, 28.0, 35.75], "remote": [38.0, 44.5, 35.25, 33.0]}
     for index in range(4):
         participant = add_participant(api, study["id"])
         for trial in run_sheet(api, participant["id"])["trials"]:
             base = times[trial["interface"]][index]
             offset = {"slalom": 0.0, "targets": 7.5, "building": 21.0}[trial["course"]]
-            run_trial(api, trial["id"], travel=base + offset, pins=index % 3)
+            run_trial(api, server, trial["id"], travel=base + offset, pins=index % 3)
     report = api.get(f"/api/study/studies/{study['id']}/report").json()
     slalom = report["courses"]["slalom"]
     assert slalom["n_pairs"] == 4
@@ -275,9 +293,10 @@ def test_study_input_errors_name_the_problem(api):
 
 
 def test_two_starts_on_one_rig_at_once_run_one_trial_and_record_one(api, server):
-    study = make_study(api, "Race")
-    trials = [run_sheet(api, add_participant(api, study["id"])["id"])["trials"][0]
-              for _ in range(2)]
+    study = make_study(api, "Race", **MANUAL)
+    # Both participants' first smartwatch trial, the watch on for both starts.
+    trials = [next(t for t in run_sheet(api, add_participant(api, study["id"])["id"])["trials"]
+                   if t["interface"] == "smartwatch") for _ in range(2)]
     barrier = threading.Barrier(2)
     codes: dict[int, int] = {}
 
@@ -288,10 +307,11 @@ def test_two_starts_on_one_rig_at_once_run_one_trial_and_record_one(api, server)
                                           json={"rig": "sim"}).status_code
 
     threads = [threading.Thread(target=start, args=(t["id"],)) for t in trials]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
+    with held_input(server, "smartwatch"):
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
     assert sorted(codes.values()) == [200, 409]
     running = next(t for t, code in codes.items() if code == 200)
     refused = next(t for t, code in codes.items() if code == 409)
@@ -305,11 +325,11 @@ def test_two_starts_on_one_rig_at_once_run_one_trial_and_record_one(api, server)
     assert api.get(f"/api/study/trials/{refused}/telemetry").json()["rows"] == 0
 
 
-def test_identities_stay_out_of_exports_unless_asked_for(api):
-    study = make_study(api)
+def test_identities_stay_out_of_exports_unless_asked_for(api, server):
+    study = make_study(api, **MANUAL)
     participant = add_participant(api, study["id"], name="Ada Lovelace",
                                   contact="ada@example.org", handedness="right")
-    run_trial(api, run_sheet(api, participant["id"])["trials"][0]["id"], travel=20.0)
+    run_trial(api, server, run_sheet(api, participant["id"])["trials"][0]["id"], travel=20.0)
     plain = api.get(f"/api/study/studies/{study['id']}/export").text
     assert "Ada" not in plain and "example.org" not in plain
     listed = api.get(f"/api/study/studies/{study['id']}/participants").text
@@ -325,13 +345,15 @@ def test_a_trial_records_telemetry_while_the_watch_drives(api, server):
     study = make_study(api)
     participant = add_participant(api, study["id"])
     trial = run_sheet(api, participant["id"])["trials"][0]
-    assert api.post(f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"}
-                    ).status_code == 200
     token = server.pair()
     samples, _ = drive_stream(roll_angle=math.radians(30.0), hold=1.5)
 
     async def drive() -> None:
         async with WatchClient(server.ws_url, token) as watch:
+            # A smartwatch trial starts with its watch on.
+            started = await asyncio.to_thread(
+                api.post, f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"})
+            assert started.status_code == 200, started.text
             await watch.stream(samples)
 
     asyncio.run(drive())
@@ -344,4 +366,7 @@ def test_a_trial_records_telemetry_while_the_watch_drives(api, server):
     assert max(columns["mode"]) == 1.0 and max(columns["v"]) > 0.2
     assert max(columns["x"]) > 0.2 and max(columns["roll"]) > math.radians(20)
     assert all(b >= a for a, b in zip(columns["t"], columns["t"][1:], strict=False))
-    assert [e["gesture"] for e in data["events"]] == ["circle"]
+    # Start put the rig on the trial's course: its events are there too, beside the
+    # gestures.
+    assert [e["gesture"] for e in data["events"] if "gesture" in e] == ["circle"]
+    assert "left_start" in [e.get("course_event") for e in data["events"]]

@@ -8,13 +8,18 @@ import time
 
 from tests.support.server import ServerProcess
 
+# Interfaces for which Start needs neither a watch nor the remote (server/study/
+# trial_runner.py), timed Start to Stop: what a crash or fault keeps does not depend on
+# them, and the robot is never driven out of the course's start zone here.
+NO_DEVICE_STUDY = {"interfaces": ["keyboard", "mouse"], "timing": "manual"}
+
 
 def test_sigkill_during_a_trial_keeps_it_interrupted_with_telemetry_and_resumes(tmp_path):
     data_dir = tmp_path / "data"
     first = ServerProcess(data_dir).start()
     try:
         with first.client(admin=True) as api:
-            study = api.post("/api/study/studies", json={"name": "Crash"}).json()
+            study = api.post("/api/study/studies", json={"name": "Crash", **NO_DEVICE_STUDY}).json()
             participant = api.post(f"/api/study/studies/{study['id']}/participants",
                                    json={"consent": True}).json()
             sheet = api.get(f"/api/study/participants/{participant['id']}/run-sheet").json()
@@ -65,7 +70,7 @@ def test_ctrl_c_during_a_trial_writes_its_telemetry_and_marks_it_interrupted(tmp
     first = ServerProcess(data_dir).start()
     try:
         with first.client(admin=True) as api:
-            study = api.post("/api/study/studies", json={"name": "Stop"}).json()
+            study = api.post("/api/study/studies", json={"name": "Stop", **NO_DEVICE_STUDY}).json()
             participant = api.post(f"/api/study/studies/{study['id']}/participants",
                                    json={"consent": True}).json()
             sheet = api.get(f"/api/study/participants/{participant['id']}/run-sheet").json()
