@@ -23,6 +23,7 @@ postgres:
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 # Two workers (the machine's cores); each test file stays on one worker, so a server or a
 # browser shared by a file's tests starts once. Hypothesis runs its "ci" profile: the same

@@ -92,8 +92,9 @@ def best_lag(epoch: np.ndarray, reference: np.ndarray, max_lag: int,
     n_e, n_r = len(e), len(r)
     # numpy's correlate, not scipy.signal's (which calls it for arrays this short):
     # importing scipy.signal took about 2 s of every server start.
-    raw = sum(np.correlate(r[:, c], e[:, c], mode="full") for c in range(e.shape[1]))
     lags = np.arange(-(n_e - 1), n_r)  # correlate's 'full' output order
+    raw = sum((np.correlate(r[:, c], e[:, c], mode="full") for c in range(e.shape[1])),
+              np.zeros(len(lags)))
     # Overlap energies for each lag from cumulative sums of squares.
     ce = np.concatenate([[0.0], np.cumsum((e * e).sum(axis=1))])
     cr = np.concatenate([[0.0], np.cumsum((r * r).sum(axis=1))])

@@ -49,15 +49,14 @@ def install_course(rig: Rig, course: Course | None) -> bool:
     """Set the course up on the rig (None: no course); True if the robot was put on the
     course's start pose."""
     driver = rig.driver
-    simulated = isinstance(driver, SimDriver)
     if course is None:
-        if simulated:
+        if isinstance(driver, SimDriver):
             driver.world = None
         rig.course = None
         return False
-    run = CourseRun(course, World(course) if simulated else None)
+    run = CourseRun(course, World(course) if isinstance(driver, SimDriver) else None)
     rig.course = run
-    if simulated:
+    if isinstance(driver, SimDriver):
         driver.world = run.world
     return reset_course(rig)
 
@@ -150,13 +149,15 @@ class AutoScorer:
                 except Exception:  # retried at the next poll; the trial goes on
                     log.exception("trial %s: could not save the pin count", self.trial_id)
             if current.finished:
+                travel_time_s = current.travel_time_s
+                assert travel_time_s is not None  # a finished score has its travel time
                 if self.record_event is not None:
                     with contextlib.suppress(Exception):
                         self.record_event({"course_event": "finished",
-                                           "travel_time_s": round(current.travel_time_s, 4),
+                                           "travel_time_s": round(travel_time_s, 4),
                                            "pins_touched": pins})
                 try:
-                    await self.finish(current.travel_time_s)
+                    await self.finish(travel_time_s)
                 except Exception:  # e.g. the experimenter stopped it a moment before
                     log.warning("trial %s: not stopped at the finish", self.trial_id,
                                 exc_info=True)

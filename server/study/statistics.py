@@ -89,7 +89,7 @@ def _is_finite_nonnegative(value: object) -> bool:
 
 
 def _is_count(value: object) -> bool:
-    return not isinstance(value, bool) and isinstance(value, numbers.Integral) and value >= 0
+    return not isinstance(value, bool) and isinstance(value, numbers.Integral) and int(value) >= 0
 
 
 def _num(value: Any) -> float | None:
@@ -100,7 +100,7 @@ def _num(value: Any) -> float | None:
     return f if math.isfinite(f) else None
 
 
-def _mean(values: Sequence[float]) -> float | None:
+def _mean(values: Sequence[float] | np.ndarray) -> float | None:
     return _num(np.mean(values)) if len(values) else None
 
 

@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 from datetime import UTC, datetime, timedelta
-from typing import TypeVar
+from typing import TypeVar, cast
 
 import numpy as np
 from sqlalchemy import Dialect, Executable, Table, bindparam, case, func, select, update
@@ -59,6 +59,7 @@ TIMING_RULES = ("course", "manual")  # which clock a study counts (see finish_tr
 DEFAULT_TIMING = "course"
 HANDS = ("left", "right")
 T = TypeVar("T")
+RowT = TypeVar("RowT")  # a mapped model class (see _get)
 
 
 class StudyError(ValueError):
@@ -82,7 +83,7 @@ def _iso(at: datetime | None) -> str | None:
     return None if at is None else at.isoformat()
 
 
-def _get(session: Session, model: type, row_id: int):  # noqa: ANN202
+def _get(session: Session, model: type[RowT], row_id: int) -> RowT:
     """The row of that id, or StudyNotFound naming it ("trial 12 not found")."""
     row = session.get(model, row_id)
     if row is None:
@@ -411,7 +412,7 @@ class StudyStore:
     def get_trial(self, trial_id: int) -> dict:
         with self.sessions.begin() as session:
             trial = self._trial(session, trial_id)
-            code = session.get(Participant, trial.participant_id).code
+            code = _get(session, Participant, trial.participant_id).code
             return {**self._describe_trial(trial, code), "server_time": _iso(_now())}
 
     def running_trial(self, rig: str) -> dict | None:
@@ -422,14 +423,14 @@ class StudyStore:
                                                        Trial.state == "running"))
             if trial is None:
                 return None
-            participant = session.get(Participant, trial.participant_id)
+            participant = _get(session, Participant, trial.participant_id)
             return {**self._describe_trial(trial, participant.code),
                     "server_time": _iso(_now())}
 
     def start_trial(self, trial_id: int, rig: str) -> dict:
         def work(session: Session) -> dict:
             trial = self._trial(session, trial_id)
-            participant = session.get(Participant, trial.participant_id)
+            participant = _get(session, Participant, trial.participant_id)
             if trial.state != "planned":
                 raise StudyConflict(f"trial {trial.number}: it is {trial.state}; only a "
                                     "planned trial can start (use redo for another attempt)")
@@ -468,7 +469,9 @@ class StudyStore:
             study = self._study_of(session, trial)
             ended = _now()
             if travel_time_s is None:
-                travel_time_s = (ended - trial.started_at).total_seconds()
+                started = trial.started_at
+                assert started is not None  # every running trial has started
+                travel_time_s = (ended - started).total_seconds()
             self._check_result(pins, travel_time_s)
             trial.ended_at = ended
             trial.state = "completed"
@@ -478,7 +481,7 @@ class StudyStore:
                 trial.notes = notes
             self._score(trial, study, travel_time_s)
             self._recount(session, trial)
-            participant = session.get(Participant, trial.participant_id)
+            participant = _get(session, Participant, trial.participant_id)
             return self._describe_trial(trial, participant.code)
 
     def abort_trial(self, trial_id: int, reason: str) -> dict:
@@ -494,7 +497,7 @@ class StudyStore:
             trial.abort_reason = reason
             trial.ended_at = _now() if trial.started_at is not None else None
             trial.counted = False
-            participant = session.get(Participant, trial.participant_id)
+            participant = _get(session, Participant, trial.participant_id)
             return self._describe_trial(trial, participant.code)
 
     def redo_trial(self, trial_id: int) -> dict:
@@ -517,7 +520,7 @@ class StudyStore:
                          course=trial.course, attempt=attempt + 1, state="planned")
             session.add(redo)
             session.flush()
-            participant = session.get(Participant, trial.participant_id)
+            participant = _get(session, Participant, trial.participant_id)
             return self._describe_trial(redo, participant.code)
         return self._write(work)
 
@@ -556,7 +559,7 @@ class StudyStore:
             if rescore:
                 self._score(trial, self._study_of(session, trial),
                             travel_time_s if travel_time_s is not None else trial.travel_time_s)
-            participant = session.get(Participant, trial.participant_id)
+            participant = _get(session, Participant, trial.participant_id)
             return self._describe_trial(trial, participant.code)
 
     def recover_interrupted(self) -> list[int]:
@@ -587,6 +590,7 @@ class StudyStore:
             return trial.started_at
         chunk = session.scalar(select(TelemetryChunk).where(
             TelemetryChunk.trial_id == trial.id, TelemetryChunk.index == last_index))
+        assert chunk is not None  # last_index is the highest index of this trial's chunks
         rows = telemetry.unpack(chunk.data)
         times = [float(rows[-1, 0])] if len(rows) else []
         times += [float(e["t"]) for e in chunk.events
@@ -631,7 +635,7 @@ class StudyStore:
             t.counted = t is latest
 
     def _study_of(self, session: Session, trial: Trial) -> Study:
-        return self._study(session, session.get(Participant, trial.participant_id).study_id)
+        return self._study(session, _get(session, Participant, trial.participant_id).study_id)
 
     @staticmethod
     def _trial(session: Session, trial_id: int) -> Trial:
@@ -695,6 +699,7 @@ class StudyStore:
                 raise StudyError(f"interface: {interface!r} is not one of the study's "
                                  f"interfaces {list(study.interfaces)}")
             weighted = None
+            stored: dict[str, object]
             if instrument == "sus":
                 items = answers.get("items")
                 if not isinstance(items, list):
@@ -760,9 +765,14 @@ class StudyStore:
             select(Trial, Participant.code).join(Participant)
             .where(Participant.study_id == study.id, Trial.counted.is_(True),
                    Trial.state == "completed")).all()
-        trials = [TrialResult(participant=code, interface=t.interface, course=t.course,
-                              travel_time_s=t.travel_time_s, pins=t.pins,
-                              total_time_s=t.total_time_s) for t, code in rows]
+        trials: list[TrialResult] = []
+        for t, code in rows:
+            # A completed trial has both times: stop_trial and finish_trial give them, and
+            # the import refuses a completed row without a travel time.
+            assert t.travel_time_s is not None and t.total_time_s is not None
+            trials.append(TrialResult(participant=code, interface=t.interface,
+                                      course=t.course, travel_time_s=t.travel_time_s,
+                                      pins=t.pins, total_time_s=t.total_time_s))
         latest: dict[tuple[str, str, str], QuestionnaireResponse] = {}
         responses = session.execute(
             select(QuestionnaireResponse, Participant.code).join(Participant)
@@ -876,6 +886,7 @@ class StudyStore:
             # only for the writes (a collision with one of them plans again).
             plan = _plan_import(session, None if study is None else study.id, imported)
             if study is None:
+                assert new_study is not None  # no study before either: checked above
                 study = self._insert_study(session, study_name, **new_study)
             else:
                 study = self._lock_study(session, study.id)
@@ -888,9 +899,9 @@ class StudyStore:
         ids = dict(plan.participant_ids)
         if plan.created:
             names = ("study_id", "code", "number", "notes", "created_at")
-            bind = _bound(session.get_bind().dialect, names, Participant.__table__)
+            bind = _bound(session.get_bind().dialect, names, PARTICIPANTS_TABLE)
             now = _now()
-            _execute_many(session, Participant.__table__.insert(),
+            _execute_many(session, PARTICIPANTS_TABLE.insert(),
                           f"INSERT INTO participants ({', '.join(names)}) VALUES "
                           "({}, {}, {}, {}, {})", names,
                           [bind((study.id, code, number, "", now))
@@ -901,7 +912,7 @@ class StudyStore:
                 if any(identity.values()):  # an export made with identities
                     session.add(ParticipantIdentity(participant_id=ids[code], **identity))
             session.flush()
-        trials = Trial.__table__
+        trials = TRIALS_TABLE
         if plan.fills:
             fill_ids = [fill[-1] for fill in plan.fills]
             for start in range(0, len(fill_ids), 500):
@@ -1077,6 +1088,10 @@ FILLED_COLUMNS = ("attempt", "started_at", "ended_at", "travel_time_s", "pins", 
 DRIVER_PLACEHOLDERS = {"qmark": "?", "format": "%s", "pyformat": "%s"}
 ADDED_COLUMNS = ("participant_id", "number", "order_index", "interface", "course",
                  *FILLED_COLUMNS)
+# The models' tables, for the bulk statements. Declarative typing gives __table__ as a
+# FromClause; a model declared with __tablename__ has a Table.
+TRIALS_TABLE = cast(Table, Trial.__table__)
+PARTICIPANTS_TABLE = cast(Table, Participant.__table__)
 
 
 @dataclass
@@ -1108,7 +1123,7 @@ def _execute_many(session: Session, statement: Executable, driver_sql: str,
 
 
 def _bound(dialect: Dialect, names: Sequence[str],
-           table: Table = Trial.__table__) -> Callable[[Sequence], tuple]:
+           table: Table = TRIALS_TABLE) -> Callable[[Sequence], tuple]:
     """Values for the driver, in the order of `names`: each through its column's bind
     processor (timestamps, booleans), as SQLAlchemy would."""
     processors = ([table.c[name].type.bind_processor(dialect) for name in names]
@@ -1261,11 +1276,11 @@ def _study_definition(imported: Sequence[ImportedTrial]) -> dict[str, str]:
                                      f"{first[0]}'s {first[1]!r}: a file holds one study")
     definition = {column: value for column, (_, value) in found.items()}
     if "study_penalty_per_pin_s" in definition:
-        row, value = found["study_penalty_per_pin_s"]
+        first_row, value = found["study_penalty_per_pin_s"]
         try:
             float(value.replace(",", "."))
         except ValueError:
-            raise CsvImportError(row, "study_penalty_per_pin_s",
+            raise CsvImportError(first_row, "study_penalty_per_pin_s",
                                  f"{value!r} is not a number") from None
         definition["study_penalty_per_pin_s"] = value.replace(",", ".")
     return definition
