@@ -63,6 +63,13 @@ TLX = {"ratings": {"mental": 40, "physical": 20, "temporal": 35, "performance": 
                    "frustration": 1}}
 
 
+# The soak's trials start before its watch connects and keep running while the watch
+# drops and comes back: interfaces for which Start needs neither a watch nor the remote
+# (server/study/trial_runner.py), timed Start to Stop, since the robot is not always
+# driven out of the start zone.
+INTERFACES = ("keyboard", "mouse")
+
+
 def rss_kib(pid: int) -> int:
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
         if line.startswith("VmRSS:"):
@@ -133,7 +140,8 @@ class Soak:
 
     async def setup(self, api: httpx.AsyncClient) -> None:
         response = await api.post("/api/study/studies", json={
-            "name": "soak", "penalty_per_pin_s": PENALTY_PER_PIN_S})
+            "name": "soak", "penalty_per_pin_s": PENALTY_PER_PIN_S,
+            "interfaces": list(INTERFACES), "timing": "manual"})
         response.raise_for_status()
         self.study = response.json()["id"]
 
@@ -155,11 +163,11 @@ class Soak:
 
     async def questionnaires(self, api: httpx.AsyncClient, participant: int) -> None:
         url = f"/api/study/participants/{participant}/questionnaires"
-        bad = await api.post(url, json={"interface": "smartwatch", "instrument": "sus",
+        bad = await api.post(url, json={"interface": INTERFACES[0], "instrument": "sus",
                                         "answers": {"items": [9] * 10}})
         if bad.status_code != 422:
             self.result.problems.append(f"a bad SUS form got {bad.status_code}")
-        for interface in ("smartwatch", "remote"):
+        for interface in INTERFACES:
             for instrument, answers in (("sus", SUS), ("tlx", TLX)):
                 saved = await api.post(url, json={"interface": interface,
                                                   "instrument": instrument,

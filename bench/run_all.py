@@ -15,6 +15,7 @@ import bench_gestures
 import bench_latency
 import bench_load
 import bench_pipeline
+import bench_safety
 import bench_soak
 import bench_spotting
 import data_dir
@@ -27,6 +28,8 @@ if __name__ == "__main__":
     bench_pipeline.main()
     print()
     bench_latency.main()
+    print()
+    bench_safety.main()
     print()
     bench_gestures.main(data)
     print()
