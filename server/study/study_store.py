@@ -460,29 +460,11 @@ class StudyStore:
 
     def stop_trial(self, trial_id: int, pins: int | None = None,
                    travel_time_s: float | None = None, notes: str | None = None) -> dict:
-        """Complete a running trial: the travel time is the time since Start unless the
-        course's automatic scoring gives it."""
-        with self.sessions.begin() as session:
-            trial = self._trial(session, trial_id)
-            if trial.state != "running":
-                raise StudyConflict(f"trial {trial.number}: it is {trial.state}, not running")
-            study = self._study_of(session, trial)
-            ended = _now()
-            if travel_time_s is None:
-                started = trial.started_at
-                assert started is not None  # every running trial has started
-                travel_time_s = (ended - started).total_seconds()
-            self._check_result(pins, travel_time_s)
-            trial.ended_at = ended
-            trial.state = "completed"
-            if pins is not None:
-                trial.pins = pins
-            if notes is not None:
-                trial.notes = notes
-            self._score(trial, study, travel_time_s)
-            self._recount(session, trial)
-            participant = _get(session, Participant, trial.participant_id)
-            return self._describe_trial(trial, participant.code)
+        """Complete a running trial from a caller that knows no rig: travel_time_s is the
+        course's time where one was measured, else the time since Start counts. One way
+        to complete a trial: finish_trial, which applies the study's timing rule."""
+        return self.finish_trial(trial_id, pins, notes, travel_time_s,
+                                 course_timed=travel_time_s is not None)
 
     def abort_trial(self, trial_id: int, reason: str) -> dict:
         reason = (reason or "").strip()
