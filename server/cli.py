@@ -318,7 +318,6 @@ def watch_package(args: argparse.Namespace) -> int:
 
 
 def gestures_eval(args: argparse.Namespace) -> int:
-    import json
 
     from server.recognition.datasets import DatasetError, read_examples
     from server.recognition.evaluation import cross_validate, evaluate
@@ -354,12 +353,41 @@ def gestures_eval(args: argparse.Namespace) -> int:
     for label, row in zip(result["labels"], result["confusion"], strict=True):
         print(f"{label:>{width}}" + "".join(f"{v:>{width}d}" for v in row))
     if args.json:
-        try:
-            args.json.write_text(json.dumps(result, indent=1) + "\n")
-        except OSError as exc:
-            print(f"wristpilot: --json {args.json}: {exc.strerror or exc}", file=sys.stderr)
-            return 2
+        return _write_json(args.json, result)
     return 0
+
+
+def _write_json(path: Path, result: dict) -> int:
+    """A command's --json file: 0, or 2 with the reason when it cannot be written."""
+    import json
+
+    try:
+        path.write_text(json.dumps(result, indent=1) + "\n")
+    except OSError as exc:
+        print(f"wristpilot: --json {path}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def gestures_spot(args: argparse.Namespace) -> int:
+    """`wristpilot gestures spot`: prints the main figures, writes them all as JSON."""
+    from server.recognition.datasets import DatasetError, read_examples
+    from server.recognition.methods import check_method
+    from server.recognition.stream_eval import evaluate_stream
+
+    try:
+        check_method(args.method)
+        train = read_examples(args.train)
+        result = evaluate_stream(train, args.stream, args.rate, args.method)
+    except (DatasetError, ValueError) as exc:
+        print(f"wristpilot: {exc}", file=sys.stderr)
+        return 2
+    print(f"method {result['method']}: {result['gestures']} gestures performed, "
+          f"{result['detections']} declared at {result['rate_hz']:.1f} Hz")
+    for key in ("detection_precision", "detection_recall", "named_precision",
+                "named_recall", "false_per_10_min", "latency_p90_s"):
+        print(f"{key:<22}{result[key]}")
+    return _write_json(args.json, result)
 
 
 def _fmt(value: float | None, spec: str = ".3f", scale: float = 1.0) -> str:
@@ -531,9 +559,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "db":
         return db_upgrade(args)
     if args.command == "gestures" and args.gestures_command == "spot":
-        from server.recognition.stream_eval import spot_command
-
-        return spot_command(args)
+        return gestures_spot(args)
     if args.command == "gestures":
         return gestures_eval(args)
     if args.command == "study":

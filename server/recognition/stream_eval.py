@@ -171,31 +171,3 @@ def evaluate_stream(train: LabelledExamples, stream: Path, rate_hz: float | None
         "confusion": {"rows": labels + [NONE], "columns": columns,
                       "matrix": confusion.tolist()},
     }
-
-
-def spot_command(args) -> int:  # noqa: ANN001 - argparse's namespace
-    """`wristpilot gestures spot`: prints the main figures, writes them all as JSON."""
-    import json
-    import sys
-
-    from server.recognition.datasets import read_examples
-    from server.recognition.methods import check_method
-
-    try:
-        check_method(args.method)
-        train = read_examples(args.train)
-        result = evaluate_stream(train, args.stream, args.rate, args.method)
-    except (DatasetError, ValueError) as exc:
-        print(f"wristpilot: {exc}", file=sys.stderr)
-        return 2
-    print(f"method {result['method']}: {result['gestures']} gestures performed, "
-          f"{result['detections']} declared at {result['rate_hz']:.1f} Hz")
-    for key in ("detection_precision", "detection_recall", "named_precision",
-                "named_recall", "false_per_10_min", "latency_p90_s"):
-        print(f"{key:<22}{result[key]}")
-    try:
-        args.json.write_text(json.dumps(result, indent=1) + "\n")
-    except OSError as exc:
-        print(f"wristpilot: --json {args.json}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
-    return 0
