@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import pytest
 
+from server.db.engine import make_engine, session_factory, upgrade
+from server.study.study_store import StudyStore
 from tests.support.server import InProcessServer, ServerProcess
 
 
@@ -25,3 +27,12 @@ def app_server(tmp_path, migrated_sqlite):
     running = InProcessServer(tmp_path / "data", template=migrated_sqlite).start()
     yield running
     running.stop()
+
+
+@pytest.fixture
+def store(database_url):
+    """The study store over a new migrated database of each backend."""
+    upgrade(database_url)
+    engine = make_engine(database_url)
+    yield StudyStore(session_factory(engine))
+    engine.dispose()

@@ -6,20 +6,7 @@ from __future__ import annotations
 
 import threading
 
-import pytest
-
-from server.db.engine import make_engine, session_factory, upgrade
-from server.study.study_store import StudyStore
-
 WRITERS = 20
-
-
-@pytest.fixture
-def store(database_url):
-    upgrade(database_url)
-    engine = make_engine(database_url)
-    yield StudyStore(session_factory(engine))
-    engine.dispose()
 
 
 def at_once(count: int, call) -> list:  # noqa: ANN001

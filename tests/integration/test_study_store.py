@@ -8,19 +8,10 @@ import threading
 import pytest
 from sqlalchemy import func, select
 
-from server.db.engine import TextError, make_engine, session_factory, upgrade
+from server.db.engine import TextError
 from server.db.models import Participant, Trial
 from server.study.csv_format import CsvImportError
 from server.study.study_store import StudyConflict, StudyError, StudyStore
-
-
-@pytest.fixture
-def store(database_url):
-    upgrade(database_url)
-    engine = make_engine(database_url)
-    yield StudyStore(session_factory(engine))
-    engine.dispose()
-
 
 TRAVEL = {"smartwatch": [30.5, 41.25, 28.0, 35.125, 44.0],
           "remote": [36.0, 44.5, 35.25, 33.0, 51.75]}
