@@ -164,9 +164,13 @@ class Controller:
         if held:
             self.dead_man.feed(sample_time)
             self.remote_axes = (forward, turn)
-        elif self.remote_held:
-            self._stop_pending = True  # released: stop now
+        else:
+            if self.remote_held:
+                self._stop_pending = True  # released: stop now
             self.remote_axes = (0.0, 0.0)
+            # Armed only while held: a status that said armed after the release would
+            # report a press that the server has not seen yet.
+            self.remote_armed = False
         self.remote_held = held
 
     def set_watch_connected(self, connected: bool) -> None:

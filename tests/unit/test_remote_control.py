@@ -71,6 +71,17 @@ def test_releasing_the_button_stops_at_once():
     assert all(c.v == 0.0 and not c.stop for c in d.commands[-25:])
 
 
+def test_releasing_the_button_disarms_so_a_press_with_the_stick_pushed_does_not_drive():
+    d = active()
+    d.run(0.2)
+    d.run(0.5, forward=1.0)
+    assert d.c.remote_armed
+    d.run(TICK, forward=0.0, held=False)
+    assert not d.c.remote_held and not d.c.remote_armed
+    d.run(0.5, forward=1.0)  # pressed again with the stick already forward
+    assert all(c.v == 0.0 for c in d.commands[-25:]) and not d.c.remote_armed
+
+
 def test_no_motion_when_the_button_is_pressed_with_the_stick_deflected():
     d = active()
     d.run(1.0, forward=1.0)
