@@ -1,7 +1,7 @@
 """SQLAlchemy models: paired watch devices, the log of recognised gestures, gesture
 recordings with their epochs and template sets, and the usability study (studies,
-participants and their identities, sessions, trials, questionnaire responses and trial
-telemetry)."""
+participants and their identities, sessions, trials, questionnaire responses, trial
+telemetry and the audit trail of changes to study data)."""
 
 from __future__ import annotations
 
@@ -273,6 +273,25 @@ class QuestionnaireResponse(Base):
     answers: Mapped[dict] = mapped_column(JSON)
     score: Mapped[float] = mapped_column(Float)  # SUS 0..100, raw TLX 0..100
     weighted_score: Mapped[float | None] = mapped_column(Float)  # weighted TLX
+
+
+class AuditEntry(Base):
+    """One change to a study's data, appended as it is made and never changed: who
+    (the signed-in account, "admin" for the admin token), what (action, and the target
+    as "trial 12" or "participant P01"), and the values before and after. The database
+    itself refuses to update or delete an entry (triggers: migration 0008)."""
+
+    __tablename__ = "audit_entries"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"),
+                                          index=True)
+    at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+    account: Mapped[str] = mapped_column(String(64))
+    action: Mapped[str] = mapped_column(String(32))
+    target: Mapped[str] = mapped_column(String(64))
+    before: Mapped[dict | None] = mapped_column(JSON)
+    after: Mapped[dict | None] = mapped_column(JSON)
 
 
 class TelemetryChunk(Base):
