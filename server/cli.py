@@ -147,10 +147,11 @@ def build_parser() -> argparse.ArgumentParser:
     ev = gestures_sub.add_parser(
         "eval", help="evaluate a recognition method on labelled examples",
         description="Inputs: UCR/UEA TSV axis files (comma-separated for a multi-axis "
-                    "dataset, rows aligned), one UEA .ts file, or one WristPilot "
+                    "dataset, rows aligned), one UEA .ts file, one ARFF file (univariate, "
+                    "or multivariate in the relational form), or one WristPilot "
                     "recordings CSV.")
     ev.add_argument("--train", required=True,
-                    help="X.tsv[,Y.tsv,Z.tsv], data.ts or recordings.csv")
+                    help="X.tsv[,Y.tsv,Z.tsv], data.ts, data.arff or recordings.csv")
     split = ev.add_mutually_exclusive_group(required=True)
     split.add_argument("--test", help="held-out examples, same format as --train")
     split.add_argument("--folds", type=int, help="stratified K-fold cross-validation")
@@ -341,13 +342,17 @@ def gestures_eval(args: argparse.Namespace) -> int:
         f"{result['folds']}-fold cross-validation (seed {result['seed']})"
     print(f"method {result['method']}: train {len(train)} examples, {split}, "
           f"{train.channels} channel(s)")
+    for warning in result["warnings"]:
+        print(f"wristpilot: warning: {warning}", file=sys.stderr)
     print(f"accuracy {result['accuracy'] * 100:.1f} %   decision "
           f"{result['decision_us']:.0f} us per example")
-    print(f"\n{'class':>10} {'precision':>10} {'recall':>8} {'support':>8}")
+    longest = max(len("class"), *(len(label) for label in result["labels"]))
+    print(f"\n{'class':>{longest}} {'precision':>10} {'recall':>8} {'support':>8}")
     for label in result["labels"]:
         c = result["per_class"][label]
-        print(f"{label:>10} {c['precision']:>10.3f} {c['recall']:>8.3f} {c['support']:>8d}")
-    width = max(5, *(len(label) for label in result["labels"])) + 1
+        print(f"{label:>{longest}} {c['precision']:>10.3f} {c['recall']:>8.3f} "
+              f"{c['support']:>8d}")
+    width = longest + 1
     print("\nconfusion (rows: true, columns: predicted)")
     print(" " * width + "".join(f"{label:>{width}}" for label in result["labels"]))
     for label, row in zip(result["labels"], result["confusion"], strict=True):

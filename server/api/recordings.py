@@ -1,6 +1,7 @@
 """Gesture recordings: start and stop a prompted recording on a rig, list and read
-recordings (the raw stream, prompts and epochs, for the Training page), accept, reject
-and adjust epochs, and CSV export and import. A missing recording is a 404, a bad change
+recordings (the raw stream, prompts and epochs, for the Training page), the motion
+segmenter's cuts on one against its epochs, accept, reject and adjust epochs, and CSV
+export and import. A missing recording is a 404, a bad change
 or file a 422 (the app's handlers for RecordingError and DatasetError)."""
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from server.api.uploads import read_text_body
 from server.app import WristPilot
 from server.control.rig import RecordingRefused, Rig
 from server.recognition.starters import load_starters
+from server.training.cuts import segmenter_cuts
 from server.training.recording_session import RecordingPlan
 
 router = APIRouter(prefix="/api", dependencies=[Depends(require_admin)])
@@ -95,6 +97,19 @@ async def get_recording(recording_id: int, state: Annotated[WristPilot, Depends(
     document, data = await asyncio.to_thread(state.recordings.get_with_samples,
                                              recording_id)
     return rows_response(document, "data", data)
+
+
+@router.get("/recordings/{recording_id}/segments")
+async def recording_segments(
+        recording_id: int, state: Annotated[WristPilot, Depends(app_state)],
+        set_id: Annotated[int | None, Query(
+            alias="set", description="a segmented template set whose thresholds to cut "
+                                     "with; default: fitted from this recording")] = None
+) -> dict:
+    """Where the segmenter opens and closes segments on the recording (s, on the
+    recording's clock), which epoch each performs, and why an epoch has none."""
+    return await asyncio.to_thread(segmenter_cuts, state.sessions, recording_id,
+                                   set_id)
 
 
 @router.put("/recordings/{recording_id}/epochs")

@@ -15,14 +15,27 @@ and what is wrong; nothing is returned half-read.
   dataset is one file. Time-stamped series and regression targets are refused.
 - Labels, in either: numbers as the archive writes them ("1.0" and "1" are one class),
   anything else (the UEA's "Badminton", say) as it is.
+- ARFF (the archive's third format, Weka's): `%` comments, @relation, @attribute lines
+  and @data. Univariate: one numeric attribute per time point, then the class, a nominal
+  attribute; '?' is a missing value (padding at the end). Multivariate (the UEA's
+  relational form): one relational attribute whose inner numeric attributes are the time
+  points, then the class; each example is one quoted value holding its dimensions
+  separated by '\\n', then its label. A multi-axis dataset is one file. Sparse data,
+  string or date attributes and numeric (regression) targets are refused. Read here, not
+  with scipy.io.arff: it parses the relational form but silently drops values beyond
+  the declared attributes, misreads quoted nominal values after ", " and reports no
+  line.
 - WristPilot CSV (recording export): header `example,label,t_ms,ax,ay,az,gx,gy,gz`,
   one row per sample; an example's samples are resampled to a fixed rate.
+
+Any other file (by its suffix) is refused with the list of the formats read (FORMATS).
 """
 
 from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +46,10 @@ from server.sensing.ranges import MAX_ACCEL, MAX_RATE
 from server.sensing.resample import FixedRateResampler
 
 CSV_COLUMNS = ("example", "label", "t_ms", "ax", "ay", "az", "gx", "gy", "gz")
+AXIS_SUFFIXES = (".tsv", ".txt", "")  # "": the 2015 archive's files have no suffix
+FORMATS = ("UCR/UEA TSV axis files (.tsv or .txt, comma-separated for several axes)",
+           "one UEA .ts file", "one ARFF file (.arff: univariate, or multivariate in the "
+           "relational form)", "one WristPilot recordings .csv")
 
 
 class DatasetError(ValueError):
@@ -177,6 +194,216 @@ def read_ts(path: Path) -> LabelledExamples:
     return LabelledExamples(examples, labels, str(path))
 
 
+# ARFF ------------------------------------------------------------------------------------
+
+# A quoted ARFF value ('...' or "...", backslash escapes inside), then a comma or the end.
+_QUOTED = re.compile(r"""\s*(?:'((?:[^'\\]|\\.)*)'|"((?:[^"\\]|\\.)*)")\s*(,|$)""", re.S)
+_ESCAPE = re.compile(r"\\(.)", re.S)
+_ESCAPED = {"n": "\n", "t": "\t", "r": "\r"}
+_NUMERIC = ("numeric", "real", "integer")
+
+
+def _arff_values(where: str, text: str) -> list[str]:
+    """The comma-separated values of an ARFF line (or of a nominal attribute's braces),
+    unquoted and unescaped, surrounding spaces trimmed."""
+    values: list[str] = []
+    i = 0
+    while True:
+        quoted = _QUOTED.match(text, i)
+        if quoted:
+            body = quoted.group(1) if quoted.group(1) is not None else quoted.group(2)
+            values.append(_ESCAPE.sub(lambda m: _ESCAPED.get(m.group(1), m.group(1)), body))
+            i = quoted.end()
+            if not quoted.group(3):
+                return values
+            continue
+        comma = text.find(",", i)
+        value = (text[i:] if comma < 0 else text[i:comma]).strip()
+        if value[:1] in ("'", '"'):
+            raise DatasetError(f"{where}: a quoted value is not closed, or is followed by "
+                               f"something other than a comma: {value[:20]!r}")
+        values.append(value)
+        if comma < 0:
+            return values
+        i = comma + 1
+
+
+def _arff_attribute(where: str, text: str) -> tuple[str, str]:
+    """(name, type text) of an @attribute line's rest; the name may be quoted."""
+    text = text.strip()
+    if text[:1] in ("'", '"'):
+        close = text.find(text[0], 1)
+        if close < 0:
+            raise DatasetError(f"{where}: the attribute's quoted name is not closed")
+        return text[1:close], text[close + 1:].strip()
+    name, _, kind = text.partition(" ")
+    return name, kind.strip()
+
+
+@dataclass
+class _ArffHeader:
+    first: int  # index of the first line after @data
+    values: int  # time points per dimension: the numeric attributes (inner ones if relational)
+    relational: bool
+    classes: set[str]
+
+
+def _arff_headers(path: Path, lines: list[str]) -> _ArffHeader:
+    """The header of an ARFF file of one of the two forms read (module notes)."""
+    top: list[tuple[int, str, str]] = []  # (line number, name, kind)
+    inner = 0
+    inside: str | None = None  # the relational attribute being declared
+    classes: set[str] = set()
+    for index, line in enumerate(lines):
+        text = line.strip()
+        if not text or text.startswith("%"):
+            continue
+        where = f"{path}:{index + 1}"
+        if not text.startswith("@"):
+            raise DatasetError(f"{where}: data before the @data line")
+        key, _, rest = text[1:].replace("\t", " ").partition(" ")
+        key = key.lower()
+        if key == "relation":
+            continue
+        if key == "end":
+            if inside is None:
+                raise DatasetError(f"{where}: @end without a relational attribute to end")
+            inside = None
+            continue
+        if key == "data":
+            if inside is not None:
+                raise DatasetError(f"{where}: @data before @end {inside}")
+            return _arff_form(path, top, inner, classes, index + 1)
+        if key != "attribute":
+            raise DatasetError(f"{where}: unknown header @{key}")
+        name, kind_text = _arff_attribute(where, rest)
+        if kind_text.startswith("{"):
+            if not kind_text.endswith("}"):
+                raise DatasetError(f"{where}: nominal values must end with '}}'")
+            kind = "nominal"
+        else:
+            kind = kind_text.split(" ")[0].lower()
+        if inside is not None:
+            if kind not in _NUMERIC:
+                raise DatasetError(f"{where}: the relational attribute {inside}'s attributes "
+                                   f"must be numeric (time points), {name} is {kind}")
+            inner += 1
+            continue
+        if kind not in (*_NUMERIC, "nominal", "relational"):
+            raise DatasetError(f"{where}: attribute {name}: type {kind or '(none)'} is not "
+                               "read; numeric, nominal (the class) and relational are")
+        if kind == "relational":
+            inside = name
+        if kind == "nominal":
+            declared = [_label_text(v) for v in _arff_values(where, kind_text[1:-1])]
+            classes = {v for v in declared if v}
+        top.append((index + 1, name, "numeric" if kind in _NUMERIC else kind))
+    raise DatasetError(f"{path}: no @data line: not an ARFF file")
+
+
+def _arff_form(path: Path, top: list[tuple[int, str, str]], inner: int, classes: set[str],
+               first: int) -> _ArffHeader:
+    """Which form the attributes make: numeric time points then the class, or one
+    relational attribute then the class."""
+    if not top:
+        raise DatasetError(f"{path}: no @attribute lines")
+    number, name, kind = top[-1]
+    if kind == "numeric":
+        raise DatasetError(f"{path}:{number}: the last attribute, {name}, is numeric: a "
+                           "regression target, not class labels (the class is the last "
+                           "attribute, nominal)")
+    if kind != "nominal":
+        raise DatasetError(f"{path}:{number}: the last attribute, {name}, must be the "
+                           "class: nominal, {label1,label2,...}")
+    if not classes:
+        raise DatasetError(f"{path}:{number}: the class attribute {name} declares no labels")
+    kinds = [k for _, _, k in top[:-1]]
+    if kinds == ["relational"]:
+        if inner < 2:
+            raise DatasetError(f"{path}:{top[0][0]}: the relational attribute has {inner} "
+                               "time point(s); at least two are needed")
+        return _ArffHeader(first, inner, True, classes)
+    if "relational" in kinds or "nominal" in kinds:
+        relational = "relational" in kinds
+        odd = next(t for i, t in enumerate(top[:-1]) if (i > 0 or t[2] != "relational")
+                   and (relational or t[2] != "numeric"))
+        raise DatasetError(f"{path}:{odd[0]}: attribute {odd[1]}: read are numeric time "
+                           "points then the class, or one relational attribute then the "
+                           "class")
+    if len(kinds) < 2:
+        raise DatasetError(f"{path}: {len(kinds)} numeric attribute(s) before the class; "
+                           "at least two time points are needed")
+    return _ArffHeader(first, len(kinds), False, classes)
+
+
+def _arff_text(path: Path) -> str:
+    """The file's text: UTF-8, or Latin-1 for a file that is text but not UTF-8 (the
+    archive has comments that are not)."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise DatasetError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        if b"\0" in data:
+            raise DatasetError(f"{path}: not a text file") from None
+        return data.decode("latin-1")
+
+
+def read_arff(path: Path) -> LabelledExamples:
+    """An ARFF file (module notes) -> examples of shape (length, dimensions)."""
+    lines = _arff_text(path).splitlines()
+    header = _arff_headers(path, lines)
+    labels: list[str] = []
+    examples: list[np.ndarray] = []
+    dimensions = None
+    for number, line in enumerate(lines[header.first:], start=header.first + 1):
+        text = line.strip()
+        if not text or text.startswith("%"):
+            continue
+        where = f"{path}:{number}"
+        if text.startswith("{"):
+            raise DatasetError(f"{where}: sparse ARFF data is not read")
+        fields = _arff_values(where, text)
+        expected = 2 if header.relational else header.values + 1
+        if len(fields) != expected:
+            declared = ("one relational value and the class" if header.relational
+                        else f"{header.values} values and the class")
+            raise DatasetError(f"{where}: {len(fields)} fields, the header declares "
+                               f"{declared}")
+        if header.relational:
+            parts = [part.split(",") for part in fields[0].split("\n")]
+        else:
+            parts = [fields[:-1]]
+        if dimensions is None:
+            dimensions = len(parts)
+        elif len(parts) != dimensions:
+            raise DatasetError(f"{where}: {len(parts)} dimension(s), the first example has "
+                               f"{dimensions}")
+        axes = []
+        for d, part in enumerate(parts):
+            inside = f"{where}: dimension {d + 1}" if header.relational else where
+            if len(part) != header.values:
+                raise DatasetError(f"{inside}: {len(part)} values, the relational attribute "
+                                   f"declares {header.values} time points (pad with ?)")
+            axes.append(_series(inside, [v.strip() for v in part]))
+        if len({len(a) for a in axes}) > 1:
+            raise DatasetError(f"{where}: its dimensions have different lengths "
+                               f"({', '.join(str(len(a)) for a in axes)})")
+        if fields[-1] == "?":
+            raise DatasetError(f"{where}: the class is missing ('?')")
+        label = _label_text(fields[-1])
+        if label is None or label not in header.classes:
+            raise DatasetError(f"{where}: label {fields[-1][:20]!r} is not one the class "
+                               "attribute declares")
+        labels.append(label)
+        examples.append(np.column_stack(axes))
+    if not labels:
+        raise DatasetError(f"{path}: no examples after @data")
+    return LabelledExamples(examples, labels, str(path))
+
+
 def read_ucr(paths: list[Path]) -> LabelledExamples:
     """One or more aligned axis files -> examples of shape (length, axes)."""
     axes = [read_ucr_axis(p) for p in paths]
@@ -282,16 +509,22 @@ def read_recordings_csv(path: Path, rate_hz: float = 50.0) -> LabelledExamples:
 
 
 def read_examples(spec: str, rate_hz: float = 50.0) -> LabelledExamples:
-    """A comma-separated list of UCR axis files (.tsv/.txt), one .ts file, or one
-    recordings .csv."""
+    """A comma-separated list of UCR axis files (.tsv/.txt), or one .ts, .arff or
+    recordings .csv file; any other suffix is refused with the formats read."""
     paths = [Path(p) for p in spec.split(",") if p]
     if not paths:
         raise DatasetError("no file given")
-    single = {".csv": read_recordings_csv, ".ts": lambda p, _: read_ts(p)}
+    single = {".csv": read_recordings_csv, ".ts": lambda p, _: read_ts(p),
+              ".arff": lambda p, _: read_arff(p)}
+    for path in paths:
+        suffix = path.suffix.lower()
+        if suffix not in single and suffix not in AXIS_SUFFIXES:
+            raise DatasetError(f"{path}: {suffix} files are not read; the formats read are "
+                               + "; ".join(FORMATS))
     suffixes = {p.suffix.lower() for p in paths}
     if len(paths) == 1 and paths[0].suffix.lower() in single:
         return single[paths[0].suffix.lower()](paths[0], rate_hz)
     if suffixes & set(single):
-        raise DatasetError("give one recordings .csv, one .ts file, or UCR axis files; "
-                           "not several of them")
+        raise DatasetError("give one recordings .csv, one .arff file, one .ts file, or UCR "
+                           "axis files; not several of them")
     return read_ucr(paths)

@@ -3,8 +3,9 @@
 A method is a classifier (classifiers.py) with fit(examples, labels) and
 predict(examples); examples are (length, channels) arrays of any length. `paper` is the
 original method, `best` the stronger one. evaluate() gives accuracy, per-class precision
-and recall, the confusion matrix and the mean decision time per example;
-stratified_folds() splits for cross-validation.
+and recall, the confusion matrix and the mean decision time per example, and warnings
+(a test class that training has no example of: no method can name it, so its examples
+all count as errors); stratified_folds() splits for cross-validation.
 """
 
 from __future__ import annotations
@@ -101,7 +102,14 @@ def evaluate(method: str, train_x: Sequence[np.ndarray], train_y: Sequence[str],
     start = time.perf_counter()
     predicted = classifier.predict(test_x)
     elapsed = time.perf_counter() - start
-    return report(list(test_y), predicted, method, len(train_y), elapsed)
+    result = report(list(test_y), predicted, method, len(train_y), elapsed)
+    untrained = sorted(set(test_y) - set(train_y), key=label_order)
+    result["untrained_classes"] = untrained
+    result["warnings"] = [
+        f"test class {label!r} ({list(test_y).count(label)} example(s)) is absent from the "
+        "training set: no method can name it, so its examples count as errors"
+        for label in untrained]
+    return result
 
 
 def cross_validate(method: str, examples: Sequence[np.ndarray], labels: Sequence[str],
@@ -122,4 +130,7 @@ def cross_validate(method: str, examples: Sequence[np.ndarray], labels: Sequence
     result = report(true, predicted, method, round(n_train / folds), elapsed)
     result["folds"] = folds
     result["seed"] = seed
+    # Every class is in every fold's training part (stratified_folds checks the counts).
+    result["untrained_classes"] = []
+    result["warnings"] = []
     return result

@@ -195,20 +195,63 @@ def _resampled(stream: Stream, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
     return np.array(out_t), np.array(out, dtype=float).reshape(len(out), samples.shape[1])
 
 
-def label_segments(segments: list[Segment], epochs: list[tuple[str, float, float]]
-                   ) -> list[str]:
-    """The class of each segment of a recording (module notes, step 2); epochs are
-    (gesture, start s, end s)."""
-    labels = [NULL] * len(segments)
-    for gesture, start, end in epochs:
+def performed_epochs(segments: list[Segment], epochs: list[tuple[str, float, float]]
+                     ) -> list[int | None]:
+    """The epoch each segment of a recording performs (module notes, step 2), by its
+    index in epochs ((gesture, start s, end s)), or None: the null class."""
+    owners: list[int | None] = [None] * len(segments)
+    for k, (_, start, end) in enumerate(epochs):
         latest = start + START_SHARE * (end - start)
         for i, segment in enumerate(segments):
             if segment.t_end < start or segment.t_start > end:
                 continue
-            if segment.t_start <= latest and labels[i] == NULL:
-                labels[i] = gesture
+            if segment.t_start <= latest and owners[i] is None:
+                owners[i] = k
             break  # only the first segment to overlap it
-    return labels
+    return owners
+
+
+def label_segments(segments: list[Segment], epochs: list[tuple[str, float, float]]
+                   ) -> list[str]:
+    """The class of each segment of a recording (module notes, step 2); epochs are
+    (gesture, start s, end s)."""
+    return [NULL if k is None else epochs[k][0] for k in performed_epochs(segments, epochs)]
+
+
+def recording_cuts(stream: Stream, rate_hz: float, settings: SegmenterSettings) -> dict:
+    """The segmenter's cuts on a recording (times s, raw samples, labelled epochs),
+    resampled and cut as the rig and a build cut it, against its epochs: each segment
+    (start_s, end_s of its first and last sample, on the recording's clock) with the
+    epoch it performs (performed_epochs; null: none), and each epoch with its segment,
+    or why it has none: "none" (no segment overlaps it: its motion stayed under the
+    thresholds, or was shorter than min_s or longer than max_s), "late" (the first
+    segment over it starts after START_SHARE of it), "merged" (that segment performs an
+    earlier epoch: one segment over both)."""
+    times, _, labelled = stream
+    spans = [(e.gesture, e.start, e.end) for e in labelled]
+    grid_t, samples = _resampled(stream, rate_hz) if len(times) >= 2 else (
+        np.zeros(0), np.zeros((0, 1)))
+    cut = segment_all(samples, rate_hz, settings, float(grid_t[0])) if len(samples) >= 2 \
+        else []
+    owners = performed_epochs(cut, spans)
+    performs = {k: i for i, k in enumerate(owners) if k is not None}
+    epochs = []
+    for k, (gesture, start, end) in enumerate(spans):
+        why = None
+        if k not in performs:
+            first = next((i for i, s in enumerate(cut)
+                          if not (s.t_end < start or s.t_start > end)), None)
+            owner = None if first is None else owners[first]
+            why = "none" if first is None else "merged" if owner is not None and owner < k \
+                else "late"
+        epochs.append({"index": k, "gesture": gesture, "start_s": start, "end_s": end,
+                       "segment": performs.get(k), "why": why})
+    segments = [{"start_s": round(s.t_start, 4), "end_s": round(s.t_end, 4),
+                 "epoch": owner, "gesture": None if owner is None else spans[owner][0]}
+                for s, owner in zip(cut, owners, strict=True)]
+    return {"rate_hz": rate_hz, "settings": settings.to_json(), "segments": segments,
+            "epochs": epochs, "found": len(segments), "labelled": len(spans),
+            "matched": len(performs)}
 
 
 def training_segments(epochs: dict[str, list[np.ndarray]], rate_hz: float,

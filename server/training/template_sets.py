@@ -23,7 +23,7 @@ NULL_MARGIN_MS = 300.0  # kept clear of every epoch when taking non-gesture stre
 MIN_NULL_MS = 1000.0
 
 
-def _null_stretches(samples: np.ndarray, spans: list[tuple[float, float]]) -> list:
+def null_stretches(samples: np.ndarray, spans: list[tuple[float, float]]) -> list:
     """Resampled stretches of the stream that lie clear of every epoch."""
     if len(samples) < 3:
         return []
@@ -94,7 +94,7 @@ class TemplateSetStore:
                             "boundaries; widen it or reject it")
                     epochs.setdefault(epoch.gesture, []).append(
                         resample_rows(inside.tolist(), RATE_HZ))
-                null += _null_stretches(samples, [(e.start_ms, e.end_ms)
+                null += null_stretches(samples, [(e.start_ms, e.end_ms)
                                                   for e in recording.epochs])
                 if len(samples) >= 3:
                     labelled = [(e.status, Labelled(e.gesture, e.start_ms / 1000.0,

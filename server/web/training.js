@@ -2,9 +2,12 @@
 // recordings list, one recording's stream with its epochs (drag the boundaries, accept,
 // reject, save), CSV export / import, and building a template set with its quality
 // report, activating it and choosing whose set the rig uses. A set is built with the
-// original method ("paper") or the verified one; a verified set's report shows both
-// methods side by side, and each method's confusion matrix downloads as SVG. Page
-// interface (see console.js): new TrainingPage(ctx), mount(el), unmount().
+// original method ("paper"), the verified or the segmented one; the report shows each
+// method beside the original, and each method's confusion matrix downloads as SVG. The
+// motion segmenter's cuts are drawn as bands over the open recording's plot, with the
+// count of segments found against epochs labelled and, per epoch it missed, why (the
+// thresholds fitted from the recording, or a segmented set's own once one is built).
+// Page interface (see console.js): new TrainingPage(ctx), mount(el), unmount().
 
 import { api, rigPath } from './api.js';
 import { download, postText } from './study_util.js';
@@ -21,6 +24,13 @@ const PAD = { left: 52, right: 12, top: 34, bottom: 26, gap: 14 };
 const METHODS = {
   paper: 'original (one template per gesture)',
   verified: 'verified (clustered templates + DTW check)',
+  segmented: 'segmented (motion segments, each named once)',
+};
+const CUT_COLOURS = { matched: '56,189,248', unmatched: '248,113,113' };
+const WHY = {
+  none: 'no segment (its motion stayed under the thresholds, or was too short or too long)',
+  late: 'its segment starts too late',
+  merged: "one segment with an earlier epoch's",
 };
 
 const esc = (s) => String(s ?? '').replace(/[&<>"']/g, (c) => ({
@@ -65,7 +75,11 @@ const TEMPLATE = `
         <h2 data-role="view-title">Recording</h2>
         <span class="fine">drag an epoch's edges to adjust it</span>
       </div>
-      <canvas id="tr-plot" aria-label="Recorded stream with its epochs"></canvas>
+      <div class="tr-plot-wrap" style="position: relative">
+        <canvas id="tr-plot" aria-label="Recorded stream with its epochs and the segmenter's cuts"></canvas>
+        <div id="tr-cuts" aria-hidden="true" style="position: absolute; left: 0; right: 0; pointer-events: none"></div>
+      </div>
+      <p class="fine" data-role="cuts" role="status"></p>
       <div class="tr-row">
         <button id="tr-accept-all" type="button" class="quiet">Accept all</button>
         <button id="tr-save" type="button" class="primary">Save epochs</button>
@@ -112,6 +126,8 @@ export class TrainingPage {
     this.dirty = new Set();    // ids of changed epochs
     this.drag = null;          // {id, edge, pointerId}
     this.set = null;           // the last built template set
+    this.cuts = null;          // the segmenter's cuts on the open recording
+    this.cutsError = null;     // why there are none
     this.alive = false;
     this.onResize = () => this.draw();
   }
@@ -127,7 +143,8 @@ export class TrainingPage {
       startError: q('[data-role="start-error"]'),
       list: q('#tr-recordings'), importFile: q('#tr-import'),
       view: q('[data-role="view"]'), viewTitle: q('[data-role="view-title"]'),
-      plot: q('#tr-plot'), epochs: q('#tr-epochs'), acceptAll: q('#tr-accept-all'),
+      plot: q('#tr-plot'), cutBands: q('#tr-cuts'), cutsLine: q('[data-role="cuts"]'),
+      epochs: q('#tr-epochs'), acceptAll: q('#tr-accept-all'),
       save: q('#tr-save'), dirty: q('[data-role="dirty"]'), exportBtn: q('#tr-export'),
       build: q('#tr-build'), method: q('#tr-method'), viewError: q('[data-role="view-error"]'),
       reportCard: q('[data-role="report-card"]'), report: q('#tr-report'),
@@ -350,8 +367,62 @@ export class TrainingPage {
     this.el.view.dataset.recording = rec.id;
     this.el.viewTitle.textContent = `Recording #${rec.id} · ${rec.participant || 'shared'} · ${rec.hand} hand · ` +
       `${(rec.gestures || []).join(', ')} · ${rec.status} · ${(rec.data || []).length} samples`;
+    this.cuts = null;
     this.renderEpochs();
     this.draw();
+    this.loadCuts();
+  }
+
+  // The segmenter's cuts: a segmented set's thresholds when the last set built is one
+  // made from this recording, else thresholds fitted from the recording's saved epochs.
+  async loadCuts() {
+    const rec = this.recording;
+    if (!rec) return;
+    const set = this.set && this.set.method === 'segmented' &&
+      (this.set.recordings || []).includes(rec.id) ? this.set.id : null;
+    const query = set == null ? '' : `?set=${encodeURIComponent(set)}`;
+    let cuts = null;
+    let error = null;
+    try {
+      cuts = await api(`/api/recordings/${encodeURIComponent(rec.id)}/segments${query}`);
+    } catch (err) {
+      error = err;
+    }
+    if (!this.alive || this.recording !== rec) return;
+    this.cuts = cuts;
+    this.cutsError = error;
+    this.renderCutsSummary();
+    this.renderEpochs();
+    this.draw();
+  }
+
+  renderCutsSummary() {
+    const line = this.el.cutsLine;
+    const c = this.cuts;
+    line.dataset.found = c ? c.found : '';
+    line.dataset.labelled = c ? c.labelled : '';
+    if (!c) {
+      line.textContent = this.cutsError ? `Segmenter: ${this.cutsError.message}` : '';
+      this.renderReportCuts();
+      return;
+    }
+    const missed = c.epochs.filter((e) => e.segment == null);
+    line.innerHTML = `Segmenter (${esc(c.source)}): <b data-role="cuts-count">${esc(c.found)} segments found / ${esc(c.labelled)} epochs labelled</b>` +
+      ` · ${esc(c.matched)} epoch${c.matched === 1 ? '' : 's'} with a segment of ${esc(c.labelled)}` +
+      (missed.length ? ` · <span class="tr-warn">unfound: ${missed.map((e) => `${esc(e.index + 1)}. ${esc(e.gesture)}`).join(', ')}</span>` : '') +
+      ' <span class="fine">(dashed bands on the plot)</span>';
+    this.renderReportCuts();
+  }
+
+  // In the set's report too: the cuts on its recording (the one open, when it is one).
+  renderReportCuts() {
+    const node = this.el.report.querySelector('[data-role="report-cuts"]');
+    if (!node) return;
+    const c = this.cuts;
+    const ours = c && this.set && (this.set.recordings || []).includes(c.recording);
+    node.hidden = !ours;
+    node.textContent = ours ? `Segmenter cuts on recording #${c.recording} (${c.source}): ` +
+      `${c.found} segments found / ${c.labelled} epochs labelled, ${c.matched} epochs with their segment` : '';
   }
 
   setStatus(id, status, render = true) {
@@ -376,12 +447,19 @@ export class TrainingPage {
         <span class="tr-times">${secs(ep.start_ms - this.t0())}–${secs(ep.end_ms - this.t0())} s</span>
         <span class="tr-status" data-status="${esc(ep.status)}">${esc(ep.status)}${this.dirty.has(ep.id) ? ' *' : ''}</span>
         ${ep.found === false ? '<span class="fine">no motion found</span>' : ''}
+        ${this.cutWhy(ep)}
         <span class="spacer"></span>
         <button type="button" class="tr-accept" data-epoch-id="${esc(ep.id)}" aria-pressed="${ep.status === 'accepted'}">Accept</button>
         <button type="button" class="tr-reject" data-epoch-id="${esc(ep.id)}" aria-pressed="${ep.status === 'rejected'}">Reject</button>`;
       list.append(li);
     }
     this.el.dirty.textContent = this.dirty.size ? `${this.dirty.size} unsaved change${this.dirty.size > 1 ? 's' : ''}` : '';
+  }
+
+  cutWhy(ep) {
+    const cut = this.cuts && this.cuts.epochs.find((e) => e.id === ep.id);
+    if (!cut || cut.segment != null) return '';
+    return `<span class="tr-warn tr-cut-why" data-why="${esc(cut.why)}">segmenter: ${esc(WHY[cut.why] || cut.why)}</span>`;
   }
 
   async saveEpochs() {
@@ -401,6 +479,7 @@ export class TrainingPage {
         this.draw();
         this.el.dirty.textContent = 'saved';
         this.loadList();
+        this.loadCuts();
       } catch (err) {
         this.showError(this.el.viewError, err);
       }
@@ -465,6 +544,8 @@ export class TrainingPage {
     ];
     g.font = '12px system-ui, sans-serif';
     g.textBaseline = 'middle';
+
+    this.drawCuts(geo, h);
 
     // epochs (under the traces)
     for (const ep of this.epochs) {
@@ -556,6 +637,37 @@ export class TrainingPage {
     g.fillText('t (s)', geo.left - 8, h - 8);
   }
 
+  // The cuts as bands over the plot (elements, so that they can be pointed at): dashed
+  // edges, blue when the segment performs an epoch, red when it performs none.
+  drawCuts(geo, h) {
+    const layer = this.el.cutBands;
+    layer.innerHTML = '';
+    layer.style.top = `${this.el.plot.offsetTop}px`;
+    layer.style.height = `${h}px`;
+    const c = this.cuts;
+    this.el.plot.dataset.cuts = c ? c.segments.length : '';
+    if (!c) return;
+    c.segments.forEach((seg, i) => {
+      const x0 = geo.x(seg.start_s * 1000);
+      const x1 = Math.max(x0 + 2, geo.x(seg.end_s * 1000));
+      const rgb = seg.epoch == null ? CUT_COLOURS.unmatched : CUT_COLOURS.matched;
+      const band = document.createElement('div');
+      band.className = 'tr-cut';
+      band.dataset.start = seg.start_s;
+      band.dataset.end = seg.end_s;
+      band.dataset.epoch = seg.epoch == null ? '' : seg.epoch;
+      band.title = `segment ${i + 1}: ${secs(seg.start_s * 1000 - geo.t0)}–${secs(seg.end_s * 1000 - geo.t0)} s, ` +
+        (seg.epoch == null ? 'no epoch' : `epoch ${seg.epoch + 1} (${seg.gesture})`);
+      Object.assign(band.style, {
+        position: 'absolute', left: `${x0}px`, width: `${x1 - x0}px`, top: `${PAD.top - 4}px`,
+        bottom: `${PAD.bottom - 4}px`, background: `rgba(${rgb},0.10)`,
+        borderLeft: `2px dashed rgba(${rgb},0.9)`, borderRight: `2px dashed rgba(${rgb},0.9)`,
+        borderTop: `4px solid rgba(${rgb},0.9)`, boxSizing: 'border-box',
+      });
+      layer.append(band);
+    });
+  }
+
   hit(e) {
     const geo = this.geometry();
     const rect = this.el.plot.getBoundingClientRect();
@@ -627,6 +739,7 @@ export class TrainingPage {
         if (!this.alive) return;
         this.set = set;
         this.renderReport();
+        if (set.method === 'segmented') this.loadCuts();
       } catch (err) {
         this.showError(this.el.viewError, err);
       }
@@ -672,8 +785,10 @@ export class TrainingPage {
     this.el.report.innerHTML = `
       <p class="tr-acc">Leave-one-out accuracy (${esc(set.method || 'paper')}): <b id="tr-accuracy">${acc}</b></p>
       <div class="tr-methods">${columns}</div>
+      <p class="fine" data-role="report-cuts" hidden></p>
       <div><h3>Correlation with the original template <span class="fine">(yellow: threshold, grey dashed: null p99)</span></h3>${gestures}</div>`;
     this.el.use.textContent = `Use for rig (${set.participant || 'shared'})`;
+    this.renderReportCuts();
   }
 
   methodColumn(method, m, own) {
