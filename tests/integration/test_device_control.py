@@ -7,10 +7,18 @@ from __future__ import annotations
 import asyncio
 import json
 
+import pytest
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
 from tests.support.watch import WatchClient
+
+
+@pytest.fixture
+def server(app_server):
+    """These tests need no process of their own (no signal, no kill, no memory
+    measured): the app served from this process, over a copy of a migrated database."""
+    return app_server
 
 
 async def refused_with(server, token: str) -> int | None:

@@ -6,8 +6,17 @@ from __future__ import annotations
 import asyncio
 import math
 
+import pytest
+
 from tests.support.streams import drive_stream, rest_stream
 from tests.support.watch import WatchClient
+
+
+@pytest.fixture
+def server(app_server):
+    """These tests need no process of their own (no signal, no kill, no memory
+    measured): the app served from this process, over a copy of a migrated database."""
+    return app_server
 
 
 def test_pair_circle_and_roll_drive_the_sim_robot_forward_then_stream_stop_stops_it(server):

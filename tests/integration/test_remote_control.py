@@ -8,10 +8,18 @@ import asyncio
 import json
 import time
 
+import pytest
 from websockets.asyncio.client import connect
 
 from tests.support.server import ADMIN_TOKEN
 from tests.support.watch import WatchClient
+
+
+@pytest.fixture
+def server(app_server):
+    """These tests need no process of their own (no signal, no kill, no memory
+    measured): the app served from this process, over a copy of a migrated database."""
+    return app_server
 
 
 class Console:

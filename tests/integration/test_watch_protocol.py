@@ -15,6 +15,13 @@ from websockets.exceptions import ConnectionClosed
 from tests.support.streams import rest_stream
 from tests.support.watch import WatchClient, arm_at_rest
 
+
+@pytest.fixture
+def server(app_server):
+    """These tests need no process of their own (no signal, no kill, no memory
+    measured): the app served from this process, over a copy of a migrated database."""
+    return app_server
+
 G = 9.80665
 ROLLED = [0.0, G * math.sin(0.7), G * math.cos(0.7), 0.0, 0.0, 0.0]  # 40 degrees of roll
 
