@@ -253,6 +253,7 @@ class InProcessServer(ServerApi):
 
         from server.api.app import create_app
         from server.config import ServerConfig, rig_specs
+        from server.serving import uvicorn_config
 
         self.data_dir.mkdir(parents=True, exist_ok=True)
         if not self.database.exists():
@@ -273,9 +274,11 @@ class InProcessServer(ServerApi):
                                   database_url=f"sqlite:///{self.database.resolve()}",
                                   admin_token=ADMIN_TOKEN, pairing_code=FIRST_PAIRING_CODE,
                                   cors_origins=tuple(self.cors_origins))
-            server = uvicorn.Server(uvicorn.Config(
-                create_app(config), host="127.0.0.1", port=self.port, ws_max_size=1 << 20,
-                log_level="warning", log_config=None, timeout_graceful_shutdown=3))
+            # uvicorn configured as `wristpilot serve` configures it (header timeout,
+            # proxies believed, frame limit), only quieter and quicker to shut down.
+            server = uvicorn.Server(uvicorn_config(
+                create_app(config), config, log_level="warning", log_config=None,
+                timeout_graceful_shutdown=3))
             thread = threading.Thread(target=server.run, name=f"server-{self.port}",
                                       daemon=True)
             thread.start()
