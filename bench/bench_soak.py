@@ -147,12 +147,13 @@ class Soak:
 
     async def next_trial(self, api: httpx.AsyncClient) -> dict:
         while not self.queue:
-            if self.participants:
-                await self.questionnaires(api, self.participants[-1])
             added = await api.post(f"/api/study/studies/{self.study}/participants",
                                    json={"consent": True})
             added.raise_for_status()
             self.participants.append(added.json()["id"])
+            # Answered at once: the runner holds the second block's Start until the
+            # first block's forms are in (saved ahead of time is accepted).
+            await self.questionnaires(api, self.participants[-1])
             await self.refresh_queue(api)
         return self.queue.pop(0)
 

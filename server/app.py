@@ -27,6 +27,7 @@ from server.recognition.methods import ready_set
 from server.sim.course import Course
 from server.sim.course_run import CourseRun
 from server.study.auto_scoring import AutoScorer, course_clock, start_auto_scoring
+from server.study.store_base import COURSE_ACCOUNT
 from server.study.study_store import StudyStore
 from server.study.telemetry_writer import TelemetryWriter
 from server.study.trial_runner import prepare_trial
@@ -144,27 +145,31 @@ class WristPilot:
 
     # Trials: the state change is committed first, then telemetry starts or ends ----
 
-    async def start_trial(self, trial_id: int, rig: Rig,
-                          at_start_confirmed: bool = False) -> dict:
+    async def start_trial(self, trial_id: int, rig: Rig, at_start_confirmed: bool = False,
+                          account: str | None = None) -> dict:
         """The runner checks the rig and sets it up for the trial (server/study/
         trial_runner.py: refused with nothing recorded), then the start is committed.
         One start at a time per rig, so that two never set the same rig up at once."""
         lock = self.start_locks.setdefault(rig.name, asyncio.Lock())
         async with lock:
             setup = await prepare_trial(self, trial_id, rig, at_start_confirmed)
-            trial = await self._begin_trial(trial_id, rig)
+            trial = await self._begin_trial(trial_id, rig, account)
         return {**trial, "setup": setup}
 
-    async def _begin_trial(self, trial_id: int, rig: Rig) -> dict:
-        trial = await asyncio.to_thread(self.study.start_trial, trial_id, rig.name)
+    async def _begin_trial(self, trial_id: int, rig: Rig, account: str | None) -> dict:
+        trial = await asyncio.to_thread(
+            lambda: self.study.start_trial(trial_id, rig.name, account=account))
         writer = TelemetryWriter(self.study, rig, trial_id)
         self.telemetry_writers[rig.name] = writer
         writer.start()
         scorer = start_auto_scoring(
             rig, trial,
-            lambda touched: asyncio.to_thread(self.study.update_trial, trial_id,
-                                              add_pins=touched),
-            lambda travel: self.stop_trial(trial_id, None, travel_time_s=travel),
+            # The course's own count and finish are recorded as the course's.
+            lambda touched: asyncio.to_thread(
+                lambda: self.study.update_trial(trial_id, add_pins=touched,
+                                                account=COURSE_ACCOUNT)),
+            lambda travel: self.stop_trial(trial_id, None, travel_time_s=travel,
+                                           account=COURSE_ACCOUNT),
             record_event=writer.record_event)
         if scorer is not None:
             self.auto_scorers[rig.name] = scorer
@@ -188,7 +193,8 @@ class WristPilot:
         return None
 
     async def stop_trial(self, trial_id: int, pins: int | None = None,
-                         notes: str | None = None, travel_time_s: float | None = None) -> dict:
+                         notes: str | None = None, travel_time_s: float | None = None,
+                         account: str | None = None) -> dict:
         """Complete the trial with both clocks (Start to Stop, and the course's, whose
         timer stops here); the study's timing rule says which counts. travel_time_s: the
         course's time at the finish, from the auto scorer."""
@@ -197,8 +203,9 @@ class WristPilot:
         if travel_time_s is not None:
             course_time = travel_time_s
         try:
-            trial = await asyncio.to_thread(self.study.finish_trial, trial_id, pins, notes,
-                                            course_time, run is not None)
+            trial = await asyncio.to_thread(
+                lambda: self.study.finish_trial(trial_id, pins, notes, course_time,
+                                                run is not None, account=account))
         except Exception:
             if run is not None:  # the trial runs on: so does its course's timer
                 run.resume_timer()
@@ -206,9 +213,11 @@ class WristPilot:
         await self._end_recording(trial_id)
         return trial
 
-    async def abort_trial(self, trial_id: int, reason: str) -> dict:
+    async def abort_trial(self, trial_id: int, reason: str,
+                          account: str | None = None) -> dict:
         run = self._course_of(trial_id)
-        trial = await asyncio.to_thread(self.study.abort_trial, trial_id, reason)
+        trial = await asyncio.to_thread(
+            lambda: self.study.abort_trial(trial_id, reason, account=account))
         course_clock(run)  # aborted: the course's timer stops with it
         await self._end_recording(trial_id)
         return trial

@@ -15,6 +15,7 @@ from urllib.parse import urlparse
 
 from server.config import ServerConfig, default_data_dir, env, env_flag, rig_specs
 from server.settings import SETTINGS, Setting
+from server.study.codebook import EXPORT_FORMATS
 
 
 class _Repeated(argparse.Action):
@@ -107,7 +108,10 @@ def _study_parser(sub: argparse._SubParsersAction) -> None:
         p.add_argument("--data-dir", type=Path, default=default_data_dir())
         p.add_argument("--database-url", default=env("DATABASE_URL"))
         if name == "export":
-            p.add_argument("--format", choices=("long", "wide"), default="long")
+            p.add_argument("--format", choices=EXPORT_FORMATS, default="long",
+                           help="long: a row per trial; wide: the report's tables; items: "
+                                "every questionnaire answer; audit: the audit trail; "
+                                "codebook: what every exported column means")
             p.add_argument("--output", "-o", type=Path, help="file to write (default: stdout)")
             p.add_argument("--include-identities", action="store_true",
                            help="add participants' names and contacts (long format)")
@@ -485,10 +489,7 @@ def _study_command(args: argparse.Namespace, sessions) -> int:  # noqa: ANN001
             if args.include_identities and args.format != "long":
                 raise StudyError("--include-identities: only the long format has names and "
                                  "contacts")
-            if args.format == "long":
-                text = store.export_long(found["id"], args.include_identities)
-            else:
-                text = store.export_wide(found["id"])
+            text = store.export(found["id"], args.format, args.include_identities)
             if args.output:
                 args.output.write_text(text, encoding="utf-8")
             else:

@@ -20,6 +20,7 @@ from server import __version__
 from server.api import (
     console_socket,
     courses,
+    participant_forms,
     recordings,
     rest,
     signin,
@@ -177,6 +178,7 @@ def create_app(config: ServerConfig) -> FastAPI:
     app.include_router(recordings.router)
     app.include_router(templates.router)
     app.include_router(study.router)
+    app.include_router(participant_forms.router)
     app.include_router(watch_socket.router)
     app.include_router(console_socket.router)
 

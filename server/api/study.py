@@ -1,7 +1,10 @@
 """The study API under /api/study: studies, participants, run sheets, the trial runner
-(start, stop, pins, abort, redo), questionnaires, telemetry, the report and CSV export
-and import. Bad input is a 422 naming the problem, a missing thing a 404, an action the
-state does not allow a 409 (the app's handlers for StudyError and its kinds)."""
+(start, stop, pins, abort, redo, corrections), questionnaires, telemetry, the audit
+trail, the report and CSV export and import. Bad input is a 422 naming the problem, a
+missing thing a 404, an action the state does not allow a 409 (the app's handlers for
+StudyError and its kinds). Every change is audited under the signed-in account
+(`Principal.name`: "admin" for the admin token); the trail is read-only here: no route
+changes or removes an entry."""
 
 from __future__ import annotations
 
@@ -12,7 +15,7 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import PlainTextResponse, StreamingResponse
 from pydantic import BaseModel, Field
 
-from server.api.auth import require_admin
+from server.api.auth import Principal, require_admin
 from server.api.json_stream import columns_response
 from server.api.rest import app_state, get_rig
 from server.api.uploads import read_text_body
@@ -103,6 +106,15 @@ class TrialChange(BaseModel):
                                  description="count pins on from the stored count (+1, -1)")
     notes: str | None = Field(default=None, max_length=5000)
     travel_time_s: float | None = Field(default=None, ge=0, lt=86400)
+    reason: str | None = Field(default=None, max_length=1000,
+                               description="why an ended trial's pins or travel time are "
+                                           "corrected (required for that)")
+
+
+class RedoRequest(BaseModel):
+    reason: str = Field(default="", max_length=1000,
+                        description="why the trial is run again (required for a completed "
+                                    "trial; an aborted one's defaults to its abort reason)")
 
 
 class QuestionnaireRequest(BaseModel):
@@ -112,15 +124,17 @@ class QuestionnaireRequest(BaseModel):
 
 
 State = Annotated[WristPilot, Depends(app_state)]
+# Who is calling (the router's own dependency, which FastAPI runs once per request).
+Caller = Annotated[Principal, Depends(require_admin)]
 
 
 # Studies ----------------------------------------------------------------------------
 
 @router.post("/studies", status_code=201)
-async def create_study(body: StudyRequest, state: State) -> dict:
-    return await asyncio.to_thread(state.study.create_study, body.name, body.interfaces,
-                                   body.courses, body.penalty_per_pin_s,
-                                   body.counterbalancing, body.notes, body.timing)
+async def create_study(body: StudyRequest, state: State, caller: Caller) -> dict:
+    return await asyncio.to_thread(lambda: state.study.create_study(
+        body.name, body.interfaces, body.courses, body.penalty_per_pin_s,
+        body.counterbalancing, body.notes, body.timing, account=caller.name))
 
 
 @router.get("/studies")
@@ -134,9 +148,20 @@ async def get_study(study_id: int, state: State) -> dict:
 
 
 @router.patch("/studies/{study_id}")
-async def update_study(study_id: int, body: StudyChange, state: State) -> dict:
-    return await asyncio.to_thread(state.study.update_study, study_id, notes=body.notes,
-                                   penalty_per_pin_s=body.penalty_per_pin_s)
+async def update_study(study_id: int, body: StudyChange, state: State,
+                       caller: Caller) -> dict:
+    return await asyncio.to_thread(lambda: state.study.update_study(
+        study_id, notes=body.notes, penalty_per_pin_s=body.penalty_per_pin_s,
+        account=caller.name))
+
+
+@router.get("/studies/{study_id}/audit")
+async def study_audit(study_id: int, state: State, participant_id: int | None = None) -> dict:
+    """The study's audit trail, oldest first: {at, account, action, target, before,
+    after} per change; with participant_id, that participant's entries and its
+    trials'."""
+    return {"entries": await asyncio.to_thread(state.study.audit, study_id,
+                                               participant_id)}
 
 
 @router.get("/studies/{study_id}/report")
@@ -147,25 +172,23 @@ async def study_report(study_id: int, state: State) -> dict:
 @router.get("/studies/{study_id}/export", response_class=PlainTextResponse,
             responses={200: {"content": {"text/csv": {}}}})
 async def export_study(study_id: int, state: State,
-                       format: Literal["long", "wide"] = "long",
+                       format: Literal["long", "wide", "items", "audit", "codebook"] = "long",
                        identities: bool = False) -> PlainTextResponse:
     study = await asyncio.to_thread(state.study.get_study, study_id)
     if identities and format != "long":
         raise StudyError("identities: only the long format has names and contacts")
-    if format == "long":
-        text = await asyncio.to_thread(state.study.export_long, study_id, identities)
-    else:
-        text = await asyncio.to_thread(state.study.export_wide, study_id)
+    text = await asyncio.to_thread(state.study.export, study_id, format, identities)
     filename = f"{study['name'].replace(' ', '_')}-{format}.csv"
     return PlainTextResponse(text, media_type="text/csv", headers={
         "Content-Disposition": f'attachment; filename="{filename}"'})
 
 
 @router.post("/import", status_code=201)
-async def import_study(request: Request, state: State, study: str) -> dict:
+async def import_study(request: Request, state: State, caller: Caller, study: str) -> dict:
     """A long CSV into the named study (created when new), all or nothing."""
     text = await read_text_body(request)
-    return await asyncio.to_thread(state.study.import_long, text, study)
+    return await asyncio.to_thread(
+        lambda: state.study.import_long(text, study, account=caller.name))
 
 
 @router.get("/questionnaire-forms")
@@ -189,12 +212,13 @@ async def questionnaire_forms() -> dict:
 # Participants -----------------------------------------------------------------------
 
 @router.post("/studies/{study_id}/participants", status_code=201)
-async def add_participant(study_id: int, body: ParticipantRequest, state: State) -> dict:
+async def add_participant(study_id: int, body: ParticipantRequest, state: State,
+                          caller: Caller) -> dict:
     return await asyncio.to_thread(
         lambda: state.study.add_participant(
             study_id, body.code, age_band=body.age_band, handedness=body.handedness,
             prior_experience=body.prior_experience, consent=body.consent, name=body.name,
-            contact=body.contact, notes=body.notes))
+            contact=body.contact, notes=body.notes, account=caller.name))
 
 
 @router.get("/studies/{study_id}/participants")
@@ -205,10 +229,10 @@ async def list_participants(study_id: int, state: State) -> dict:
 
 @router.patch("/participants/{participant_id}")
 async def update_participant(participant_id: int, body: ParticipantChange,
-                             state: State) -> dict:
+                             state: State, caller: Caller) -> dict:
     changes = body.model_dump(exclude_unset=True)
-    return await asyncio.to_thread(lambda: state.study.update_participant(participant_id,
-                                                                          **changes))
+    return await asyncio.to_thread(lambda: state.study.update_participant(
+        participant_id, account=caller.name, **changes))
 
 
 @router.get("/participants/{participant_id}/identity")
@@ -222,16 +246,18 @@ async def run_sheet(participant_id: int, state: State) -> dict:
 
 
 @router.post("/participants/{participant_id}/order")
-async def reorder(participant_id: int, body: ReorderRequest, state: State) -> dict:
-    return await asyncio.to_thread(state.study.reorder, participant_id, body.trial_ids,
-                                   body.reason)
+async def reorder(participant_id: int, body: ReorderRequest, state: State,
+                  caller: Caller) -> dict:
+    return await asyncio.to_thread(lambda: state.study.reorder(
+        participant_id, body.trial_ids, body.reason, account=caller.name))
 
 
 @router.post("/participants/{participant_id}/questionnaires", status_code=201)
 async def answer_questionnaire(participant_id: int, body: QuestionnaireRequest,
-                               state: State) -> dict:
-    return await asyncio.to_thread(state.study.answer_questionnaire, participant_id,
-                                   body.interface, body.instrument, body.answers)
+                               state: State, caller: Caller) -> dict:
+    return await asyncio.to_thread(lambda: state.study.answer_questionnaire(
+        participant_id, body.interface, body.instrument, body.answers,
+        account=caller.name))
 
 
 @router.get("/participants/{participant_id}/questionnaires")
@@ -248,9 +274,11 @@ async def get_trial(trial_id: int, state: State) -> dict:
 
 
 @router.post("/trials/{trial_id}/start")
-async def start_trial(trial_id: int, body: StartRequest, state: State) -> dict:
+async def start_trial(trial_id: int, body: StartRequest, state: State,
+                      caller: Caller) -> dict:
     rig = get_rig(body.rig, state)
-    return await state.start_trial(trial_id, rig, body.at_start_confirmed)
+    return await state.start_trial(trial_id, rig, body.at_start_confirmed,
+                                   account=caller.name)
 
 
 class TimingRequest(BaseModel):
@@ -262,39 +290,51 @@ class HandRequest(BaseModel):
 
 
 @router.put("/studies/{study_id}/timing")
-async def set_study_timing(study_id: int, body: TimingRequest, state: State) -> dict:
+async def set_study_timing(study_id: int, body: TimingRequest, state: State,
+                           caller: Caller) -> dict:
     """The study's timing rule: `course` (left the start zone to the goal) or `manual`
     (Start to Stop)."""
-    return await asyncio.to_thread(state.study.set_timing, study_id, body.timing)
+    return await asyncio.to_thread(lambda: state.study.set_timing(
+        study_id, body.timing, account=caller.name))
 
 
 @router.put("/participants/{participant_id}/hand")
 async def set_participant_hand(participant_id: int, body: HandRequest,
-                               state: State) -> dict:
+                               state: State, caller: Caller) -> dict:
     """The wrist the participant wears the watch on (null: not said)."""
-    return await asyncio.to_thread(state.study.set_hand, participant_id, body.hand)
+    return await asyncio.to_thread(lambda: state.study.set_hand(
+        participant_id, body.hand, account=caller.name))
 
 
 @router.post("/trials/{trial_id}/stop")
-async def stop_trial(trial_id: int, body: StopRequest, state: State) -> dict:
-    return await state.stop_trial(trial_id, body.pins, body.notes)
+async def stop_trial(trial_id: int, body: StopRequest, state: State,
+                     caller: Caller) -> dict:
+    return await state.stop_trial(trial_id, body.pins, body.notes, account=caller.name)
 
 
 @router.post("/trials/{trial_id}/abort")
-async def abort_trial(trial_id: int, body: AbortRequest, state: State) -> dict:
-    return await state.abort_trial(trial_id, body.reason)
+async def abort_trial(trial_id: int, body: AbortRequest, state: State,
+                      caller: Caller) -> dict:
+    return await state.abort_trial(trial_id, body.reason, account=caller.name)
 
 
 @router.post("/trials/{trial_id}/redo", status_code=201)
-async def redo_trial(trial_id: int, state: State) -> dict:
-    return await asyncio.to_thread(state.study.redo_trial, trial_id)
+async def redo_trial(trial_id: int, state: State, caller: Caller,
+                     body: RedoRequest | None = None) -> dict:
+    reason = body.reason if body is not None else ""
+    return await asyncio.to_thread(lambda: state.study.redo_trial(
+        trial_id, reason, account=caller.name))
 
 
 @router.patch("/trials/{trial_id}")
-async def update_trial(trial_id: int, body: TrialChange, state: State) -> dict:
+async def update_trial(trial_id: int, body: TrialChange, state: State,
+                       caller: Caller) -> dict:
+    """Pins and notes while the trial runs, notes at any time; after it ended, its pins
+    and travel time only as a correction with a `reason` (rescored; the original is kept
+    in the audit trail and shown as the trial's `original`)."""
     return await asyncio.to_thread(lambda: state.study.update_trial(
         trial_id, pins=body.pins, notes=body.notes, travel_time_s=body.travel_time_s,
-        add_pins=body.add_pins))
+        add_pins=body.add_pins, reason=body.reason, account=caller.name))
 
 
 @router.get("/trials/{trial_id}/telemetry")

@@ -336,3 +336,56 @@ class ConsoleSession(Base):
     csrf_token: Mapped[str] = mapped_column(String(64))
     created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
     expires_at: Mapped[datetime] = mapped_column(UtcDateTime)
+
+
+class TlxPairOrder(Base):
+    """The order in which a participant is shown NASA-TLX's 15 pairwise comparisons,
+    and which subscale of each pair is on the left: drawn once from `seed` (server/
+    study/tlx_order.py) and kept, so that a reloaded form shows the same order and
+    every form of the participant the same one. pairs: [[left, right], ...] as shown."""
+
+    __tablename__ = "tlx_pair_orders"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    participant_id: Mapped[int] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), unique=True, index=True)
+    seed: Mapped[int] = mapped_column(Integer)
+    pairs: Mapped[list] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+
+
+class QuestionnaireSkip(Base):
+    """A SUS or NASA-TLX form the experimenter decided not to give after a block, with
+    why and who: it releases the run sheet's gate as an answer would. A form answered
+    later counts as answered."""
+
+    __tablename__ = "questionnaire_skips"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    participant_id: Mapped[int] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), index=True)
+    interface: Mapped[str] = mapped_column(String(32))
+    instrument: Mapped[str] = mapped_column(String(16))  # sus, tlx
+    reason: Mapped[str] = mapped_column(Text)
+    account: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+
+
+class QuestionnaireLink(Base):
+    """A participant's way to one form on a tablet of their own: a random code, of which
+    only the SHA-256 is kept, that reads that one form and submits it once. Closed
+    (closed_at) when submitted, when the form is saved or skipped from the console, or
+    when a newer link to the same form is made; void after expires_at."""
+
+    __tablename__ = "questionnaire_links"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True, index=True)
+    participant_id: Mapped[int] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE"), index=True)
+    interface: Mapped[str] = mapped_column(String(32))
+    instrument: Mapped[str] = mapped_column(String(16))
+    account: Mapped[str] = mapped_column(String(64))  # who made it
+    created_at: Mapped[datetime] = mapped_column(UtcDateTime, default=utcnow)
+    expires_at: Mapped[datetime] = mapped_column(UtcDateTime)
+    closed_at: Mapped[datetime | None] = mapped_column(UtcDateTime)

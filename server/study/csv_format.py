@@ -1,6 +1,9 @@
-"""CSV import and export of study trials: the long format (one row per trial, every
-trial including aborted and repeated ones) and the wide per-course table of a report.
-Pure text in, text out: no files, no database.
+"""The study's CSV formats: the long format (one row per trial, every trial including
+aborted and repeated ones, with both clocks), read and written; and, written only, the
+wide per-course table of a report (rounded, for reading), the item-level questionnaire
+answers, the audit trail and the codebook. Every column is described in
+:mod:`server.study.codebook`, where the writers take their headers from. Pure text in,
+text out: no files, no database.
 
 Conventions:
 
@@ -17,8 +20,10 @@ Conventions:
   number is accepted too). A UTF-8 BOM and CRLF line ends are accepted.
 - Numbers are written as ``repr(float(x))``, the shortest text that reads back as the
   same float, so an export -> import round trip reproduces the same values and
-  therefore the same report. Times are in seconds. Timestamps are ISO 8601 in UTC with
-  a ``Z`` suffix; naive timestamps on import are taken as UTC.
+  therefore the same report; only the wide table rounds (2 decimals, as its codebook
+  entries say), and a wide file is refused on import. Times are in seconds.
+  Timestamps are ISO 8601 in UTC with a ``Z`` suffix; naive timestamps on import are
+  taken as UTC.
 - Output uses CRLF line ends (RFC 4180); write it to a file opened with
   ``newline=""``.
 - Text cells that a spreadsheet would take for a formula (beginning with =, +, -, @,
@@ -35,6 +40,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import numbers
 import re
@@ -44,10 +50,17 @@ from datetime import UTC, datetime
 from typing import Any
 
 from server.csv_cells import read_text, safe_text
+from server.study import codebook
+from server.study.questionnaires import SUS_ITEMS, TLX_PAIR_SEPARATOR, TLX_PAIRS, TLX_SUBSCALES
 from server.study.statistics import TrialResult, participant_sort_key
 
 __all__ = [
     "LONG_COLUMNS",
+    "ITEM_COLUMNS",
+    "AUDIT_COLUMNS",
+    "CODEBOOK_COLUMNS",
+    "TIMINGS",
+    "WIDE_REFUSAL",
     "REQUIRED_COLUMNS",
     "IDENTITY_COLUMNS",
     "STUDY_COLUMNS",
@@ -58,37 +71,26 @@ __all__ = [
     "counted_results",
     "write_long_csv",
     "write_wide_csv",
+    "write_items_csv",
+    "write_audit_csv",
+    "write_codebook_csv",
+    "questionnaire_cells",
     "format_number",
+    "format_rounded",
     "format_timestamp",
 ]
 
-LONG_COLUMNS: tuple[str, ...] = (
-    "study",
-    "participant",
-    "trial",
-    "interface",
-    "course",
-    "state",
-    "attempt",
-    "started_at",
-    "ended_at",
-    "travel_time_s",
-    "pins",
-    "penalty_s",
-    "total_time_s",
-    "counted",
-    "abort_reason",
-    "reorder_reason",
-    "notes",
-)
+# The long file's columns, in order, from the codebook (which describes each one):
+# the trial's own, the study's definition, and the identities (only when asked for).
+LONG_COLUMNS: tuple[str, ...] = codebook.names("long", "trial")
 REQUIRED_COLUMNS: tuple[str, ...] = ("participant", "interface", "course", "travel_time_s")
-IDENTITY_COLUMNS: tuple[str, ...] = ("name", "contact")
+IDENTITY_COLUMNS: tuple[str, ...] = codebook.names("long", "identity")
 # The study's own definition, the same on every row of an export: a new study imported
 # from the file gets the interfaces and courses in the order the report compares them
-# (first minus second), the penalty the totals were scored with, and the scheme that plans
-# its next participants. Interfaces and courses are separated by spaces.
-STUDY_COLUMNS: tuple[str, ...] = ("study_interfaces", "study_courses",
-                                  "study_penalty_per_pin_s", "study_counterbalancing")
+# (first minus second), the penalty the totals were scored with, the scheme that plans
+# its next participants and its timing rule. Interfaces and courses are separated by
+# spaces.
+STUDY_COLUMNS: tuple[str, ...] = codebook.names("long", "study")
 # Free text: kept exactly as written (leading spaces, line ends), never stripped.
 TEXT_COLUMNS = frozenset({"abort_reason", "reorder_reason", "notes", "name", "contact"})
 MAX_PINS = 1000
@@ -103,7 +105,8 @@ MAX_COURSES = 12
 MAX_IMPORT_ROWS = 200_000
 MAX_PARTICIPANTS = 5_000
 MAX_TRIALS_PER_PARTICIPANT = 2_000
-STATES: tuple[str, ...] = ("planned", "running", "completed", "aborted", "interrupted")
+STATES: tuple[str, ...] = codebook.STATES_ALLOWED
+TIMINGS: tuple[str, ...] = codebook.TIMING_ALLOWED
 
 _TRUE = {"1", "true", "yes", "y"}
 _FALSE = {"0", "false", "no", "n"}
@@ -149,6 +152,10 @@ class ImportedTrial:
     notes: str | None
     extra: dict[str, str] = field(default_factory=dict)
     numbered: bool = True  # False: the file gave no trial number, it was counted here
+    # Both clocks and the one that counted; None in a file without them (older exports).
+    timing: str | None = None
+    course_time_s: float | None = None
+    manual_time_s: float | None = None
 
     def to_result(self) -> TrialResult:
         """The :class:`TrialResult` of a counted trial (ValueError if not counted)."""
@@ -248,6 +255,24 @@ def _read_records(text: str, delimiter: str) -> list[tuple[int, list[str]]]:
     return records
 
 
+WIDE_REFUSAL = ("this is a wide CSV (the report's per-course tables, rounded), which "
+                "cannot be imported: import the long CSV instead (one row per trial, "
+                "format=long; the console's Long CSV download)")
+_WIDE_CELL = re.compile(r".+ (travel_s|pins|total_s)")
+
+
+def _is_wide(records: Sequence[tuple[int, list[str]]]) -> bool:
+    """Whether the file is a wide export: it opens with a ``course,<name>`` row and a
+    ``participant,<iface> travel_s,...`` header, or (its first row cut off) with the
+    header itself."""
+    first = [cell.strip().lower() for cell in records[0][1] if cell.strip()]
+    if first[:1] == ["course"] and len(first) <= 2 and len(records) > 1:
+        second = [cell.strip().lower() for cell in records[1][1]]
+        return second[:1] == ["participant"]
+    return (first[:1] == ["participant"] and len(first) > 1
+            and all(_WIDE_CELL.fullmatch(cell) for cell in first[1:]))
+
+
 def _header_columns(header: list[str], extra_columns: Collection[str]) -> dict[str, int]:
     known = set(LONG_COLUMNS) | set(extra_columns)
     columns: dict[str, int] = {}
@@ -287,10 +312,15 @@ def parse_long_csv(
     Cells are read without their surrounding spaces, except the free text of
     :data:`TEXT_COLUMNS`, which is kept exactly.
 
+    Optional ``timing`` (course or manual), ``course_time_s`` and ``manual_time_s``
+    (both clocks of the trial) are read back as they are; a file without them (an
+    older export) gives None.
+
     Checks: times finite and >= 0; pins whole, 0 to 1000; a completed or counted trial has
     a travel time; a counted trial is completed; (study, participant, trial) unique;
     at most one counted trial per (study, participant, interface, course); ended_at not
-    before started_at.
+    before started_at. A wide CSV (the report's per-course tables) is refused with a
+    message saying to import the long one.
     """
     if isinstance(penalty_per_pin_s, bool) or not isinstance(penalty_per_pin_s,
                                                                 numbers.Real):
@@ -304,6 +334,8 @@ def parse_long_csv(
     records = _read_records(text, delimiter)
     if not records or not any(cell.strip() for cell in records[0][1]):
         raise CsvImportError(0, "", "the file has no header row")
+    if _is_wide(records):
+        raise CsvImportError(0, "", WIDE_REFUSAL)
     header = records[0][1]
     extra_names = [c.strip().lower() for c in extra_columns]
     if set(extra_names) & set(LONG_COLUMNS):
@@ -433,6 +465,15 @@ def parse_long_csv(
                 )
             counted_rows[condition] = row
 
+        timing = get("timing").lower() or None
+        if timing is not None and timing not in TIMINGS:
+            raise CsvImportError(row, "timing", f"unknown timing {get('timing')!r} (expected "
+                                 f"one of {', '.join(TIMINGS)})")
+        course_time = (_parse_time(get("course_time_s"), row, "course_time_s",
+                                   decimal_comma) if get("course_time_s") else None)
+        manual_time = (_parse_time(get("manual_time_s"), row, "manual_time_s",
+                                   decimal_comma) if get("manual_time_s") else None)
+
         started = (_parse_timestamp(get("started_at"), row, "started_at")
                    if get("started_at") else None)
         ended = (_parse_timestamp(get("ended_at"), row, "ended_at")
@@ -450,6 +491,7 @@ def parse_long_csv(
             notes=get("notes") or None,
             extra={name: get(name) for name in extra_names if get(name)},
             numbered=bool(get("trial")),
+            timing=timing, course_time_s=course_time, manual_time_s=manual_time,
         ))
     return trials
 
@@ -489,20 +531,43 @@ def format_timestamp(value: datetime | str | None) -> str:
     return value.astimezone(UTC).isoformat().replace("+00:00", "Z")
 
 
+# Cells written as timestamps and as 1/0 flags, in whichever file they are.
+TIMESTAMP_COLUMNS = frozenset({"started_at", "ended_at", "answered_at", "at"})
+FLAG_COLUMNS = frozenset({"counted", "latest"})
+
+
 def _format_cell(column: str, value: object) -> str:
     if value is None:
         return ""
-    if column in ("started_at", "ended_at"):
+    if column in TIMESTAMP_COLUMNS:
         if not isinstance(value, datetime | str):
             raise ValueError(f"{column}: {value!r} is not a datetime")
         return format_timestamp(value)
-    if column == "counted":
+    if column in FLAG_COLUMNS:
         return "1" if value else "0"
     if isinstance(value, str):
         return safe_text(value)
     if isinstance(value, numbers.Real):
         return format_number(value)
-    return str(value)
+    return safe_text(str(value))
+
+
+def format_rounded(value: object, decimals: int) -> str:
+    """A figure for reading, not for reading back: reals with ``decimals`` fixed
+    decimals (rounded half to even, as Python rounds; never ``-0.00``), integers as
+    they are, empty for None."""
+    if value is None:
+        return ""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{value!r} is not a number")
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    f = float(value)
+    if not math.isfinite(f):
+        raise ValueError(f"cannot write the non-finite number {value!r}")
+    text = f"{f:.{decimals}f}"
+    # a small negative rounds to "-0.00": the same figure as 0
+    return text[1:] if text.startswith("-") and not text.strip("-0.") else text
 
 
 def _to_text(rows: Iterable[Sequence[str]]) -> str:
@@ -510,6 +575,13 @@ def _to_text(rows: Iterable[Sequence[str]]) -> str:
     writer = csv.writer(buffer, lineterminator="\r\n")
     writer.writerows(rows)
     return buffer.getvalue()
+
+
+def _write_rows(columns: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> str:
+    lines: list[list[str]] = [list(columns)]
+    for row in rows:
+        lines.append([_format_cell(c, row.get(c)) for c in columns])
+    return _to_text(lines)
 
 
 def write_long_csv(
@@ -525,24 +597,34 @@ def write_long_csv(
     extra = list(extra_columns)
     if set(extra) & set(LONG_COLUMNS) or len(set(extra)) != len(extra):
         raise ValueError(f"extra_columns {extra!r} repeat a column")
-    columns = [*LONG_COLUMNS, *extra]
-    lines: list[list[str]] = [columns]
-    for row in rows:
-        lines.append([_format_cell(c, row.get(c)) for c in columns])
-    return _to_text(lines)
+    undescribed = [c for c in extra if c not in codebook.names("long")]
+    if undescribed:
+        raise ValueError(f"extra_columns {undescribed!r} are not in the codebook")
+    return _write_rows([*LONG_COLUMNS, *extra], rows)
+
+
+# The wide table's cells: the codebook's column (its name, and the decimals it is
+# rounded to) and the report's value under it.
+_WIDE_VALUES = {"{interface} travel_s": "travel_time_s", "{interface} pins": "pins",
+                "{interface} total_s": "total_time_s"}
+WIDE_FIELDS: tuple[tuple[codebook.Column, str], ...] = tuple(
+    (codebook.lookup("wide", name), _WIDE_VALUES[name])
+    for name in codebook.names("wide", "table"))
 
 
 def write_wide_csv(report: Mapping[str, Any], interfaces: Sequence[str],
                    courses: Sequence[str]) -> str:
-    """The per-course tables of a ``study_report`` laid out as in the paper.
+    """The per-course tables of a ``study_report`` laid out as in the paper, its figures
+    rounded as the codebook says (seconds and mean pins to 2 decimals; pins of one
+    participant are whole numbers).
 
     For each course, one block: a row ``course,<name>``; a header row ``participant``
     then ``<iface> travel_s``, ``<iface> pins``, ``<iface> total_s`` per interface; one
     row per participant (the report's order); a ``Mean`` row. Blocks are separated by
-    one blank line. Missing values are empty cells.
+    one blank line. Missing values are empty cells. For reading, not for importing
+    (:func:`parse_long_csv` refuses it): the long CSV holds the exact figures.
     """
     lines: list[list[str]] = []
-    fields = (("travel_s", "travel_time_s"), ("pins", "pins"), ("total_s", "total_time_s"))
     for k, course in enumerate(courses):
         if course not in report["courses"]:
             raise ValueError(f"course {course!r} is not in the report")
@@ -550,18 +632,183 @@ def write_wide_csv(report: Mapping[str, Any], interfaces: Sequence[str],
         if k:
             lines.append([])
         lines.append(["course", safe_text(course)])
-        lines.append(["participant"] + [safe_text(f"{i} {label}") for i in interfaces
-                                        for label, _ in fields])
+        lines.append(["participant"] + [safe_text(column.name.format(interface=i))
+                                        for i in interfaces for column, _ in WIDE_FIELDS])
         rows = sorted(table["rows"], key=lambda r: participant_sort_key(r["participant"]))
         for entry in rows:
             cells = [safe_text(entry["participant"])]
             for iface in interfaces:
                 values = entry["interfaces"].get(iface) or {}
-                cells += [format_number(values.get(key)) for _, key in fields]
+                cells += [format_rounded(values.get(key), column.decimals or 0)
+                          for column, key in WIDE_FIELDS]
             lines.append(cells)
         mean_cells = ["Mean"]
         for iface in interfaces:
             values = table["mean"].get(iface) or {}
-            mean_cells += [format_number(values.get(key)) for _, key in fields]
+            mean_cells += [format_rounded(values.get(key), column.decimals or 0)
+                           for column, key in WIDE_FIELDS]
         lines.append(mean_cells)
     return _to_text(lines)
+
+
+# --- questionnaire items ------------------------------------------------------------------
+
+ITEM_COLUMNS: tuple[str, ...] = codebook.names("items")
+AUDIT_COLUMNS: tuple[str, ...] = codebook.names("audit")
+CODEBOOK_COLUMNS: tuple[str, ...] = codebook.names("codebook")
+# Where a stored NASA-TLX response may keep the order and sides the 15 pairs were shown
+# in: a list, in the order shown, of [first, second] pairs (``pair_order``, as
+# questionnaire_records stores it beside ``pair_seed``), "first/second" keys or objects
+# {"pair" (or "key"), "first" (or "left"), "winner" (or "choice", "pick")}. Older rows
+# have none of these.
+PAIR_ORDER_KEYS: tuple[str, ...] = ("pair_order", "pairs_order", "order", "pairs_shown",
+                                    "shown")
+_CANONICAL = {frozenset((a, b)): (a, b) for a, b in TLX_PAIRS}
+
+
+def _pair_of(value: object) -> tuple[str, str] | None:
+    """The two subscales of a stored pair ("a/b" or [a, b]) in the order written, or
+    None if it is not a pair of subscales."""
+    if isinstance(value, str):
+        parts: list[object] = list(value.split(TLX_PAIR_SEPARATOR))
+    elif isinstance(value, list | tuple):
+        parts = list(value)
+    else:
+        return None
+    if len(parts) != 2 or not all(isinstance(p, str) for p in parts):
+        return None
+    a, b = (str(p).strip() for p in parts)
+    return (a, b) if frozenset((a, b)) in _CANONICAL and a != b else None
+
+
+def _first_of(entry: Mapping[str, Any], key: str) -> object:
+    for name in key.split("|"):
+        if name in entry:
+            return entry[name]
+    return None
+
+
+def _tlx_pair_cells(answers: Mapping[str, Any]) -> dict[str, object]:
+    """The pair columns of a stored NASA-TLX response: each pair's winner, and where it
+    was shown and which side came first when the response stored that. Anything else
+    (older rows, other shapes) leaves the cells empty: an export never fails on what
+    was stored."""
+    cells: dict[str, object] = {}
+
+    def put(pair: tuple[str, str], suffix: str, value: object) -> None:
+        name = codebook.pair_column(*_CANONICAL[frozenset(pair)]) + suffix
+        if value is not None and name not in cells:
+            cells[name] = value
+
+    def winner(pair: tuple[str, str], pick: object) -> None:
+        if isinstance(pick, str) and pick.strip() in pair:
+            put(pair, "", pick.strip())
+
+    pairs = answers.get("pairs")
+    if isinstance(pairs, Mapping):
+        for key, pick in pairs.items():
+            pair = _pair_of(key)
+            if pair is not None:
+                winner(pair, pick)
+    shown: object = pairs if isinstance(pairs, list) else None
+    for key in PAIR_ORDER_KEYS:
+        if shown is None and isinstance(answers.get(key), list):
+            shown = answers[key]
+    if isinstance(shown, list):
+        for position, entry in enumerate(shown, start=1):
+            first: object = None
+            if isinstance(entry, Mapping):
+                pair = _pair_of(_first_of(entry, "pair|key"))
+                first = _first_of(entry, "first|left")
+                if pair is not None:
+                    winner(pair, _first_of(entry, "winner|choice|pick"))
+                    if first is None:
+                        first = pair[0]
+            else:
+                pair = _pair_of(entry)
+                if pair is not None:
+                    first = pair[0]
+            if pair is None:
+                continue
+            put(pair, "_position", position)
+            if isinstance(first, str) and first.strip() in pair:
+                put(pair, "_first", first.strip())
+    return cells
+
+
+def questionnaire_cells(instrument: str, answers: object) -> dict[str, object]:
+    """The item columns of a stored response (QuestionnaireResponse.answers): SUS
+    ``{"items": [10 answers]}``; NASA-TLX ``{"ratings": {subscale: 0..100}, "pairs":
+    {"a/b": winner} | None, "tallies": {subscale: n} | None}`` and the pair order and
+    its seed when stored (see :data:`PAIR_ORDER_KEYS`). What is not there stays empty."""
+    cells: dict[str, object] = {}
+    if not isinstance(answers, Mapping):
+        return cells
+    if instrument == "sus":
+        items = answers.get("items")
+        if isinstance(items, list):
+            for n, answer in enumerate(items[:len(SUS_ITEMS)], start=1):
+                cells[f"sus_{n}"] = answer
+    elif instrument == "tlx":
+        for group, prefix in (("ratings", "tlx_"), ("tallies", "tlx_tally_")):
+            values = answers.get(group)
+            if isinstance(values, Mapping):
+                for key in TLX_SUBSCALES:
+                    cells[f"{prefix}{key}"] = values.get(key)
+        cells.update(_tlx_pair_cells(answers))
+        seed = answers.get("pair_seed")
+        if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+            cells["tlx_pair_seed"] = int(seed)
+    return {name: value for name, value in cells.items()
+            if value is None or isinstance(value, str | numbers.Real)}
+
+
+def write_items_csv(rows: Iterable[Mapping[str, Any]]) -> str:
+    """The item-level questionnaire CSV (:data:`ITEM_COLUMNS`): one line per response.
+    Each row holds study, participant, interface, instrument, response (its id),
+    answered_at, latest, answers (as stored), score and weighted_score; the SUS or TLX
+    columns of the other instrument stay empty."""
+    out = []
+    for row in rows:
+        instrument = row.get("instrument")
+        record: dict[str, object] = {name: row.get(name) for name in (
+            "study", "participant", "interface", "instrument", "response", "answered_at",
+            "latest")}
+        record.update(questionnaire_cells(str(instrument), row.get("answers")))
+        if instrument == "sus":
+            record["sus_score"] = row.get("score")
+        elif instrument == "tlx":
+            record["tlx_raw"] = row.get("score")
+            record["tlx_weighted"] = row.get("weighted_score")
+        out.append(record)
+    return _write_rows(ITEM_COLUMNS, out)
+
+
+# --- audit and codebook ----------------------------------------------------------------
+
+
+def _json_cell(value: object) -> str | None:
+    if value is None:
+        return None
+    return json.dumps(value, sort_keys=True, ensure_ascii=False, separators=(",", ":"),
+                      default=str)
+
+
+def write_audit_csv(study: str, entries: Iterable[Mapping[str, Any]]) -> str:
+    """The audit trail (:data:`AUDIT_COLUMNS`), oldest first as given: entries are the
+    store's ``audit(study_id)`` dicts (id, at, account, action, target, before, after);
+    before and after as JSON text, empty for none."""
+    return _write_rows(AUDIT_COLUMNS, (
+        {"study": study, "id": e.get("id"), "at": e.get("at"), "account": e.get("account"),
+         "action": e.get("action"), "target": e.get("target"),
+         "before": _json_cell(e.get("before")), "after": _json_cell(e.get("after"))}
+        for e in entries))
+
+
+def write_codebook_csv(interfaces: Sequence[str], courses: Sequence[str]) -> str:
+    """The codebook (:data:`CODEBOOK_COLUMNS`) of a study with these interfaces and
+    courses: one line per column of every export."""
+    return _write_rows(CODEBOOK_COLUMNS, (
+        {"file": c.file, "column": c.name, "meaning": c.meaning, "unit": c.unit,
+         "allowed_values": c.allowed, "precision": c.precision}
+        for c in codebook.entries(interfaces, courses)))

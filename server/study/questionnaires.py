@@ -46,6 +46,7 @@ __all__ = [
     "tally_from_choices",
     "TlxScore",
     "score_tlx",
+    "form_spec",
 ]
 
 
@@ -274,9 +275,12 @@ def _validate_subscale_mapping(values: object, name: str) -> Mapping[str, object
                 f"TLX {name}: unknown subscale {key!r} (expected one of "
                 f"{', '.join(TLX_SUBSCALES)})",
             )
-    for key in TLX_SUBSCALES:
-        if key not in values or values[key] is None:
-            raise QuestionnaireError(f"{name}.{key}", f"TLX {name} {key}: missing")
+    missing = [key for key in TLX_SUBSCALES if key not in values or values[key] is None]
+    if missing:
+        # Every gap at once, by name: an untouched slider is not an answer, and a
+        # participant told one at a time would go back and forth.
+        named = ", ".join(f"{key} ({TLX_INFO[key].label})" for key in missing)
+        raise QuestionnaireError(f"{name}.{missing[0]}", f"TLX {name} {named}: missing")
     return values
 
 
@@ -342,3 +346,28 @@ def score_tlx(
     return TlxScore(
         raw=raw, weighted=weighted, ratings=checked_ratings, tallies=checked_tallies
     )
+
+
+# --- The forms as the console draws them ---------------------------------------------
+
+
+def form_spec(pair_order: Sequence[tuple[str, str]] | None = None) -> dict:
+    """What a page needs to draw the SUS and NASA-TLX forms: the item texts, the
+    subscales with their questions and scale ends, and the 15 pairwise comparisons keyed
+    as :func:`tally_from_choices` expects them, in `pair_order` ((left, right) as shown,
+    see server/study/tlx_order.py) or else in the canonical order. TLX ratings have no
+    default: a page shows each slider unset until it is moved."""
+    order = list(pair_order) if pair_order is not None else list(TLX_PAIRS)
+    return {
+        "sus": {"items": list(SUS_ITEMS), "min": SUS_MIN, "max": SUS_MAX,
+                "anchors": {"min": "Strongly disagree", "max": "Strongly agree"}},
+        "tlx": {"subscales": [{"key": key, "label": TLX_INFO[key].label,
+                               "description": TLX_INFO[key].description,
+                               "low": TLX_INFO[key].low, "high": TLX_INFO[key].high}
+                              for key in TLX_SUBSCALES],
+                "min": TLX_RATING_MIN, "max": TLX_RATING_MAX, "step": TLX_RATING_STEP,
+                "default": None,
+                "pairs": [{"position": index + 1, "key": pair_key(left, right),
+                           "first": left, "second": right}
+                          for index, (left, right) in enumerate(order)]},
+    }

@@ -13,12 +13,12 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import TypeVar
 
-from sqlalchemy import func, select, update
+from sqlalchemy import func, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.db.models import AuditEntry, Participant, Study, Trial
-from server.study.counterbalance import plan_trials
+from server.study.counterbalance import SCHEMES, PlannedTrial, plan_trials
 from server.study.csv_format import MAX_COURSES, MAX_INTERFACES
 
 TRIAL_STATES = ("planned", "running", "completed", "aborted", "interrupted")
@@ -30,6 +30,14 @@ WRITE_ATTEMPTS = 8
 TIMING_RULES = ("course", "manual")  # which clock a study counts (see finish_trial)
 DEFAULT_TIMING = "course"
 HANDS = ("left", "right")
+# A study's counterbalancing: a scheme of counterbalance.py, whose blocks a reorder keeps
+# together, or `free`: planned as `blocked`, and its trials may move anywhere.
+FREE_ORDER = "free"
+ORDERS = (*SCHEMES, FREE_ORDER)
+# Who made a change nobody signed in made: the server itself (crash recovery, shutdown),
+# or the simulated course counting pins and finishing a trial.
+SERVER_ACCOUNT = "server"
+COURSE_ACCOUNT = "course"
 T = TypeVar("T")
 RowT = TypeVar("RowT")  # a mapped model class (see _get)
 
@@ -61,6 +69,29 @@ def _get(session: Session, model: type[RowT], row_id: int) -> RowT:
     if row is None:
         raise StudyNotFound(f"{model.__name__.lower()} {row_id} not found")
     return row
+
+
+def plan_for(participant_number: int, study: Study) -> list[PlannedTrial]:
+    """The participant's planned trials under the study's counterbalancing."""
+    scheme = study.counterbalancing
+    return plan_trials(participant_number, study.interfaces, study.courses,
+                       "blocked" if scheme == FREE_ORDER else scheme)
+
+
+def account_of(account: str | None, default: str = SERVER_ACCOUNT) -> str:
+    """The account a change is recorded under: the one given, else `default` (a call
+    from the server itself: crash recovery, shutdown, the course's own count)."""
+    return account or default
+
+
+def check_reason(reason: str | None, why: str) -> str:
+    """A reason, stripped; StudyError naming `reason` and saying `why` without one."""
+    reason = (reason or "").strip()
+    if not reason:
+        raise StudyError(f"reason: {why}")
+    if len(reason) > 1000:
+        raise StudyError("reason: at most 1000 characters")
+    return reason
 
 
 def check_penalty(penalty_per_pin_s: float) -> float:
@@ -124,16 +155,68 @@ class StoreBase:
         session.add(AuditEntry(study_id=study_id, at=_now(), account=account,
                                action=action, target=target, before=before, after=after))
 
-    def audit(self, study_id: int) -> list[dict]:
-        """The study's audit trail, oldest first."""
+    @staticmethod
+    def _participant_target(participant: Participant) -> str:
+        """An audit entry's target for a participant: "participant P01" (codes are
+        unique in a study, case aside)."""
+        return f"participant {participant.code}"
+
+    @staticmethod
+    def _trial_target(trial: Trial, participant_code: str) -> str:
+        """An audit entry's target for a trial: "participant P01 trial 3", the trial's
+        number (the one on the run sheet, which never changes; its place may)."""
+        return f"participant {participant_code} trial {trial.number}"
+
+    @staticmethod
+    def _study_target(study: Study) -> str:
+        return f"study {study.id}"
+
+    def audit(self, study_id: int, participant_id: int | None = None) -> list[dict]:
+        """The study's audit trail, oldest first; with participant_id, only the entries
+        of that participant and its trials."""
         with self.sessions.begin() as session:
             self._study(session, study_id)
+            query = select(AuditEntry).where(AuditEntry.study_id == study_id)
+            if participant_id is not None:
+                participant = self._participant(session, participant_id)
+                if participant.study_id != study_id:
+                    raise StudyNotFound(f"participant {participant_id} not found in study "
+                                        f"{study_id}")
+                target = self._participant_target(participant)
+                query = query.where(or_(AuditEntry.target == target,
+                                        AuditEntry.target.startswith(target + " ",
+                                                                     autoescape=True)))
             return [{"id": entry.id, "at": _iso(entry.at), "account": entry.account,
                      "action": entry.action, "target": entry.target,
                      "before": entry.before, "after": entry.after}
-                    for entry in session.scalars(select(AuditEntry)
-                                                 .where(AuditEntry.study_id == study_id)
-                                                 .order_by(AuditEntry.id))]
+                    for entry in session.scalars(query.order_by(AuditEntry.id))]
+
+    def _trial_marks(self, session: Session, study_id: int, participant_code: str,
+                     number: int | None = None) -> dict[int, dict]:
+        """What the audit trail says about a participant's trials (one, with number),
+        by trial number: corrections (the original result, from the first correction's
+        `before`, and the last reason) and the reason a redo was asked for."""
+        prefix = f"participant {participant_code} trial "
+        target = (AuditEntry.target == f"{prefix}{number}" if number is not None
+                  else AuditEntry.target.startswith(prefix, autoescape=True))
+        marks: dict[int, dict] = {}
+        for entry in session.scalars(select(AuditEntry).where(
+                AuditEntry.study_id == study_id, AuditEntry.action.in_(("correct", "redo")),
+                target).order_by(AuditEntry.id)):
+            digits = entry.target[len(prefix):]
+            if not digits.isdigit():
+                continue
+            mark = marks.setdefault(int(digits), {})
+            after = entry.after or {}
+            if entry.action == "redo":
+                mark["redo_reason"] = after.get("reason", "")
+            else:
+                before = entry.before or {}
+                mark.setdefault("original", {"travel_time_s": before.get("travel_time_s"),
+                                             "pins": before.get("pins")})
+                mark["correction_reason"] = after.get("reason", "")
+                mark["corrections"] = mark.get("corrections", 0) + 1
+        return marks
 
     @staticmethod
     def _insert_study(session: Session, name: str, interfaces: Sequence[str],
@@ -146,10 +229,9 @@ class StoreBase:
         interfaces = check_conditions("interfaces", interfaces)
         courses = check_conditions("courses", courses)
         penalty_per_pin_s = check_penalty(penalty_per_pin_s)
-        try:
-            plan_trials(1, interfaces, courses, counterbalancing)
-        except ValueError as exc:
-            raise StudyError(f"counterbalancing: {exc}") from None
+        if counterbalancing not in ORDERS:
+            raise StudyError(f"counterbalancing: {counterbalancing!r} is not one of "
+                             f"{', '.join(ORDERS)}")
         if session.scalar(select(Study.id).where(Study.name == name)) is not None:
             raise StudyConflict(f"name: a study called {name!r} exists already")
         study = Study(name=name, interfaces=interfaces, courses=courses,
@@ -244,7 +326,11 @@ class StoreBase:
         return _get(session, Trial, trial_id)
 
     @staticmethod
-    def _describe_trial(trial: Trial, participant_code: str) -> dict:
+    def _describe_trial(trial: Trial, participant_code: str, marks: dict | None = None) -> dict:
+        """A trial as the API gives it; `marks` (its entry of _trial_marks) adds what
+        the audit trail keeps of it: whether it was corrected, its original result and
+        the reason, and the reason its redo was asked for."""
+        marks = marks or {}
         return {"id": trial.id, "participant_id": trial.participant_id,
                 "participant": participant_code, "number": trial.number,
                 "order_index": trial.order_index, "interface": trial.interface,
@@ -256,8 +342,25 @@ class StoreBase:
                 "counted": trial.counted, "abort_reason": trial.abort_reason,
                 "reorder_reason": trial.reorder_reason, "notes": trial.notes,
                 "source": trial.source, "course_time_s": trial.course_time_s,
-                "manual_time_s": trial.manual_time_s, "timing": trial.timing}
+                "manual_time_s": trial.manual_time_s, "timing": trial.timing,
+                "corrected": "original" in marks, "original": marks.get("original"),
+                "correction_reason": marks.get("correction_reason", ""),
+                "redo_reason": marks.get("redo_reason", "")}
 
+    def _trial_view(self, session: Session, trial: Trial,
+                    participant: Participant | None = None) -> dict:
+        """_describe_trial with the trial's marks from the audit trail."""
+        if participant is None:
+            participant = _get(session, Participant, trial.participant_id)
+        marks = self._trial_marks(session, participant.study_id, participant.code,
+                                  trial.number)
+        return self._describe_trial(trial, participant.code, marks.get(trial.number))
+
+    @staticmethod
+    def _result(trial: Trial) -> dict:
+        """A trial's result, as audit entries keep it."""
+        return {"travel_time_s": trial.travel_time_s, "pins": trial.pins,
+                "penalty_s": trial.penalty_s, "total_time_s": trial.total_time_s}
 
 
 def _number_participant(code: str | None, numbers: set[int],

@@ -1,6 +1,7 @@
 """A study's results out of the database and trials into it: the report (tables and
-statistics), the long and wide CSV exports, and the long CSV import, all or nothing and
-linear in the rows."""
+statistics), the CSV exports (long: one row per trial; wide: the report's tables;
+items: every questionnaire answer; audit: the audit trail; codebook: every exported
+column described), and the long CSV import, all or nothing and linear in the rows."""
 
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from server.db.models import (
     Study,
     Trial,
 )
+from server.study.codebook import EXPORT_FORMATS
 from server.study.csv_format import (
     IDENTITY_COLUMNS,
     MAX_PARTICIPANTS,
@@ -28,17 +30,22 @@ from server.study.csv_format import (
     CsvImportError,
     ImportedTrial,
     parse_long_csv,
+    write_audit_csv,
+    write_codebook_csv,
+    write_items_csv,
     write_long_csv,
     write_wide_csv,
 )
 from server.study.statistics import QuestionnaireResult, TrialResult, study_report
 from server.study.store_base import (
     DEFAULT_TIMING,
+    TIMING_RULES,
     StoreBase,
     StudyConflict,
     StudyError,
     _now,
     _number_participant,
+    account_of,
     check_conditions,
     check_penalty,
 )
@@ -99,9 +106,14 @@ class StudyExchange(StoreBase):
                 select(Trial, Participant).join(Participant)
                 .where(Participant.study_id == study.id)
                 .order_by(Participant.number, Trial.order_index, Trial.number)).all()
-            definition = dict(zip(STUDY_COLUMNS, (
-                " ".join(study.interfaces), " ".join(study.courses), study.penalty_per_pin_s,
-                study.counterbalancing), strict=True))
+            definition = {"study_interfaces": " ".join(study.interfaces),
+                          "study_courses": " ".join(study.courses),
+                          "study_penalty_per_pin_s": study.penalty_per_pin_s,
+                          "study_counterbalancing": study.counterbalancing,
+                          "study_timing": study.timing or DEFAULT_TIMING}
+            if set(definition) != set(STUDY_COLUMNS):  # the codebook grew: fill it in here
+                raise ValueError(f"study columns {sorted(set(STUDY_COLUMNS))} are not "
+                                 f"the definition's {sorted(definition)}")
             out = []
             for trial, participant in rows:
                 record = {"study": study.name, "participant": participant.code,
@@ -113,7 +125,8 @@ class StudyExchange(StoreBase):
                           "penalty_s": trial.penalty_s, "total_time_s": trial.total_time_s,
                           "counted": trial.counted, "abort_reason": trial.abort_reason,
                           "reorder_reason": trial.reorder_reason, "notes": trial.notes,
-                          **definition}
+                          "timing": trial.timing, "course_time_s": trial.course_time_s,
+                          "manual_time_s": trial.manual_time_s, **definition}
                 if include_identities:
                     identity = session.get(ParticipantIdentity, participant.id)
                     record["name"] = identity.name if identity else ""
@@ -123,10 +136,67 @@ class StudyExchange(StoreBase):
                                     *(IDENTITY_COLUMNS if include_identities else ())))
 
     def export_wide(self, study_id: int) -> str:
+        """The report's per-course tables, rounded for reading (see the codebook)."""
         report = self.report(study_id)
         return write_wide_csv(report, report["interfaces"], report["course_names"])
 
-    def import_long(self, text: str, study_name: str) -> dict:
+    def export_items(self, study_id: int) -> str:
+        """Every questionnaire response, one row each: every SUS item, TLX rating, tally
+        and pair choice (and the pair's place and side when stored), with the scores;
+        `latest` marks the response the report counts."""
+        with self.sessions.begin() as session:
+            study = self._study(session, study_id)
+            interfaces = {name: index for index, name in enumerate(study.interfaces)}
+            responses = session.execute(
+                select(QuestionnaireResponse, Participant.code, Participant.number)
+                .join(Participant).where(Participant.study_id == study.id)
+                .order_by(QuestionnaireResponse.id)).all()
+            latest = {(r.participant_id, r.interface, r.instrument): r.id
+                      for r, _, _ in responses}
+            ordered = sorted(responses, key=lambda found: (
+                found[2], interfaces.get(found[0].interface, len(interfaces)),
+                found[0].instrument, found[0].id))
+            rows = [{"study": study.name, "participant": code, "interface": r.interface,
+                     "instrument": r.instrument, "response": r.id,
+                     "answered_at": r.created_at,
+                     "latest": latest[(r.participant_id, r.interface, r.instrument)] == r.id,
+                     "answers": r.answers, "score": r.score,
+                     "weighted_score": r.weighted_score}
+                    for r, code, _ in ordered]
+        return write_items_csv(rows)
+
+    def export_audit(self, study_id: int) -> str:
+        """The study's audit trail, oldest first."""
+        entries = self.audit(study_id)
+        return write_audit_csv(self._study_name(study_id), entries)
+
+    def export_codebook(self, study_id: int) -> str:
+        """Every column of every export, for this study's interfaces and courses."""
+        with self.sessions.begin() as session:
+            study = self._study(session, study_id)
+            interfaces, courses = list(study.interfaces), list(study.courses)
+        return write_codebook_csv(interfaces, courses)
+
+    def _study_name(self, study_id: int) -> str:
+        with self.sessions.begin() as session:
+            return self._study(session, study_id).name
+
+    def export(self, study_id: int, format: str, include_identities: bool = False) -> str:
+        """The export `format` (one of EXPORT_FORMATS) of a study as CSV text; names and
+        contacts only in the long one, when asked for."""
+        if format not in EXPORT_FORMATS:
+            raise StudyError(f"format: {format!r} is not an export; one of "
+                             f"{', '.join(EXPORT_FORMATS)}")
+        if include_identities and format != "long":
+            raise StudyError("identities: only the long format has names and contacts")
+        if format == "long":
+            return self.export_long(study_id, include_identities)
+        writers: dict[str, Callable[[int], str]] = {
+            "wide": self.export_wide, "items": self.export_items,
+            "audit": self.export_audit, "codebook": self.export_codebook}
+        return writers[format](study_id)
+
+    def import_long(self, text: str, study_name: str, account: str | None = None) -> dict:
         """Import trials from a long CSV into a study, all or nothing. A new study takes
         its definition from the file's study columns (an export's), else the interfaces
         and courses in order of first appearance; an existing one refuses unknown ones.
@@ -136,7 +206,8 @@ class StudyExchange(StoreBase):
 
         Linear in the rows. The file is read and checked before the transaction; inside
         it the study's trials are read once and the new ones written in bulk, so other
-        writers (pairing, a running trial's telemetry) wait a moment, not the import."""
+        writers (pairing, a running trial's telemetry) wait a moment, not the import.
+        One audit entry, under `account`, records the import."""
         existing = self.find_study(study_name)
         penalty = existing["penalty_per_pin_s"] if existing is not None else 5.0
         imported = parse_long_csv(text, penalty)
@@ -157,6 +228,7 @@ class StudyExchange(StoreBase):
                             if "study_courses" in definition
                             else list(dict.fromkeys(row.course for row in imported))),
                 "counterbalancing": definition.get("study_counterbalancing", "blocked")}
+            timing = definition.get("study_timing")
             if "study_penalty_per_pin_s" in definition:
                 penalty = check_penalty(float(definition["study_penalty_per_pin_s"]))
                 imported = parse_long_csv(text, penalty)
@@ -167,6 +239,7 @@ class StudyExchange(StoreBase):
             interfaces, courses = new_study["interfaces"], new_study["courses"]
         else:
             interfaces, courses = existing["interfaces"], existing["courses"]
+            timing = None
         for row in imported:
             for kind, value, known in (("interface", row.interface, interfaces),
                                        ("course", row.course, courses)):
@@ -188,14 +261,19 @@ class StudyExchange(StoreBase):
             if study is None:
                 assert new_study is not None  # no study before either: checked above
                 study = self._insert_study(session, study_name, **new_study)
+                if timing is not None:
+                    study.timing = timing
             else:
                 study = self._lock_study(session, study.id)
-            return self._apply_import(session, study, plan)
+            return self._apply_import(session, study, plan, account_of(account),
+                                      created=existing is None)
         return self._write(work)
 
-    def _apply_import(self, session: Session, study: Study, plan: _ImportPlan) -> dict:
+    def _apply_import(self, session: Session, study: Study, plan: _ImportPlan,
+                      account: str, created: bool = False) -> dict:
         """An import's plan written into the locked study in a few bulk statements:
-        participants created, planned trials filled in, new trials added."""
+        participants created, planned trials filled in, new trials added, and one audit
+        entry for it."""
         ids = dict(plan.participant_ids)
         if plan.created:
             names = ("study_id", "code", "number", "notes", "created_at")
@@ -238,9 +316,13 @@ class StudyExchange(StoreBase):
                           f"({', '.join('{}' for _ in ADDED_COLUMNS)})", ADDED_COLUMNS,
                           [(ids[addition[0]], *addition[1:]) for addition in plan.additions])
         self._check_counted(session, study)
-        return {"study": self._describe_study(session, study),
-                "added": len(plan.fills) + len(plan.additions), "skipped": plan.skipped,
-                "participants_created": len(plan.created)}
+        result = {"added": len(plan.fills) + len(plan.additions), "skipped": plan.skipped,
+                  "participants_created": len(plan.created)}
+        # One entry for the whole import, in its transaction; the trials it wrote are in
+        # the long CSV it came from.
+        self._audit(session, study.id, account, "import", self._study_target(study),
+                    None, {**result, "created_study": created})
+        return {"study": self._describe_study(session, study), **result}
 
     @staticmethod
     def _check_counted(session: Session, study: Study) -> None:
@@ -261,7 +343,7 @@ def _imported_values(row: ImportedTrial) -> dict:
     exported comes in interrupted."""
     values = {name: getattr(row, name) for name in (
         "attempt", "started_at", "ended_at", "travel_time_s", "pins", "penalty_s",
-        "total_time_s", "counted")}
+        "total_time_s", "counted", "course_time_s", "manual_time_s", "timing")}
     for name in ("abort_reason", "reorder_reason", "notes"):
         values[name] = getattr(row, name) or ""
     values["state"] = row.state
@@ -275,7 +357,7 @@ def _imported_values(row: ImportedTrial) -> dict:
 
 FILLED_COLUMNS = ("attempt", "started_at", "ended_at", "travel_time_s", "pins", "penalty_s",
                   "total_time_s", "counted", "abort_reason", "reorder_reason", "notes",
-                  "state", "source")
+                  "state", "source", "course_time_s", "manual_time_s", "timing")
 
 
 DRIVER_PLACEHOLDERS = {"qmark": "?", "format": "%s", "pyformat": "%s"}
@@ -474,6 +556,12 @@ def _study_definition(imported: Sequence[ImportedTrial]) -> dict[str, str]:
                 raise CsvImportError(row.row, column, f"{value!r} differs from row "
                                      f"{first[0]}'s {first[1]!r}: a file holds one study")
     definition = {column: value for column, (_, value) in found.items()}
+    if "study_timing" in definition:
+        first_row, value = found["study_timing"]
+        if value.lower() not in TIMING_RULES:
+            raise CsvImportError(first_row, "study_timing", f"{value!r} is not a timing "
+                                 f"rule (one of {', '.join(TIMING_RULES)})")
+        definition["study_timing"] = value.lower()
     if "study_penalty_per_pin_s" in definition:
         first_row, value = found["study_penalty_per_pin_s"]
         try:

@@ -5,7 +5,10 @@ Before a trial is recorded as started (server/app.py's WristPilot.start_trial ca
 
 - refused (StudyConflict, HTTP 409, the message naming why; nothing is recorded, the
   trial stays planned): a trial that is not planned or whose participant has not
-  consented; another trial running on the rig; a course this server does not have; a
+  consented; a trial after an interface block whose SUS or NASA-TLX is due, neither
+  saved nor skipped with a reason (server/study/questionnaire_records.py: the run
+  sheet's questionnaires are part of its order; a redo within the block is not held
+  up); another trial running on the rig; a course this server does not have; a
   robot that cannot be driven (not connected, a driver fault) or that is moving; a
   smartwatch trial without a connected watch (or with one worn on the other wrist than
   the participant's), a remote trial without the remote page holding control; on a real
@@ -73,6 +76,9 @@ async def prepare_trial(app: WristPilot, trial_id: int, rig: Rig,
     if not participant["consent"]:
         raise StudyConflict(f"participant {participant['code']}: record consent before "
                             "running trials")
+    holding = await asyncio.to_thread(app.study.questionnaires_holding, trial_id)
+    if holding:
+        raise StudyConflict(app.study.holding_message(number, holding))
     running = await asyncio.to_thread(app.study.running_trial, rig.name)
     if running is not None or rig.name in app.telemetry_writers:
         which = f"trial {running['id']}" if running else "a trial"

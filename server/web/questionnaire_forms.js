@@ -1,25 +1,84 @@
 // WristPilot console, study: the questionnaire forms a participant fills in after an
-// interface block (#/study/{id}/p/{pid}/sus/{interface} and .../tlx/{interface}).
-// SUS: ten items answered 1..5. NASA-TLX: six ratings 0..100 in steps of 5, then the 15
-// pairwise comparisons. The texts, subscales and pair keys come from the server
-// (GET /api/study/questionnaire-forms), so the forms cannot drift from the scoring.
-// Missing answers are named before anything is sent; the server's refusal is shown too.
+// interface block (#/study/{id}/p/{pid}/sus/{interface} and .../tlx/{interface}), and
+// the parts the participant's own page (participant_form.js) shares with it.
+// SUS: ten items answered 1..5. NASA-TLX as its procedure has it: six ratings 0..100 in
+// steps of 5 whose sliders start unset (an untouched slider is no answer), then the 15
+// pairwise comparisons in the participant's own random order and sides, drawn once by
+// the server and kept (GET .../questionnaires/forms), so a reload shows the same order.
+// The texts, subscales and pair keys come from the server, so the forms cannot drift
+// from the scoring. Missing answers are named before anything is sent; the server's
+// refusal is shown too. A half-filled form is kept as a draft in this browser's
+// localStorage (per participant, interface and instrument) until it is saved or
+// skipped. From the form the experimenter can also skip it with a reason, or make a
+// code that opens it on the participant's tablet.
 
 import { api } from './api.js';
-import { h, fill, showError, busy, crumbs, errorBox, paths, title, num, INSTRUMENT_TITLES } from './study_util.js';
+import { h, fill, showError, busy, crumbs, errorBox, field, paths, title, num, dateTime, INSTRUMENT_TITLES } from './study_util.js';
 
-let formsCache = null;
+const DRAFT_PREFIX = 'wristpilot.draft';
+const LINK_POLL_MS = 3000;
 
-function loadForms() {
-  if (!formsCache) formsCache = api('/api/study/questionnaire-forms').catch((err) => { formsCache = null; throw err; });
-  return formsCache;
+// The unset slider's thumb is not drawn: a thumb resting mid-scale would be read as a
+// suggested answer (the paper form has no mark until the participant makes one).
+const UNSET_STYLE = `
+.sq-slider.unset::-webkit-slider-thumb { opacity: 0; }
+.sq-slider.unset::-moz-range-thumb { opacity: 0; }
+.sq-link-code { font-family: var(--mono); font-size: 28px; font-weight: 700; letter-spacing: 0.08em; }
+.sq-extra { display: flex; flex-direction: column; gap: 10px; }
+.sq-skip-form, .sq-link { display: flex; flex-direction: column; gap: 8px; }
+`;
+
+export function installFormStyle(doc = document) {
+  if (doc.getElementById('sq-form-style')) return;
+  const style = doc.createElement('style');
+  style.id = 'sq-form-style';
+  style.textContent = UNSET_STYLE;
+  doc.head.append(style);
 }
+
+// ------------------------------------------------------------ drafts
+
+/** The localStorage key of a form's draft. */
+export function draftKey(participantId, iface, instrument) {
+  return `${DRAFT_PREFIX}.${participantId}.${encodeURIComponent(iface)}.${instrument}`;
+}
+
+export function loadDraft(key) {
+  try {
+    const text = localStorage.getItem(key);
+    const draft = text ? JSON.parse(text) : null;
+    return draft && typeof draft === 'object' ? draft : null;
+  } catch { return null; }
+}
+
+export function saveDraft(key, draft) {
+  try { localStorage.setItem(key, JSON.stringify(draft)); } catch { /* private mode, full: no draft */ }
+}
+
+export function clearDraft(key) {
+  try { localStorage.removeItem(key); } catch { /* ignore */ }
+}
+
+// ------------------------------------------------------------ run sheet hook
+
+/** Where a run sheet's questionnaire entry stands: 'answered', 'skipped', 'due' (the
+ *  block is done and the next Start waits for it) or 'later'. */
+export function questionnaireState(q) {
+  if (q.status) return q.status;
+  if (q.answered) return 'answered';
+  if (q.skipped) return 'skipped';
+  return q.due ? 'due' : 'later';
+}
+
+export const STATE_LABELS = { answered: 'answered', skipped: 'skipped', due: 'due now', later: 'after the block' };
 
 /** "Items 4, 7 and 10" */
 function listing(numbers) {
   if (numbers.length === 1) return String(numbers[0]);
   return `${numbers.slice(0, -1).join(', ')} and ${numbers[numbers.length - 1]}`;
 }
+
+// ------------------------------------------------------------ the console's form page
 
 export class QuestionnaireView {
   constructor(ctx) {
@@ -31,17 +90,24 @@ export class QuestionnaireView {
   mount(root) {
     this.alive = true;
     this.root = root;
+    installFormStyle();
     fill(root, crumbs([{ label: 'Studies', href: paths.studies() }, { label: '…' }]), h('p', { className: 'fine' }, 'loading…'));
     this.load();
   }
 
-  unmount() { this.alive = false; }
+  unmount() {
+    this.alive = false;
+    clearTimeout(this.pollTimer);
+  }
 
   async load() {
     const { participantId, instrument, iface } = this.route;
-    let forms, sheet;
+    let forms, sheet, status;
     try {
-      [forms, sheet] = await Promise.all([loadForms(), api(`/api/study/participants/${participantId}/run-sheet`)]);
+      [forms, sheet, status] = await Promise.all([
+        api(`/api/study/participants/${participantId}/questionnaires/forms`),
+        api(`/api/study/participants/${participantId}/run-sheet`),
+        api(`/api/study/participants/${participantId}/questionnaires/status`)]);
     } catch (err) {
       if (!this.alive) return;
       fill(this.root, h('p', { className: 'sx-error' }, `Could not open the form: ${err.message}`));
@@ -53,6 +119,7 @@ export class QuestionnaireView {
     const { study, participant } = sheet;
     this.sheetPath = paths.runSheet(study.id, participant.id);
     const name = `${INSTRUMENT_TITLES[instrument]} for ${title(iface)}`;
+    this.name = name;
     const head = [
       crumbs([{ label: 'Studies', href: paths.studies() }, { label: study.name, href: paths.study(study.id) },
         { label: `${participant.code} run sheet`, href: this.sheetPath }, { label: name }]),
@@ -64,21 +131,54 @@ export class QuestionnaireView {
       fill(this.root, ...head, h('p', { className: 'sx-error' }, `${iface} is not an interface of ${study.name}.`));
       return;
     }
-    const answered = sheet.questionnaires.find((q) => q.interface === iface && q.instrument === instrument);
+    const entry = status.questionnaires.find((q) => q.interface === iface && q.instrument === instrument);
+    const state = entry ? questionnaireState(entry) : 'later';
+    this.key = draftKey(participantId, iface, instrument);
+    const draft = loadDraft(this.key);
     const form = instrument === 'sus' ? new SusForm(forms.sus) : new TlxForm(forms.tlx);
+    form.onchange = () => saveDraft(this.key, form.snapshot());
     this.error = errorBox('sq-error');
     this.submitButton = h('button', { type: 'submit', className: 'primary sq-submit', id: 'sq-submit' }, `Save ${INSTRUMENT_TITLES[instrument]}`);
     this.form = form;
+    const rendered = form.render();
+    const restored = draft ? form.restore(draft) : false;
     fill(this.root, ...head,
-      answered && answered.answered
+      state === 'answered'
         ? h('p', { className: 'sx-note' }, 'This form was answered already; saving again keeps both, and the new answers count.')
         : null,
+      state === 'skipped'
+        ? h('p', { className: 'sx-note', id: 'sq-skipped' }, `This form was skipped: ${entry.skip_reason}. Answers saved now count instead.`)
+        : null,
+      restored ? h('p', { className: 'sx-note', id: 'sq-draft-note' }, 'The answers given so far were kept from before the page was left; carry on where it stopped.') : null,
       h('form', { className: `card sq-form sq-${instrument}`, id: `sq-${instrument}`, novalidate: true,
         onsubmit: (e) => { e.preventDefault(); this.submit(); } },
-      form.render(),
+      rendered,
       h('div', { className: 'sq-footer' }, this.error,
         h('div', { className: 'sx-actions' }, this.submitButton,
-          h('a', { className: 'quiet sx-button', href: this.sheetPath }, 'Back to the run sheet')))));
+          h('a', { className: 'quiet sx-button', href: this.sheetPath }, 'Back to the run sheet')))),
+      this.extras(state));
+  }
+
+  /** Skip with a reason, and the participant's tablet. */
+  extras(state) {
+    const reason = h('input', { id: 'sq-skip-reason', type: 'text', maxlength: 1000, autocomplete: 'off',
+      placeholder: 'e.g. the participant had to leave' });
+    const skipError = errorBox('sq-skip-error');
+    const skipButton = h('button', { type: 'submit', className: 'quiet', id: 'sq-skip' }, 'Skip this form');
+    const skip = state === 'answered' ? null : h('details', { className: 'card sq-skip', id: 'sq-skip-box' },
+      h('summary', {}, 'Skip this form…'),
+      h('form', { className: 'sq-skip-form', novalidate: true, onsubmit: (e) => { e.preventDefault(); this.skip(reason, skipError, skipButton); } },
+        h('p', { className: 'sx-hint' }, 'A skipped form no longer holds up the next trial. The reason is kept with the run sheet and in the audit trail.'),
+        field('Reason for skipping', reason), h('div', { className: 'sx-actions' }, skipButton), skipError));
+    this.linkBox = h('div', { className: 'sq-link', id: 'sq-link' });
+    const linkError = errorBox('sq-link-error');
+    const linkButton = h('button', { type: 'button', className: 'quiet', id: 'sq-make-link',
+      onclick: (e) => this.makeLink(e.currentTarget, linkError) }, 'Open on the participant’s tablet…');
+    const link = h('div', { className: 'card sq-link-card' },
+      h('h2', {}, 'Participant’s tablet'),
+      h('p', { className: 'sx-hint' }, 'A code that opens only this form on another tablet, and submits it once. It stops working once the form is submitted, saved or skipped here, or after 30 minutes.'),
+      h('div', { className: 'sx-actions' }, linkButton), linkError, this.linkBox);
+    return h('div', { className: 'sq-extra' }, link, skip);
   }
 
   async submit() {
@@ -93,8 +193,9 @@ export class QuestionnaireView {
     const { participantId, instrument, iface } = this.route;
     await busy(this.submitButton, async () => {
       try {
-        const saved = await api(`/api/study/participants/${participantId}/questionnaires`, { method: 'POST',
+        const saved = await api(`/api/study/participants/${participantId}/questionnaires/answers`, { method: 'POST',
           body: { interface: iface, instrument, answers: this.form.answers() } });
+        clearDraft(this.key);
         const score = instrument === 'sus' ? `score ${num(saved.score, 1)}`
           : `raw ${num(saved.score, 1)}${saved.weighted_score != null ? `, weighted ${num(saved.weighted_score, 1)}` : ''}`;
         this.ctx.notify(`${INSTRUMENT_TITLES[instrument]} for ${title(iface)} saved (${score}).`);
@@ -105,14 +206,82 @@ export class QuestionnaireView {
       }
     });
   }
+
+  async skip(reasonInput, error, button) {
+    const reason = reasonInput.value.trim();
+    if (!reason) {
+      showError(error, new Error('Reason: say why the form is skipped; it is kept with the run sheet.'));
+      reasonInput.focus();
+      return;
+    }
+    showError(error, null);
+    const { participantId, instrument, iface } = this.route;
+    await busy(button, async () => {
+      try {
+        await api(`/api/study/participants/${participantId}/questionnaires/skips`, { method: 'POST',
+          body: { interface: iface, instrument, reason } });
+        clearDraft(this.key);
+        this.ctx.notify(`${this.name} skipped: ${reason}`);
+        this.ctx.go(this.sheetPath);
+      } catch (err) {
+        showError(error, err);
+        if (err.status === 0) this.ctx.fail('', err);
+      }
+    });
+  }
+
+  async makeLink(button, error) {
+    const { participantId, instrument, iface } = this.route;
+    showError(error, null);
+    await busy(button, async () => {
+      try {
+        const link = await api(`/api/study/participants/${participantId}/questionnaires/links`, { method: 'POST',
+          body: { interface: iface, instrument } });
+        const url = `${location.origin}${link.path}`;
+        fill(this.linkBox,
+          h('p', {}, 'On the participant’s tablet, open ', h('b', {}, `${location.origin}/form/`), ' and enter the code:'),
+          h('p', { className: 'sq-link-code', id: 'sq-link-code' }, link.code),
+          h('p', { className: 'sx-hint' }, 'Or open this link there: ', h('span', { id: 'sq-link-url' }, url),
+            ` · valid until ${dateTime(link.expires_at)}. A new code replaces this one.`),
+          h('p', { className: 'sx-hint', id: 'sq-link-state' }, 'Waiting for the participant to submit…'));
+        button.textContent = 'Make a new code';
+        this.pollSubmitted();
+      } catch (err) {
+        showError(error, err);
+        if (err.status === 0) this.ctx.fail('', err);
+      }
+    });
+  }
+
+  /** While a participant link is out, back to the run sheet once the form is in. */
+  pollSubmitted() {
+    clearTimeout(this.pollTimer);
+    const { participantId, instrument, iface } = this.route;
+    const check = async () => {
+      if (!this.alive) return;
+      try {
+        const status = await api(`/api/study/participants/${participantId}/questionnaires/status`);
+        const q = status.questionnaires.find((x) => x.interface === iface && x.instrument === instrument);
+        if (q && q.answered && this.alive && this.linkBox.isConnected) {
+          clearDraft(this.key);
+          this.ctx.notify(`${this.name} submitted on the participant’s tablet.`);
+          this.ctx.go(this.sheetPath);
+          return;
+        }
+      } catch { /* the next poll tries again */ }
+      if (this.alive) this.pollTimer = setTimeout(check, LINK_POLL_MS);
+    };
+    this.pollTimer = setTimeout(check, LINK_POLL_MS);
+  }
 }
 
 // ------------------------------------------------------------ SUS
 
-class SusForm {
+export class SusForm {
   constructor(spec) {
     this.spec = spec;       // {items, min, max, anchors: {min, max}}
     this.rows = [];
+    this.onchange = null;
   }
 
   render() {
@@ -123,7 +292,8 @@ class SusForm {
     items.forEach((text, i) => {
       const n = i + 1;
       const options = values.map((v) => h('label', { className: 'sq-option' },
-        h('input', { type: 'radio', name: `sus-${n}`, value: String(v), id: `sus-${n}-${v}` }),
+        h('input', { type: 'radio', name: `sus-${n}`, value: String(v), id: `sus-${n}-${v}`,
+          onchange: () => { row.classList.remove('sq-missing'); if (this.onchange) this.onchange(); } }),
         h('span', { className: 'sq-option-num' }, String(v)),
         v === min ? h('span', { className: 'sx-visually-hidden' }, ` (${anchors.min})`) : null,
         v === max ? h('span', { className: 'sx-visually-hidden' }, ` (${anchors.max})`) : null));
@@ -165,17 +335,34 @@ class SusForm {
   answers() {
     return { items: this.rows.map((_, i) => this.value(i + 1)) };
   }
+
+  snapshot() { return this.answers(); }
+
+  /** Puts a draft's answers back; true if any was. */
+  restore(draft) {
+    const items = Array.isArray(draft.items) ? draft.items : [];
+    let any = false;
+    items.forEach((value, i) => {
+      const input = i < this.rows.length && Number.isInteger(value)
+        ? this.rows[i].querySelector(`input[value="${value}"]`) : null;
+      if (input) { input.checked = true; any = true; }
+    });
+    return any;
+  }
 }
 
 // ------------------------------------------------------------ NASA-TLX
 
-class TlxForm {
+export class TlxForm {
   constructor(spec) {
-    this.spec = spec;       // {subscales: [{key, label, description, low, high}], min, max, step, pairs: [{key, first, second}]}
-    this.ratings = {};      // key -> value, only once the slider was set
+    // {subscales: [{key, label, description, low, high}], min, max, step,
+    //  pairs: [{position, key, first, second}] in the order and sides to show}
+    this.spec = spec;
+    this.ratings = {};      // key -> value, only once the slider was set: no default
     this.sliders = {};
     this.choices = {};      // pair key -> winner
     this.pairRows = [];
+    this.onchange = null;
   }
 
   label(key) {
@@ -183,19 +370,20 @@ class TlxForm {
     return s ? s.label : key;
   }
 
+  changed() { if (this.onchange) this.onchange(); }
+
   render() {
     const { subscales, min, max, step, pairs } = this.spec;
     const ratingList = h('ol', { className: 'sq-tlx-ratings' });
     for (const s of subscales) {
       const output = h('output', { className: 'sq-value', id: `tlx-${s.key}-value` }, 'not rated');
+      // A range input always holds some value; it is no answer until moved (`unset`).
       const slider = h('input', { type: 'range', min, max, step, value: String((min + max) / 2), id: `tlx-${s.key}`,
-        className: 'sq-slider unset', 'aria-describedby': `tlx-${s.key}-desc`, 'aria-valuetext': 'not rated' });
+        className: 'sq-slider unset', 'aria-describedby': `tlx-${s.key}-desc`, 'aria-valuetext': 'not rated',
+        dataset: { rated: 'false' } });
       const set = () => {
-        this.ratings[s.key] = Number(slider.value);
-        slider.classList.remove('unset');
-        output.textContent = slider.value;
-        slider.setAttribute('aria-valuetext', slider.value);
-        row.classList.remove('sq-missing');
+        this.rate(s.key);
+        this.changed();
       };
       // A tap on the thumb where it already is fires no input event: pointerup counts too,
       // and so do the slider's own keys (not Tab, which only moves the focus here).
@@ -210,14 +398,14 @@ class TlxForm {
         slider,
         h('div', { className: 'sq-ticks', 'aria-hidden': 'true', style: `--intervals: ${Math.round((max - min) / step)}` }),
         h('div', { className: 'sq-anchors', 'aria-hidden': 'true' }, h('span', {}, s.low), h('span', {}, s.high)));
-      this.sliders[s.key] = { slider, row };
+      this.sliders[s.key] = { slider, row, output };
       ratingList.append(row);
     }
-    const pairList = h('ol', { className: 'sq-pairs' });
+    const pairList = h('ol', { className: 'sq-pairs', id: 'sq-pairs' });
     pairs.forEach((pair, i) => {
       const buttons = [pair.first, pair.second].map((key) => h('button', { type: 'button', className: 'sq-pick',
-        'aria-pressed': 'false', dataset: { pick: key }, onclick: () => this.pick(pair, key, row) }, this.label(key)));
-      const row = h('li', { className: 'sq-item sq-pair', dataset: { pair: pair.key } },
+        'aria-pressed': 'false', dataset: { pick: key }, onclick: () => { this.pick(pair, key, row); this.changed(); } }, this.label(key)));
+      const row = h('li', { className: 'sq-item sq-pair', dataset: { pair: pair.key, first: pair.first, second: pair.second } },
         h('span', { className: 'sq-pair-num' }, `${i + 1} / ${pairs.length}`),
         h('div', { className: 'sq-pair-buttons', role: 'group', 'aria-label': `Comparison ${i + 1}: ${this.label(pair.first)} or ${this.label(pair.second)}` },
           buttons[0], h('span', { className: 'sq-or', 'aria-hidden': 'true' }, 'or'), buttons[1]));
@@ -226,12 +414,23 @@ class TlxForm {
     });
     return h('div', {},
       h('h2', { className: 'sq-part' }, 'Part 1 · Ratings'),
-      h('p', { className: 'sx-hint' }, `Move each slider to the point that matches the task (${min} to ${max}, in steps of ${step}). ` +
-        'A slider counts once it has been touched.'),
+      h('p', { className: 'sx-hint' }, `Tap each line at the point that matches the task (${min} to ${max}, in steps of ${step}). ` +
+        'A rating counts once its slider has been touched.'),
       ratingList,
       h('h2', { className: 'sq-part' }, 'Part 2 · Which contributed more to the workload?'),
       h('p', { className: 'sx-hint' }, 'For each pair, tap the one that was the more important source of workload in this task.'),
       pairList);
+  }
+
+  /** The slider of `key` counts as answered with its current value. */
+  rate(key) {
+    const { slider, row, output } = this.sliders[key];
+    this.ratings[key] = Number(slider.value);
+    slider.classList.remove('unset');
+    slider.dataset.rated = 'true';
+    output.textContent = slider.value;
+    slider.setAttribute('aria-valuetext', slider.value);
+    row.classList.remove('sq-missing');
   }
 
   pick(pair, key, row) {
@@ -265,7 +464,29 @@ class TlxForm {
     }
   }
 
+  /** Ratings as set; the choices in the order they were shown (the server keeps that
+   *  order beside them). */
   answers() {
-    return { ratings: { ...this.ratings }, pairs: { ...this.choices } };
+    const pairs = {};
+    for (const { pair } of this.pairRows) if (this.choices[pair.key]) pairs[pair.key] = this.choices[pair.key];
+    return { ratings: { ...this.ratings }, pairs };
+  }
+
+  snapshot() { return this.answers(); }
+
+  restore(draft) {
+    let any = false;
+    const { min, max, step } = this.spec;
+    for (const [key, value] of Object.entries(draft.ratings || {})) {
+      if (!this.sliders[key] || !Number.isInteger(value) || value < min || value > max || (value - min) % step) continue;
+      this.sliders[key].slider.value = String(value);
+      this.rate(key);
+      any = true;
+    }
+    for (const { pair, row } of this.pairRows) {
+      const pick = draft.pairs ? draft.pairs[pair.key] : null;
+      if (pick === pair.first || pick === pair.second) { this.pick(pair, pick, row); any = true; }
+    }
+    return any;
   }
 }

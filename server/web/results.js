@@ -3,8 +3,10 @@
 // each interface, and the Mean row), the paired comparison of the first two interfaces
 // (mean difference with its 95 % CI, paired t, Wilcoxon, d_z, rank-biserial r, relative
 // reduction, share of faster trials), a paired-lines plot and box plots; overall, the
-// share of faster trials; the SUS and NASA-TLX scores per interface. Downloads: long
-// and wide CSV from the server, and the report as JSON.
+// share of faster trials; the SUS and NASA-TLX scores per interface. Downloads from the
+// server: the long CSV (every trial, both clocks), the wide CSV (these tables, rounded),
+// the questionnaire items (every SUS and TLX answer), the audit trail and the codebook
+// (every exported column described); and the report as JSON.
 
 import { api } from './api.js';
 import {
@@ -87,6 +89,12 @@ export class ResultsView {
     return h('div', { className: 'rs-downloads', role: 'group', 'aria-label': 'Downloads' },
       h('button', { type: 'button', className: 'quiet', id: 'rs-long', onclick: (e) => get('long', e.currentTarget) }, 'Long CSV'),
       h('button', { type: 'button', className: 'quiet', id: 'rs-wide', onclick: (e) => get('wide', e.currentTarget) }, 'Wide CSV'),
+      h('button', { type: 'button', className: 'quiet', id: 'rs-items', title: 'every SUS and NASA-TLX answer, one row per form',
+        onclick: (e) => get('items', e.currentTarget) }, 'Questionnaire items CSV'),
+      h('button', { type: 'button', className: 'quiet', id: 'rs-audit', title: 'every change to the study’s data: who, when, before and after',
+        onclick: (e) => get('audit', e.currentTarget) }, 'Audit CSV'),
+      h('button', { type: 'button', className: 'quiet', id: 'rs-codebook', title: 'every column of every export: meaning, unit, allowed values',
+        onclick: (e) => get('codebook', e.currentTarget) }, 'Codebook CSV'),
       h('button', { type: 'button', className: 'quiet', id: 'rs-json', onclick: () => saveBlob(
         new Blob([JSON.stringify(this.report, null, 2)], { type: 'application/json' }), `${safeName(this.study.name)}-report.json`) },
       'Report JSON'),

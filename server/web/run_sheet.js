@@ -11,11 +11,17 @@
 // Start until the next attempt; on a real robot the experimenter first confirms the robot
 // stands at the course's start. The hint under Start says which clock counts (the
 // study's timing rule), and the saved result shows both clocks.
+// Corrections: a completed trial's travel time and pins are corrected in a dialog, with a
+// reason (the server rescores it and keeps the original, shown in the row); Redo asks
+// why too. The History card lists the participant's audit trail, newest first: when,
+// who, what changed and why.
 
 import { api } from './api.js';
 import { openReplay } from './replay.js';
+import { questionnaireState, STATE_LABELS as FORM_STATE_LABELS } from './questionnaire_forms.js';
 import {
   h, fill, showError, busy, crumbs, errorBox, paths, clock, secs, title, INSTRUMENT_TITLES,
+  formDialog, auditList,
 } from './study_util.js';
 
 const TICK_MS = 100;
@@ -24,6 +30,8 @@ const WATCH_MS = 1500;        // while a trial runs: how often to check it (stat
 const STATE_LABELS = {
   planned: 'planned', running: 'running', completed: 'completed', aborted: 'aborted', interrupted: 'interrupted',
 };
+
+const pinsText = (n) => `${n} pin${n === 1 ? '' : 's'}`;
 
 /** Milliseconds a trial has been running, from the server's clock when it answered. */
 function elapsedAtAnswer(trial, serverTime) {
@@ -62,11 +70,17 @@ export class RunSheetView {
       h('p', { className: 'fine' }, 'loading…'));
     this.orderBar = h('div', { className: 'sr-orderbar', hidden: true });
     this.table = h('div', { className: 'sx-table-wrap' });
+    this.history = h('div', { className: 'sx-history-wrap', id: 'sr-history-list', 'aria-live': 'polite' },
+      h('p', { className: 'fine' }, 'loading…'));
     fill(root, this.crumbBar, this.head, this.runner,
       h('section', { className: 'card sx-card' },
         h('div', { className: 'card-head' }, h('h2', {}, 'Run sheet'),
           h('span', { className: 'fine' }, 'move planned trials with ▲ ▼; questionnaires follow each interface block')),
-        this.orderBar, this.table));
+        this.orderBar, this.table),
+      h('section', { className: 'card sx-card', id: 'sr-history', 'aria-label': 'History' },
+        h('div', { className: 'card-head' }, h('h2', {}, 'History'),
+          h('span', { className: 'fine' }, 'every change to this participant and its trials, newest first; kept, never edited')),
+        this.history));
     this.load();
   }
 
@@ -98,6 +112,7 @@ export class RunSheetView {
     }
     if (!this.alive) return;
     this.ctx.reached();
+    this.loadHistory(sheet.participant.code);
     if (this.rig) {
       try {
         const rig = await api(`/api/rigs/${encodeURIComponent(this.rig)}`);
@@ -306,8 +321,8 @@ export class RunSheetView {
   }
 
   resultPanel(t) {
-    const redo = h('button', { type: 'button', className: 'quiet', id: 'sr-redo-last', onclick: (e) => this.redo(t, e.currentTarget) },
-      'Redo this trial');
+    const redo = h('button', { type: 'button', className: 'quiet', id: 'sr-redo-last', onclick: () => this.redo(t) },
+      'Redo this trial…');
     if (t.state !== 'completed') {
       return h('div', { className: 'sr-result aborted', id: 'sr-result', role: 'status' },
         h('p', {}, h('b', {}, `Trial ${t.number} ${t.state}`), ` (${title(t.interface)} · ${title(t.course)}): ${t.abort_reason || 'no reason given'}. It is kept, marked ${t.state}.`),
@@ -324,12 +339,16 @@ export class RunSheetView {
         h('div', {}, h('dt', {}, 'Pins'), h('dd', { dataset: { role: 'pins' } }, String(t.pins))),
         h('div', {}, h('dt', {}, 'Penalty'), h('dd', { dataset: { role: 'penalty' } }, secs(t.penalty_s, 1))),
         h('div', { className: 'total' }, h('dt', {}, 'Total'), h('dd', { dataset: { role: 'total' } }, secs(t.total_time_s, 2)))),
-      redo);
+      t.corrected && t.original ? h('p', { className: 'fine', dataset: { role: 'original' } },
+        `Corrected (${t.correction_reason}); originally ${secs(t.original.travel_time_s, 2)}, ${pinsText(t.original.pins)}.`) : null,
+      h('div', { className: 'sx-actions' }, redo,
+        h('button', { type: 'button', className: 'quiet', id: 'sr-correct-last', onclick: () => this.correct(t) }, 'Correct…')));
   }
 
-  /** What is due now: the questionnaires of finished blocks not yet answered. */
+  /** What is due now: the questionnaires of finished blocks neither answered nor
+   * skipped (the next block's Start waits for them). */
   dueText() {
-    const due = this.sheet.questionnaires.filter((q) => q.due && !q.answered);
+    const due = this.sheet.questionnaires.filter((q) => questionnaireState(q) === 'due');
     if (!due.length) return null;
     return h('p', { className: 'sr-due-text' }, 'Due now: ',
       due.map((q, i) => [i ? ', ' : '', h('a', { href: paths.form(this.studyId, this.participantId, q.instrument, q.interface) },
@@ -438,6 +457,20 @@ export class RunSheetView {
       const sheet = await api(`/api/study/participants/${this.participantId}/run-sheet`);
       if (this.alive) this.apply(sheet);
     } catch (err) { this.ctx.fail('Run sheet not refreshed', err); }
+    this.loadHistory();
+  }
+
+  /** The participant's audit trail into the History card, newest first. */
+  async loadHistory(code = this.sheet && this.sheet.participant.code) {
+    let entries;
+    try {
+      entries = (await api(`/api/study/studies/${this.studyId}/audit?participant_id=${this.participantId}`)).entries;
+    } catch (err) {
+      if (this.alive) fill(this.history, h('p', { className: 'sx-error' }, `Could not load the history: ${err.message}`));
+      return;
+    }
+    if (!this.alive) return;
+    fill(this.history, auditList([...entries].reverse(), code ? `participant ${code} ` : ''));
   }
 
   /** +1 / -1 pin: shown at once, saved at once (in order, one request after another).
@@ -539,14 +572,65 @@ export class RunSheetView {
     this.refreshSheet();
   }
 
-  async redo(trial, button) {
-    await busy(button, async () => {
-      try {
-        const redo = await api(`/api/study/trials/${trial.id}/redo`, { method: 'POST' });
+  /** Redo asks why (kept with the new attempt and in the history); an aborted or
+   *  interrupted trial's reason is offered. */
+  redo(trial) {
+    const reason = h('input', { id: 'sr-redo-reason', type: 'text', maxlength: 1000, autocomplete: 'off',
+      value: trial.state === 'completed' ? '' : (trial.abort_reason || ''),
+      placeholder: 'e.g. the robot slipped on the second gate' });
+    formDialog({
+      id: 'sr-redo-dialog', title: `Redo trial ${trial.number}`,
+      intro: `${title(trial.interface)} · ${title(trial.course)}: a new attempt is planned right after it; this one is kept` +
+        (trial.state === 'completed' ? ', and the new attempt counts once it completes.' : '.'),
+      fields: [['Reason (kept with the new attempt)', reason]],
+      submitLabel: 'Plan the redo',
+      onSubmit: async () => {
+        const why = reason.value.trim();
+        if (!why) { reason.focus(); throw new Error('Reason: say why the trial is run again; it is kept with the new attempt.'); }
+        const redo = await api(`/api/study/trials/${trial.id}/redo`, { method: 'POST', body: { reason: why } });
         this.ctx.notify(`Attempt ${redo.attempt} of ${title(redo.interface)} · ${title(redo.course)} planned right after trial ${trial.number}.`);
         if (this.lastResult && this.lastResult.id === trial.id) this.lastResult = null;
         await this.refreshSheet();
-      } catch (err) { this.ctx.fail(`Trial ${trial.number} not redone`, err); }
+      },
+    });
+  }
+
+  /** The Correct dialog of a completed trial: travel time and pins, with a reason. The
+   *  server rescores the trial and keeps the original result. */
+  correct(trial) {
+    const travel = h('input', { id: 'sr-correct-travel', type: 'number', min: 0, step: 0.01, inputmode: 'decimal',
+      value: trial.travel_time_s == null ? '' : String(trial.travel_time_s) });
+    const pins = h('input', { id: 'sr-correct-pins', type: 'number', min: 0, max: 1000, step: 1, inputmode: 'numeric',
+      value: String(trial.pins) });
+    const reason = h('input', { id: 'sr-correct-reason', type: 'text', maxlength: 1000, autocomplete: 'off',
+      placeholder: 'e.g. the video shows a second touched pin' });
+    const was = trial.original ? `originally ${secs(trial.original.travel_time_s, 2)}, ${pinsText(trial.original.pins)}; ` : '';
+    formDialog({
+      id: 'sr-correct-dialog', title: `Correct trial ${trial.number}`,
+      intro: `${title(trial.interface)} · ${title(trial.course)}: ${was}now ${secs(trial.travel_time_s, 2)}, ${pinsText(trial.pins)}, ` +
+        `total ${secs(trial.total_time_s, 2)}. The trial is rescored; the values before are kept in its history.`,
+      fields: [['Travel time (s)', travel], ['Pins touched', pins], ['Reason (required, kept with the correction)', reason]],
+      submitLabel: 'Save correction',
+      onSubmit: async () => {
+        const body = {};
+        const seconds = travel.value.trim() === '' ? null : Number(travel.value);
+        if (seconds !== null && (!Number.isFinite(seconds) || seconds < 0 || seconds >= 86400)) {
+          travel.focus(); throw new Error('Travel time: a number of seconds from 0 to 86400.');
+        }
+        const count = Number(pins.value);
+        if (!Number.isInteger(count) || count < 0 || count > 1000) {
+          pins.focus(); throw new Error('Pins: a whole number from 0 to 1000.');
+        }
+        if (seconds !== null && seconds !== trial.travel_time_s) body.travel_time_s = seconds;
+        if (count !== trial.pins) body.pins = count;
+        if (!Object.keys(body).length) throw new Error('Nothing to correct: change the travel time or the pins.');
+        const why = reason.value.trim();
+        if (!why) { reason.focus(); throw new Error('Reason: say why the result is corrected; it is kept with the correction.'); }
+        const corrected = await api(`/api/study/trials/${trial.id}`, { method: 'PATCH', body: { ...body, reason: why } });
+        this.ctx.notify(`Trial ${corrected.number} corrected: total ${secs(corrected.total_time_s, 2)}.`);
+        if (this.lastResult && this.lastResult.id === corrected.id) this.lastResult = corrected;
+        await this.refreshSheet();
+      },
     });
   }
 
@@ -581,6 +665,8 @@ export class RunSheetView {
     const notes = [
       t.abort_reason ? `reason: ${t.abort_reason}` : '',
       t.reorder_reason ? `moved: ${t.reorder_reason}` : '',
+      t.redo_reason ? `redo: ${t.redo_reason}` : '',
+      t.corrected && t.original ? `corrected (was ${secs(t.original.travel_time_s, 2)}, ${pinsText(t.original.pins)}): ${t.correction_reason}` : '',
       t.notes ? `notes: ${t.notes}` : '',
       t.state === 'completed' && !t.counted ? 'not counted (a later attempt counts)' : '',
       t.source === 'import' ? 'imported' : '',
@@ -592,7 +678,12 @@ export class RunSheetView {
       actions.push(h('button', { type: 'button', className: 'sr-move', disabled: !down, 'aria-label': `Move trial ${t.number} down`,
         onclick: () => this.move(i, +1) }, '▼'));
     } else if (t.state !== 'running') {
-      actions.push(h('button', { type: 'button', className: 'quiet sr-redo', onclick: (e) => this.redo(t, e.currentTarget) }, 'Redo'));
+      actions.push(h('button', { type: 'button', className: 'quiet sr-redo', 'aria-label': `Redo trial ${t.number}`,
+        onclick: () => this.redo(t) }, 'Redo…'));
+    }
+    if (t.state === 'completed') {
+      actions.push(h('button', { type: 'button', className: 'quiet sr-correct', 'aria-label': `Correct trial ${t.number}`,
+        onclick: () => this.correct(t) }, 'Correct…'));
     }
     if (['completed', 'aborted', 'interrupted'].includes(t.state) && t.source !== 'import') {
       actions.push(h('button', { type: 'button', className: 'quiet sr-replay', 'aria-label': `Replay trial ${t.number}`,
@@ -618,11 +709,13 @@ export class RunSheetView {
   questionnaireRow(iface) {
     const forms = this.sheet.questionnaires.filter((q) => q.interface === iface);
     const buttons = forms.map((q) => {
-      const status = q.answered ? 'answered' : q.due ? 'due now' : 'after the block';
-      return h('a', { className: `sr-q ${q.answered ? 'answered' : q.due ? 'due' : 'later'}`,
+      const state = questionnaireState(q);
+      const done = state === 'answered' || state === 'skipped';
+      return h('a', { className: `sr-q ${state}`,
         href: paths.form(this.studyId, this.participantId, q.instrument, q.interface),
-        dataset: { instrument: q.instrument, interface: q.interface } },
-      h('b', {}, `${q.answered ? '✓ ' : ''}${INSTRUMENT_TITLES[q.instrument]}`), h('span', {}, status));
+        title: q.skip_reason || undefined,
+        dataset: { instrument: q.instrument, interface: q.interface, state } },
+      h('b', {}, `${done ? '✓ ' : ''}${INSTRUMENT_TITLES[q.instrument]}`), h('span', {}, FORM_STATE_LABELS[state]));
     });
     return h('tr', { className: 'sr-qrow', dataset: { interface: iface } },
       h('td', { colspan: 9 }, h('div', { className: 'sr-qcell' },

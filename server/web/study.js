@@ -27,10 +27,12 @@ const VIEWS = {
   results: (ctx) => new ResultsView(ctx),
 };
 
-// Counterbalancing schemes of server/study/counterbalance.py (SCHEMES).
+// Counterbalancing schemes of server/study/counterbalance.py (SCHEMES), and `free`
+// (server/study/store_base.py's ORDERS). A reorder keeps a scheme's blocks together.
 const SCHEMES = [
-  ['blocked', 'Blocked (AB / BA)', 'every course with one interface, then with the other; the interface order alternates by participant'],
-  ['abba', 'ABBA (course by course)', 'each course with both interfaces, the interface order reversing from one course to the next'],
+  ['blocked', 'Blocked (AB / BA)', 'every course with one interface, then with the other; the interface order alternates by participant; a reorder keeps each interface block together'],
+  ['abba', 'ABBA (course by course)', 'each course with both interfaces, the interface order reversing from one course to the next; a reorder keeps each course together'],
+  ['free', 'Free order', 'planned as Blocked, and planned trials may then be moved anywhere on the run sheet'],
 ];
 const AGE_BANDS = ['18-24', '25-34', '35-44', '45-54', '55-64', '65+'];
 const HANDEDNESS = [['', '—'], ['right', 'Right'], ['left', 'Left'], ['ambidextrous', 'Ambidextrous']];

@@ -79,10 +79,11 @@ export function clock(ms) {
   return hours ? `${hours}:${String(m).padStart(2, '0')}:${ss}` : `${m}:${ss}.${t}`;
 }
 
-export function dateTime(iso) {
+/** A date and time; timeStyle 'medium' shows the seconds too. */
+export function dateTime(iso, timeStyle = 'short') {
   if (!iso) return DASH;
   const d = new Date(iso);
-  return Number.isNaN(d.getTime()) ? DASH : d.toLocaleString([], { dateStyle: 'medium', timeStyle: 'short' });
+  return Number.isNaN(d.getTime()) ? DASH : d.toLocaleString([], { dateStyle: 'medium', timeStyle });
 }
 
 export function date(iso) {
@@ -210,4 +211,105 @@ export function errorBox(id = null) {
 export async function busy(button, fn) {
   if (button) button.disabled = true;
   try { return await fn(); } finally { if (button && button.isConnected) button.disabled = false; }
+}
+
+// ------------------------------------------------------------ dialogs
+
+/**
+ * A modal form: formDialog({id, title, intro, fields: [[label, control, hint]], submitLabel,
+ * onSubmit}) shows it; onSubmit() runs on submit and may throw (an Error, an ApiError):
+ * its message is shown in the dialog, which stays open; else the dialog closes. The
+ * dialog is removed from the page when it closes (Cancel, Escape or done).
+ */
+export function formDialog({ id, title: heading, intro = null, fields, submitLabel, onSubmit }) {
+  const error = errorBox(`${id}-error`);
+  const submit = h('button', { type: 'submit', className: 'primary', id: `${id}-submit` }, submitLabel);
+  const dialog = h('dialog', { className: 'sx-dialog', id, 'aria-labelledby': `${id}-title` });
+  const form = h('form', { novalidate: true, onsubmit: async (e) => {
+    e.preventDefault();
+    showError(error, null);
+    await busy(submit, async () => {
+      try {
+        await onSubmit();
+        dialog.close();
+      } catch (err) { showError(error, err); }
+    });
+  } },
+  h('h2', { id: `${id}-title` }, heading),
+  intro ? h('p', { className: 'sx-hint' }, intro) : null,
+  fields.map(([label, control, hint]) => field(label, control, hint)),
+  error,
+  h('div', { className: 'sx-actions' }, submit,
+    h('button', { type: 'button', className: 'quiet', id: `${id}-cancel`, onclick: () => dialog.close() }, 'Cancel')));
+  dialog.append(form);
+  dialog.addEventListener('close', () => dialog.remove());
+  document.body.append(dialog);
+  dialog.showModal();
+  const first = fields.length ? fields[0][1] : null;
+  if (first) first.focus();
+  return dialog;
+}
+
+// ------------------------------------------------------------ the audit trail
+
+export const ACTION_LABELS = {
+  create_study: 'study created', edit_study: 'study edited', timing: 'timing rule',
+  add_participant: 'participant added', edit_participant: 'details edited', consent: 'consent',
+  hand: 'watch wrist', reorder: 'run order changed', start: 'trial started', finish: 'trial completed',
+  abort: 'trial aborted', interrupt: 'trial interrupted', redo: 'redo planned', correct: 'result corrected',
+  pins: 'pins', notes: 'notes', import: 'imported',
+};
+
+const VALUE_KEYS = { travel_time_s: 'travel', total_time_s: 'total', penalty_s: 'penalty',
+  course_time_s: 'course clock', manual_time_s: 'Start → Stop', consent_at: 'consent',
+  age_band: 'age band', prior_experience: 'experience', redo_of: 'redo of trial', redone_state: 'which was' };
+// Keys an entry carries for the record that say nothing new to a reader of the history.
+const QUIET_KEYS = new Set(['id', 'started_at', 'ended_at', 'answers']);
+
+function auditValue(key, value) {
+  if (value == null || value === '') return DASH;
+  if (key.endsWith('_at')) return dateTime(value);
+  if (key.endsWith('_s') && typeof value === 'number') return secs(value, 2);
+  if (key === 'order' && Array.isArray(value)) return value.join(' ');
+  if (Array.isArray(value)) return value.join(', ');
+  if (typeof value === 'object') return JSON.stringify(value);
+  return String(value);
+}
+
+/** What an audit entry changed, readable: "pins 1 → 2 · travel 28.31 s → 31.50 s". The
+ *  reason, when there is one, is left out (auditReason). */
+export function auditChange(entry) {
+  const before = entry.before || {};
+  const after = entry.after || {};
+  const keys = [...new Set([...Object.keys(before), ...Object.keys(after)])]
+    .filter((key) => key !== 'reason' && !QUIET_KEYS.has(key));
+  return keys.map((key) => {
+    const label = VALUE_KEYS[key] || key.replace(/_/g, ' ');
+    if (!(key in before)) return `${label} ${auditValue(key, after[key])}`;
+    if (!(key in after)) return `${label} was ${auditValue(key, before[key])}`;
+    return `${label} ${auditValue(key, before[key])} → ${auditValue(key, after[key])}`;
+  }).join(' · ');
+}
+
+export function auditReason(entry) {
+  return (entry.after && entry.after.reason) || '';
+}
+
+/** The entries (newest first) as a list: time, account, action and target, what changed,
+ *  and the reason. `prefix` ("participant P01 ") is left off the targets. */
+export function auditList(entries, prefix = '') {
+  if (!entries.length) return h('p', { className: 'empty' }, 'No changes recorded yet.');
+  return h('ol', { className: 'sx-history' }, entries.map((e) => {
+    const target = prefix && e.target.startsWith(prefix) ? e.target.slice(prefix.length) : e.target;
+    const change = auditChange(e);
+    const reason = auditReason(e);
+    return h('li', { className: 'sx-history-entry', dataset: { action: e.action, entryId: String(e.id) } },
+      h('div', { className: 'sx-history-head' },
+        h('time', { dateTime: e.at, className: 'sx-history-time' }, dateTime(e.at, 'medium')),
+        h('span', { className: 'sx-history-account' }, e.account),
+        h('b', { className: 'sx-history-action' }, ACTION_LABELS[e.action] || e.action.replace(/_/g, ' ')),
+        target ? h('span', { className: 'sx-history-target' }, target) : null),
+      change ? h('div', { className: 'sx-history-change' }, change) : null,
+      reason ? h('div', { className: 'sx-history-reason' }, `reason: ${reason}`) : null);
+  }));
 }

@@ -62,7 +62,8 @@ def run_trial(api, server, trial_id: int, travel: float | None = None, pins: int
     response = api.post(f"/api/study/trials/{trial_id}/stop", json=body)
     assert response.status_code == 200, response.text
     if travel is not None:
-        response = api.patch(f"/api/study/trials/{trial_id}", json={"travel_time_s": travel})
+        response = api.patch(f"/api/study/trials/{trial_id}",
+                             json={"travel_time_s": travel, "reason": "timed by hand"})
         assert response.status_code == 200, response.text
     return response.json()
 
@@ -132,7 +133,8 @@ def test_trial_life_cycle_is_committed_step_by_step(api, server):
     assert sheet[1]["state"] == "aborted"  # never overwritten
 
     # Redoing a completed trial moves "counted" to the new attempt once it completes.
-    again_first = api.post(f"/api/study/trials/{first['id']}/redo").json()
+    again_first = api.post(f"/api/study/trials/{first['id']}/redo",
+                           json={"reason": "participant misheard the course"}).json()
     run_trial(api, server, again_first["id"], travel=12.0)
     trials = {t["id"]: t for t in run_sheet(api, participant["id"])["trials"]}
     assert trials[first["id"]]["counted"] is False
@@ -206,6 +208,12 @@ def test_report_export_and_import_round_trip(api, server):
     times = {"smartwatch": [31.5, 40.25, 28.0, 35.75], "remote": [38.0, 44.5, 35.25, 33.0]}
     for index in range(4):
         participant = add_participant(api, study["id"])
+        # The runner holds the second block until the first block's forms are in.
+        for interface in ("smartwatch", "remote"):
+            for instrument in ("sus", "tlx"):
+                api.post(f"/api/study/participants/{participant['id']}/questionnaires/skips",
+                         json={"interface": interface, "instrument": instrument,
+                               "reason": "not part of this test"}).raise_for_status()
         for trial in run_sheet(api, participant["id"])["trials"]:
             base = times[trial["interface"]][index]
             offset = {"slalom": 0.0, "targets": 7.5, "building": 21.0}[trial["course"]]

@@ -205,7 +205,7 @@ def test_a_copy_is_the_study_it_came_from_when_its_first_participant_ran_b_first
     edited = store.update_trial(trial["id"], notes="checked against the video")
     assert (edited["penalty_s"], edited["total_time_s"]) == (trial["penalty_s"],
                                                             trial["total_time_s"])
-    corrected = store.update_trial(trial["id"], pins=1)
+    corrected = store.update_trial(trial["id"], pins=1, reason="video shows one pin")
     assert corrected["penalty_s"] == 10.0
     assert corrected["total_time_s"] == corrected["travel_time_s"] + 10.0
 
@@ -303,6 +303,7 @@ def test_pins_counted_by_the_course_and_by_the_experimenter_add_up(store):
     assert (stopped["pins"], stopped["penalty_s"], stopped["total_time_s"]) == (2, 10.0, 40.0)
     with pytest.raises(StudyError, match="add_pins"):
         store.update_trial(trial["id"], pins=1, add_pins=1)
-    corrected = store.update_trial(trial["id"], add_pins=1)  # after the end: rescored
+    corrected = store.update_trial(trial["id"], add_pins=1,  # after the end: rescored
+                                   reason="a touch the course missed")
     assert (corrected["pins"], corrected["penalty_s"], corrected["total_time_s"]) == (
         3, 15.0, 45.0)

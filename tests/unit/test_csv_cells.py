@@ -54,8 +54,8 @@ def test_a_negative_number_stays_a_number() -> None:
                                        "total_time_s": -0.5}}}],
         "mean": {"a": {"travel_time_s": -0.5, "pins": 0, "total_time_s": -0.5}}}}}}
     lines = cells(write_wide_csv(report, ["a"], ["slalom"]))
-    assert lines[2] == ["P01", "-0.5", "0", "-0.5"]
-    assert lines[3] == ["Mean", "-0.5", "0", "-0.5"]
+    assert lines[2] == ["P01", "-0.50", "0", "-0.50"]  # rounded, as the wide CSV is
+    assert lines[3] == ["Mean", "-0.50", "0", "-0.50"]
 
 
 def test_recording_labels_read_back_without_their_prefix() -> None:

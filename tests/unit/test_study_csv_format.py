@@ -70,6 +70,10 @@ def make_rows(seed=0, participants=6):
                         "abort_reason": None if last else "robot hit the wall, \"hard\"",
                         "reorder_reason": None,
                         "notes": "line one\nline two, with comma" if k == 2 else None,
+                        # Both clocks of a completed trial, and the one that counted.
+                        "timing": (("course" if k % 2 else "manual") if last else None),
+                        "course_time_s": travel if last and k % 2 else None,
+                        "manual_time_s": travel + 5.125 if last else None,
                     })
                     start += timedelta(minutes=5)
     return rows
@@ -89,7 +93,7 @@ def test_long_header_is_the_documented_column_order():
     for name in ("study", "participant", "trial", "interface", "course", "state",
                  "attempt", "started_at", "ended_at", "travel_time_s", "pins",
                  "penalty_s", "total_time_s", "counted", "abort_reason",
-                 "reorder_reason", "notes"):
+                 "reorder_reason", "notes", "timing", "course_time_s", "manual_time_s"):
         assert name in LONG_COLUMNS
 
 
@@ -424,16 +428,17 @@ def test_wide_layout_follows_the_paper():
               "remote travel_s", "remote pins", "remote total_s"]
     assert recs[0] == ["course", "slalom"]
     assert recs[1] == header
-    assert recs[2] == ["P2", repr(1 / 3), "0", repr(1 / 3), "", "", ""]
-    assert recs[3] == ["P10", "40.0", "1", "45.0", "50.0", "0", "50.0"]
+    # Rounded for reading: seconds and mean pins to 2 decimals, a participant's pins whole.
+    assert recs[2] == ["P2", "0.33", "0", "0.33", "", "", ""]
+    assert recs[3] == ["P10", "40.00", "1", "45.00", "50.00", "0", "50.00"]
     mean = report["courses"]["slalom"]["table"]["mean"]
-    assert recs[4] == ["Mean", repr(mean["watch"]["travel_time_s"]), "0.5",
-                       repr(mean["watch"]["total_time_s"]), "50.0", "0.0", "50.0"]
+    assert mean["watch"]["travel_time_s"] == pytest.approx(20.1666, abs=1e-3)
+    assert recs[4] == ["Mean", "20.17", "0.50", "22.67", "50.00", "0.00", "50.00"]
     assert recs[5] == []
     assert recs[6] == ["course", "targets"]
     assert recs[7] == header
-    assert recs[8] == ["P2", "30.0", "0", "30.0", "", "", ""]
-    assert recs[9] == ["Mean", "30.0", "0.0", "30.0", "", "", ""]
+    assert recs[8] == ["P2", "30.00", "0", "30.00", "", "", ""]
+    assert recs[9] == ["Mean", "30.00", "0.00", "30.00", "", "", ""]
     assert len(recs) == 10
 
 
