@@ -341,7 +341,10 @@ def test_a_gamepad_drives_the_robot_through_the_slalom_and_its_dead_man_stops_it
         pilot = Pilot(server)
 
         def steer(distance: float, error: float) -> None:
-            turn = max(-0.7, min(0.7, 1.6 * error))
+            # A gentle turn gain: the loop (this poll, the page's pad poll and frame, the
+            # server) can lag half a second on a loaded machine, and a stiffer gain then
+            # overshoots around and around instead of settling on the heading.
+            turn = max(-0.5, min(0.5, 0.8 * error))
             forward = 0.75 * max(0.0, math.cos(error)) ** 4 if abs(error) < 0.6 else 0.0
             forward = min(forward, 0.25 + distance)
             # the left stick: x to the right, y down
