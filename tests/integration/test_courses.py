@@ -192,13 +192,12 @@ def test_the_course_cannot_be_switched_under_a_moving_robot(slalom_server):
 
     async def scenario() -> None:
         async with WatchClient(slalom_server.ws_url, token) as watch:
-            async def look(sent: int) -> None:
-                if not answers and sent % 10 == 0:
-                    state = await asyncio.to_thread(slalom_server.rig)
-                    if state["v"] > 0.1:
-                        answers.append((state, await asyncio.to_thread(switch)))
+            def look(sent: int) -> None:
+                state = slalom_server.rig()
+                if not answers and state["v"] > 0.1:
+                    answers.append((state, switch()))
 
-            await watch.stream(samples, on_batch=look)
+            await watch.stream(samples, poll=look)
 
     asyncio.run(scenario())
     assert answers, "the robot never drove"

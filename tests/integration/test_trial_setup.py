@@ -180,13 +180,11 @@ def test_a_start_while_the_robot_moves_is_refused(server):
 
         async def scenario() -> None:
             async with WatchClient(server.ws_url, token) as watch:
-                async def look(sent: int) -> None:
-                    if not answers and sent % 10 == 0:
-                        state = await asyncio.to_thread(server.rig)
-                        if state["v"] > 0.1:
-                            answers.append(await asyncio.to_thread(start, api, trial))
+                def look(sent: int) -> None:
+                    if not answers and server.rig()["v"] > 0.1:
+                        answers.append(start(api, trial))
 
-                await watch.stream(samples, on_batch=look)
+                await watch.stream(samples, poll=look)
 
         asyncio.run(scenario())
         assert answers, "the robot never drove"
@@ -279,15 +277,13 @@ def test_a_course_study_counts_the_course_time_which_stops_with_the_trial(server
                 assert early.status_code == 409, early.text
                 assert "has not left the start zone" in early.json()["detail"]
 
-                async def look(sent: int) -> None:
-                    if not stops and sent % 10 == 0:
-                        state = await asyncio.to_thread(server.rig)
-                        if state["course"]["timer"]["running"] and state["v"] > 0.1:
-                            stops.append(await asyncio.to_thread(
-                                api.post, f"/api/study/trials/{trial['id']}/stop",
-                                json={}))
+                def look(sent: int) -> None:
+                    state = server.rig()
+                    if not stops and state["course"]["timer"]["running"] and state["v"] > 0.1:
+                        stops.append(api.post(f"/api/study/trials/{trial['id']}/stop",
+                                              json={}))
 
-                await watch.stream(samples, on_batch=look)  # drives on after the Stop
+                await watch.stream(samples, poll=look)  # drives on after the Stop
 
         asyncio.run(scenario())
         assert stops, "the robot never left the start zone"

@@ -68,11 +68,18 @@ class WatchClient:
         self.last_send_monotonic = time.monotonic()
 
     async def stream(self, samples: np.ndarray, rate_hz: float = 50.0, per_batch: int = 2,
-                     on_batch=None) -> None:
+                     on_batch=None, poll=None, poll_every: int = 10) -> None:
         """Send (n, 6) samples in real time, stamped with this machine's monotonic clock
-        as performance.now() would stamp them, per_batch samples a batch."""
+        as performance.now() would stamp them, per_batch samples a batch.
+
+        on_batch(sent) is awaited after each batch, holding the stream meanwhile (for a
+        fault injected at a given sample). poll(sent), a plain function, runs in a
+        thread every poll_every samples sent, one at a time, and never holds the stream:
+        a poll that waits on a busy server must not make the watch fall silent, or the
+        dead man stops the drive the poll is watching for."""
         period = 1.0 / rate_hz
         start = time.monotonic()
+        polling: asyncio.Task | None = None
         for i in range(0, len(samples), per_batch):
             chunk = samples[i: i + per_batch]
             due = start + (i + len(chunk) - 1) * period
@@ -82,8 +89,16 @@ class WatchClient:
             rows = [[round((start + (i + k) * period) * 1000.0, 3), *map(float, row)]
                     for k, row in enumerate(chunk)]
             await self.send_samples(rows)
+            sent = i + len(chunk)
             if on_batch is not None:
-                await on_batch(i + len(chunk))
+                await on_batch(sent)
+            if poll is not None and sent % poll_every == 0 and (
+                    polling is None or polling.done()):
+                if polling is not None:
+                    polling.result()  # a poll's failure is the test's
+                polling = asyncio.create_task(asyncio.to_thread(poll, sent))
+        if polling is not None:
+            await polling
 
 
 async def arm_at_rest(watch: WatchClient, server) -> None:
