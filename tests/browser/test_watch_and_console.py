@@ -69,9 +69,11 @@ def test_drive_from_the_watch_page_seen_on_theopen_console(browser, server):
 
 def test_console_estop_stops_and_blocks_teleoperation(browser, server):
     console = open_console(browser, server)
-    # The page's timers stand still until told (Playwright's clock): the release guard's
+    # The page's timers stand still until told (Playwright's clock: installed, it still
+    # runs with the wall clock, so it is paused a second ahead): the release guard's
     # 1.5 s is then the page's own, however slowly a loaded machine runs this test.
     console.clock.install()
+    console.clock.pause_at(console.evaluate("Date.now()") + 1000)
     console.click("#estop")
     console.wait_for_selector("#estop-banner:not([hidden])", timeout=WAIT_MS)
     assert server.rig()["estop"] is True
