@@ -1,7 +1,7 @@
 """The README's pictures of the Training and Study pages, made from a real server and
 Chromium: `python scripts/readme_screenshots.py` (after `make test` has installed
 everything) writes docs/images/training-epochs.png, training-report.png,
-study-results.png and study-trial.png.
+study-results.png, study-trial.png, study-tlx.png and study-history.png.
 
 The data are made up for the pictures: the training recording is the wrist model's
 gestures performed by a synthetic watch (as tests/browser/test_training.py does), and
@@ -36,14 +36,16 @@ def rows(samples: np.ndarray) -> list:
 
 
 def study_csv(rng: np.random.Generator, participants: int = 10) -> str:
-    lines = ["participant,interface,course,travel_time_s,pins"]
+    # Timed Start to Stop (manual): the run-sheet picture's trial is stopped where it
+    # started, which a course-timed study refuses.
+    lines = ["participant,interface,course,travel_time_s,pins,study_timing"]
     for p in range(1, participants + 1):
         skill = rng.normal(1.0, 0.12)
         for course, (watch, remote) in COURSE_MEANS.items():
             for interface, mean in (("smartwatch", watch), ("remote", remote)):
                 time_s = mean * skill * rng.normal(1.0, 0.08)
                 pins = int(rng.poisson(0.6 if course == "slalom" else 0.2))
-                lines.append(f"P{p:02d},{interface},{course},{time_s:.1f},{pins}")
+                lines.append(f"P{p:02d},{interface},{course},{time_s:.1f},{pins},manual")
     return "\n".join(lines) + "\n"
 
 
@@ -116,7 +118,11 @@ def study_pictures(browser, server: ServerProcess, study_id: int) -> None:
     console.wait_for_selector(".rs-course[data-course='slalom'] svg.plot-paired", timeout=10000)
     console.locator(".rs-course[data-course='slalom']").screenshot(
         path=str(IMAGES / "study-results.png"))
-    # A new participant's run sheet with the first trial running.
+    # A new participant's run sheet with the first trial running (a smartwatch trial:
+    # the runner starts it only with a watch connected).
+    with server.client(admin=True) as api:
+        code = api.get("/api/rigs/sim/pairing").json()["code"]
+    context, watch = open_paired_watch(browser, server, code)
     with server.client(admin=True) as api:
         participant = api.post(f"/api/study/studies/{study_id}/participants",
                                json={"consent": True}).json()
@@ -129,6 +135,27 @@ def study_pictures(browser, server: ServerProcess, study_id: int) -> None:
     console.wait_for_selector("#sr-timer", timeout=10000)
     console.wait_for_timeout(2500)  # the timer shows a few seconds
     console.screenshot(path=str(IMAGES / "study-trial.png"))
+    with server.client(admin=True) as api:
+        api.post(f"/api/study/trials/{trial['id']}/stop", json={"pins": 1}
+                 ).raise_for_status()
+        api.patch(f"/api/study/trials/{trial['id']}",
+                  json={"travel_time_s": 36.4, "pins": 2,
+                        "reason": "video review: a second pin was touched"}
+                  ).raise_for_status()
+    context.close()
+    # The participant's TLX: the pairs in this participant's own order, sliders unset.
+    console.goto(f"{server.base_url}/console/#/study/{study_id}/p/{participant['id']}"
+                 f"/tlx/{trial['interface']}")
+    console.wait_for_selector(".sq-pair", timeout=10000)
+    console.locator("#tlx-mental").fill("35")
+    console.locator(".sq-pair").nth(0).locator(".sq-pick").nth(1).click()
+    console.set_viewport_size({"width": 1024, "height": 1400})
+    console.screenshot(path=str(IMAGES / "study-tlx.png"))
+    # The run sheet's history of that participant, newest first.
+    console.set_viewport_size({"width": 1024, "height": 768})
+    console.goto(f"{server.base_url}/console/#/study/{study_id}/p/{participant['id']}")
+    console.wait_for_selector("#sr-history .sx-history-entry", timeout=10000)
+    console.locator("#sr-history").screenshot(path=str(IMAGES / "study-history.png"))
     console.close()
 
 
@@ -145,7 +172,8 @@ def main() -> None:
                 browser.close()
         finally:
             server.stop()
-    for name in ("training-epochs", "training-report", "study-results", "study-trial"):
+    for name in ("training-epochs", "training-report", "study-results", "study-trial",
+                 "study-tlx", "study-history"):
         print(IMAGES / f"{name}.png")
 
 
