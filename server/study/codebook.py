@@ -138,6 +138,20 @@ _LONG: tuple[Column, ...] = (
            "left the start zone, or a trial without a result)", precision=LOSSLESS),
     Column("long", "manual_time_s", "the manual clock: from Start to Stop", unit="s",
            part="trial", allowed=">= 0; empty: not measured", precision=LOSSLESS),
+    # What the audit trail keeps of a trial, for reading: an import does not make a
+    # corrected trial of it (the importing study's own trail records the import).
+    Column("long", "corrected", "1: the trial's travel time or pins were corrected after "
+           "it ended (its audit trail has the corrections)", part="marks", allowed=_FLAG),
+    Column("long", "original_travel_time_s", "a corrected trial's travel time before its "
+           "first correction", unit="s", part="marks",
+           allowed=">= 0; empty: not corrected, or no time then", precision=LOSSLESS),
+    Column("long", "original_pins", "a corrected trial's pins before its first correction",
+           unit="pins", part="marks", allowed="0 to 1000; empty: not corrected",
+           precision=_WHOLE),
+    Column("long", "correction_reason", "why the trial was corrected (the latest "
+           "correction's reason)", part="marks", allowed=_TEXT),
+    Column("long", "redo_reason", "why this trial was run again (asked when it was redone)",
+           part="marks", allowed=_TEXT),
     Column("long", "study_interfaces", "the study's interfaces, space-separated, in the "
            "order compared (first minus second); the same on every row", part="study",
            allowed="{interfaces}"),

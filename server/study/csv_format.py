@@ -64,6 +64,7 @@ __all__ = [
     "REQUIRED_COLUMNS",
     "IDENTITY_COLUMNS",
     "STUDY_COLUMNS",
+    "MARK_COLUMNS",
     "STATES",
     "CsvImportError",
     "ImportedTrial",
@@ -91,8 +92,12 @@ IDENTITY_COLUMNS: tuple[str, ...] = codebook.names("long", "identity")
 # its next participants and its timing rule. Interfaces and courses are separated by
 # spaces.
 STUDY_COLUMNS: tuple[str, ...] = codebook.names("long", "study")
+# What the audit trail keeps of a trial (corrected, its original result, the reasons),
+# written for reading and read back into `extra` only: an import makes no correction.
+MARK_COLUMNS: tuple[str, ...] = codebook.names("long", "marks")
 # Free text: kept exactly as written (leading spaces, line ends), never stripped.
-TEXT_COLUMNS = frozenset({"abort_reason", "reorder_reason", "notes", "name", "contact"})
+TEXT_COLUMNS = frozenset({"abort_reason", "reorder_reason", "notes", "name", "contact",
+                          "correction_reason", "redo_reason"})
 MAX_PINS = 1000
 MAX_NUMBER = 1_000_000  # trial numbers and attempts
 # A study's caps (create-study's too): the counterbalancing plans a Latin square of
@@ -296,7 +301,7 @@ def _header_columns(header: list[str], extra_columns: Collection[str]) -> dict[s
 
 def parse_long_csv(
     text: str, penalty_per_pin_s: float, *,
-    extra_columns: Collection[str] = (*STUDY_COLUMNS, *IDENTITY_COLUMNS),
+    extra_columns: Collection[str] = (*MARK_COLUMNS, *STUDY_COLUMNS, *IDENTITY_COLUMNS),
 ) -> list[ImportedTrial]:
     """All trials of a long-format CSV, or :class:`CsvImportError` for the first bad row.
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import TypeVar
 
-from sqlalchemy import func, or_, select, update
+from sqlalchemy import ColumnElement, func, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -199,14 +199,28 @@ class StoreBase:
         prefix = f"participant {participant_code} trial "
         target = (AuditEntry.target == f"{prefix}{number}" if number is not None
                   else AuditEntry.target.startswith(prefix, autoescape=True))
-        marks: dict[int, dict] = {}
+        return {trial: mark for (_, trial), mark
+                in self._marks_where(session, study_id, target).items()}
+
+    def _study_trial_marks(self, session: Session, study_id: int
+                           ) -> dict[tuple[str, int], dict]:
+        """_trial_marks of every trial of the study, by (participant code, trial
+        number), in one query."""
+        return self._marks_where(session, study_id,
+                                 AuditEntry.target.startswith("participant ",
+                                                              autoescape=True))
+
+    @staticmethod
+    def _marks_where(session: Session, study_id: int, target: ColumnElement[bool]
+                     ) -> dict[tuple[str, int], dict]:
+        marks: dict[tuple[str, int], dict] = {}
         for entry in session.scalars(select(AuditEntry).where(
                 AuditEntry.study_id == study_id, AuditEntry.action.in_(("correct", "redo")),
                 target).order_by(AuditEntry.id)):
-            digits = entry.target[len(prefix):]
-            if not digits.isdigit():
+            code, _, digits = entry.target.removeprefix("participant ").rpartition(" trial ")
+            if not code or not digits.isdigit():
                 continue
-            mark = marks.setdefault(int(digits), {})
+            mark = marks.setdefault((code, int(digits)), {})
             after = entry.after or {}
             if entry.action == "redo":
                 mark["redo_reason"] = after.get("reason", "")

@@ -25,6 +25,7 @@ from server.db.models import (
 from server.study.codebook import EXPORT_FORMATS
 from server.study.csv_format import (
     IDENTITY_COLUMNS,
+    MARK_COLUMNS,
     MAX_PARTICIPANTS,
     STUDY_COLUMNS,
     CsvImportError,
@@ -114,8 +115,11 @@ class StudyExchange(StoreBase):
             if set(definition) != set(STUDY_COLUMNS):  # the codebook grew: fill it in here
                 raise ValueError(f"study columns {sorted(set(STUDY_COLUMNS))} are not "
                                  f"the definition's {sorted(definition)}")
+            marks = self._study_trial_marks(session, study.id)
             out = []
             for trial, participant in rows:
+                mark = marks.get((participant.code, trial.number), {})
+                original = mark.get("original") or {}
                 record = {"study": study.name, "participant": participant.code,
                           "trial": trial.number, "interface": trial.interface,
                           "course": trial.course, "state": trial.state,
@@ -126,13 +130,18 @@ class StudyExchange(StoreBase):
                           "counted": trial.counted, "abort_reason": trial.abort_reason,
                           "reorder_reason": trial.reorder_reason, "notes": trial.notes,
                           "timing": trial.timing, "course_time_s": trial.course_time_s,
-                          "manual_time_s": trial.manual_time_s, **definition}
+                          "manual_time_s": trial.manual_time_s,
+                          "corrected": "original" in mark,
+                          "original_travel_time_s": original.get("travel_time_s"),
+                          "original_pins": original.get("pins"),
+                          "correction_reason": mark.get("correction_reason", ""),
+                          "redo_reason": mark.get("redo_reason", ""), **definition}
                 if include_identities:
                     identity = session.get(ParticipantIdentity, participant.id)
                     record["name"] = identity.name if identity else ""
                     record["contact"] = identity.contact if identity else ""
                 out.append(record)
-        return write_long_csv(out, (*STUDY_COLUMNS,
+        return write_long_csv(out, (*MARK_COLUMNS, *STUDY_COLUMNS,
                                     *(IDENTITY_COLUMNS if include_identities else ())))
 
     def export_wide(self, study_id: int) -> str:

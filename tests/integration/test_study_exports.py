@@ -262,3 +262,31 @@ def test_a_bad_timing_in_an_import_is_refused_naming_its_column(api):
         assert refused.status_code == 422, refused.text
         assert refused.json()["column"] == column, refused.json()
     assert api.get("/api/study/studies").json()["studies"] == []
+
+
+def test_long_export_says_which_trials_were_corrected_or_redone_and_why(api):
+    study, trials = small_study(api, "Corrected")
+    first, second = trials[0], trials[1]
+    corrected = api.patch(f"/api/study/trials/{first['id']}",
+                          json={"travel_time_s": 42.5, "pins": 3,
+                                "reason": "video shows two more pins"})
+    assert corrected.status_code == 200, corrected.text
+    redo = api.post(f"/api/study/trials/{second['id']}/redo",
+                    json={"reason": "participant misread the course"})
+    assert redo.status_code == 201, redo.text
+    exported = {(r["participant"], int(r["trial"])): r
+                for r in rows(export(api, study["id"], "long"))}
+    row = exported[(first["participant"], first["number"])]
+    assert row["corrected"] == "1" and row["correction_reason"] == "video shows two more pins"
+    assert float(row["original_travel_time_s"]) == first["travel_time_s"]
+    assert int(row["original_pins"]) == first["pins"] == 0
+    assert float(row["travel_time_s"]) == 42.5 and row["pins"] == "3"
+    again = exported[(second["participant"], redo.json()["number"])]
+    assert again["redo_reason"] == "participant misread the course"
+    assert again["corrected"] == "0" and again["original_pins"] == ""
+    untouched = exported[(second["participant"], second["number"])]
+    assert (untouched["corrected"], untouched["redo_reason"]) == ("0", "")
+    # Read for reading, not made into corrections: the file imports into a new study.
+    imported = api.post("/api/study/import", params={"study": "Corrected copy"},
+                        content=export(api, study["id"], "long").encode())
+    assert imported.status_code == 201, imported.text

@@ -20,6 +20,7 @@ from server.study.csv_format import (
     IDENTITY_COLUMNS,
     ITEM_COLUMNS,
     LONG_COLUMNS,
+    MARK_COLUMNS,
     STATES,
     STUDY_COLUMNS,
     WIDE_REFUSAL,
@@ -297,7 +298,8 @@ def headers_of_every_export() -> dict[str, list[str]]:
     """Each export's header cells, as written for a small study."""
     wide = records(wide_text())
     return {
-        "long": records(write_long_csv([trial_row()], (*STUDY_COLUMNS, *IDENTITY_COLUMNS)))[0],
+        "long": records(write_long_csv([trial_row()], (*MARK_COLUMNS, *STUDY_COLUMNS,
+                                                       *IDENTITY_COLUMNS)))[0],
         "wide": [cell for line in wide if line and line[0] in ("course", "participant")
                  for cell in (line[:1] if line[0] == "course" else line)],
         "items": records(write_items_csv(item_rows()))[0],
