@@ -20,6 +20,7 @@ from pydantic import BaseModel, Field
 
 from server.api.auth import require_admin
 from server.api.rest import app_state, get_rig
+from server.api.rig_responses import CourseList, RigCourse, RigCourseSet
 from server.app import WristPilot
 from server.control.rig import Rig
 from server.sim.course import load_courses
@@ -47,17 +48,17 @@ def describe(rig: Rig) -> dict:
     return {"rig": rig.name, **rig.course.detail()}
 
 
-@router.get("/courses")
+@router.get("/courses", response_model=CourseList, response_model_exclude_unset=True)
 async def list_courses(state: State) -> dict:
     return {"courses": [course.to_json() for course in state.courses.values()]}
 
 
-@router.get("/rigs/{rig}/course")
+@router.get("/rigs/{rig}/course", response_model=RigCourse, response_model_exclude_unset=True)
 async def rig_course(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     return describe(rig)
 
 
-@router.put("/rigs/{rig}/course")
+@router.put("/rigs/{rig}/course", response_model=RigCourseSet, response_model_exclude_unset=True)
 async def set_rig_course(body: CourseChoice, rig: Annotated[Rig, Depends(get_rig)],
                          state: State) -> dict:
     course = None

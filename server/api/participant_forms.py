@@ -28,6 +28,15 @@ from pydantic import BaseModel, Field
 
 from server.api.auth import Principal, require_admin
 from server.api.rest import app_state
+from server.api.study_responses import (
+    FormLink,
+    FormSubmitted,
+    LinkedForm,
+    ParticipantForms,
+    QuestionnaireAnswer,
+    QuestionnaireSkipView,
+    QuestionnaireStatus,
+)
 from server.app import WristPilot
 from server.limits import Attempt, FailureLimiter
 from server.study.questionnaire_records import (
@@ -74,14 +83,16 @@ class FormSubmission(BaseModel):
 
 # The experimenter's side ----------------------------------------------------------
 
-@router.get("/api/study/participants/{participant_id}/questionnaires/forms")
+@router.get("/api/study/participants/{participant_id}/questionnaires/forms",
+            response_model=ParticipantForms, response_model_exclude_unset=True)
 async def participant_forms(participant_id: int, state: State, _: Experimenter) -> dict:
     """The SUS and NASA-TLX forms as this participant is shown them: the TLX pairs in
     the participant's own random order and sides (drawn once, then kept)."""
     return await asyncio.to_thread(state.study.participant_forms, participant_id)
 
 
-@router.get("/api/study/participants/{participant_id}/questionnaires/status")
+@router.get("/api/study/participants/{participant_id}/questionnaires/status",
+            response_model=QuestionnaireStatus, response_model_exclude_unset=True)
 async def questionnaire_status(participant_id: int, state: State, _: Experimenter) -> dict:
     """After each interface block, its SUS and NASA-TLX: later, due, answered or skipped
     (with the reason)."""
@@ -90,7 +101,7 @@ async def questionnaire_status(participant_id: int, state: State, _: Experimente
 
 
 @router.post("/api/study/participants/{participant_id}/questionnaires/answers",
-             status_code=201)
+             status_code=201, response_model=QuestionnaireAnswer, response_model_exclude_unset=True)
 async def save_questionnaire(participant_id: int, body: AnswerRequest, state: State,
                              principal: Experimenter) -> dict:
     """Score and save a form, audited with the signed-in account."""
@@ -100,7 +111,8 @@ async def save_questionnaire(participant_id: int, body: AnswerRequest, state: St
 
 
 @router.post("/api/study/participants/{participant_id}/questionnaires/skips",
-             status_code=201)
+             status_code=201, response_model=QuestionnaireSkipView,
+             response_model_exclude_unset=True)
 async def skip_questionnaire(participant_id: int, body: SkipRequest, state: State,
                              principal: Experimenter) -> dict:
     """Skip a form with a reason: the next Start no longer waits for it."""
@@ -110,7 +122,7 @@ async def skip_questionnaire(participant_id: int, body: SkipRequest, state: Stat
 
 
 @router.post("/api/study/participants/{participant_id}/questionnaires/links",
-             status_code=201)
+             status_code=201, response_model=FormLink, response_model_exclude_unset=True)
 async def create_link(participant_id: int, body: LinkRequest, state: State,
                       principal: Experimenter) -> dict:
     """A code (and the page's path with it) that opens this one form on the
@@ -155,13 +167,14 @@ async def _with_code(request: Request, code: str | None,
     return result
 
 
-@router.get("/api/form")
+@router.get("/api/form", response_model=LinkedForm, response_model_exclude_unset=True)
 async def read_form(request: Request, state: State, code: FormCode = None) -> dict:
     """The one form the code opens, as the participant is to see it."""
     return await _with_code(request, code, state.study.questionnaire_link)
 
 
-@router.post("/api/form", status_code=201)
+@router.post("/api/form", status_code=201, response_model=FormSubmitted,
+             response_model_exclude_unset=True)
 async def submit_form(request: Request, body: FormSubmission, state: State,
                       code: FormCode = None) -> dict:
     """Save the form (audited as "participant"); the code is then closed. Answers that

@@ -15,7 +15,15 @@ from pydantic import BaseModel, Field
 
 from server.api.auth import require_admin
 from server.api.json_stream import rows_response
+from server.api.response_types import streamed_json
 from server.api.rest import app_state, get_rig
+from server.api.training_responses import (
+    RecordingDetail,
+    RecordingDocument,
+    RecordingList,
+    RecordingProgress,
+    SegmenterCuts,
+)
 from server.api.uploads import read_text_body
 from server.app import WristPilot
 from server.control.rig import RecordingRefused, Rig
@@ -45,7 +53,8 @@ class EpochChanges(BaseModel):
     epochs: list[EpochChange]
 
 
-@router.post("/rigs/{rig}/recording", status_code=201)
+@router.post("/rigs/{rig}/recording", status_code=201, response_model=RecordingProgress,
+             response_model_exclude_unset=True)
 async def start_recording(body: RecordingRequest,
                           rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     # The standard gestures can always be recorded (a participant's set may have only
@@ -67,14 +76,16 @@ async def start_recording(body: RecordingRequest,
     return session.progress()
 
 
-@router.get("/rigs/{rig}/recording")
+@router.get("/rigs/{rig}/recording", response_model=RecordingProgress,
+            response_model_exclude_unset=True)
 async def recording_progress(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     if rig.recording is None:
         raise HTTPException(404, detail="recording: none is running on this rig")
     return rig.recording.progress()
 
 
-@router.delete("/rigs/{rig}/recording")
+@router.delete("/rigs/{rig}/recording", response_model=RecordingProgress,
+               response_model_exclude_unset=True)
 async def stop_recording(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     try:
         session = await rig.stop_recording()
@@ -83,12 +94,14 @@ async def stop_recording(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     return session.progress()
 
 
-@router.get("/recordings")
+@router.get("/recordings", response_model=RecordingList, response_model_exclude_unset=True)
 async def list_recordings(state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     return {"recordings": await asyncio.to_thread(state.recordings.all)}
 
 
-@router.get("/recordings/{recording_id}", response_model=None)
+@router.get("/recordings/{recording_id}", response_model=None, responses=streamed_json(
+    RecordingDocument, "The recording with its samples (streamed); with samples=false, "
+                       "without columns and data."))
 async def get_recording(recording_id: int, state: Annotated[WristPilot, Depends(app_state)],
                         samples: bool = True) -> dict | StreamingResponse:
     if not samples:
@@ -99,7 +112,8 @@ async def get_recording(recording_id: int, state: Annotated[WristPilot, Depends(
     return rows_response(document, "data", data)
 
 
-@router.get("/recordings/{recording_id}/segments")
+@router.get("/recordings/{recording_id}/segments", response_model=SegmenterCuts,
+            response_model_exclude_unset=True)
 async def recording_segments(
         recording_id: int, state: Annotated[WristPilot, Depends(app_state)],
         set_id: Annotated[int | None, Query(
@@ -112,7 +126,8 @@ async def recording_segments(
                                    set_id)
 
 
-@router.put("/recordings/{recording_id}/epochs")
+@router.put("/recordings/{recording_id}/epochs", response_model=RecordingDetail,
+            response_model_exclude_unset=True)
 async def update_epochs(recording_id: int, body: EpochChanges,
                         state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     changes = [c.model_dump(exclude_none=True) for c in body.epochs]
@@ -120,7 +135,7 @@ async def update_epochs(recording_id: int, body: EpochChanges,
 
 
 @router.get("/recordings/{recording_id}/export", response_class=PlainTextResponse,
-            responses={200: {"content": {"text/csv": {}}}})
+            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}}}})
 async def export_recording(recording_id: int,
                            state: Annotated[WristPilot, Depends(app_state)]) -> PlainTextResponse:
     text = await asyncio.to_thread(state.recordings.export_csv, recording_id)
@@ -128,7 +143,8 @@ async def export_recording(recording_id: int,
         "Content-Disposition": f'attachment; filename="recording-{recording_id}.csv"'})
 
 
-@router.post("/recordings/import", status_code=201)
+@router.post("/recordings/import", status_code=201, response_model=RecordingDetail,
+             response_model_exclude_unset=True)
 async def import_recording(request: Request, state: Annotated[WristPilot, Depends(app_state)],
                            participant: Annotated[str | None, Query(max_length=64)] = None,
                            rig: str = "sim",

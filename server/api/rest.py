@@ -13,6 +13,15 @@ from pydantic_core import PydanticCustomError
 
 from server import __version__
 from server.api.auth import require_admin
+from server.api.rig_responses import (
+    ControlTaken,
+    DeviceList,
+    GestureLog,
+    Health,
+    PairingCode,
+    RigList,
+    RigState,
+)
 from server.app import WristPilot
 from server.control.controller import ControllerSettings
 from server.control.mapping import MappingSettings
@@ -105,7 +114,7 @@ def settings_of(rig: Rig) -> RigSettings:
         gesture_actions=dict(rig.controller.modes.actions))
 
 
-@router.get("/health")
+@router.get("/health", response_model=Health, response_model_exclude_unset=True)
 def health() -> dict:
     return {"status": "ok", "version": __version__}
 
@@ -142,17 +151,19 @@ async def pair(body: PairRequest, request: Request,
     raise HTTPException(401, detail="code: wrong or expired pairing code")
 
 
-@router.get("/rigs", dependencies=admin)
+@router.get("/rigs", dependencies=admin, response_model=RigList, response_model_exclude_unset=True)
 async def list_rigs(state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     return {"rigs": [rig.state() for rig in state.rigs.values()]}
 
 
-@router.get("/rigs/{rig}", dependencies=admin)
+@router.get("/rigs/{rig}", dependencies=admin, response_model=RigState,
+            response_model_exclude_unset=True)
 async def rig_state(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     return rig.state()
 
 
-@router.get("/rigs/{rig}/pairing", dependencies=admin)
+@router.get("/rigs/{rig}/pairing", dependencies=admin, response_model=PairingCode,
+            response_model_exclude_unset=True)
 async def pairing_code(rig: Annotated[Rig, Depends(get_rig)],
                  state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     """The rig's pairing code; locked_for: the seconds pairing stays locked after too
@@ -163,7 +174,8 @@ async def pairing_code(rig: Annotated[Rig, Depends(get_rig)],
             "locked_for": round(codes.locked_for(), 1)}
 
 
-@router.post("/rigs/{rig}/mode", dependencies=admin)
+@router.post("/rigs/{rig}/mode", dependencies=admin, response_model=RigState,
+             response_model_exclude_unset=True)
 async def set_mode(body: ModeRequest, rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     mode = Mode(body.mode)
     if mode is Mode.TELEOPERATED and not rig.driver.status.ready:
@@ -177,7 +189,8 @@ async def set_mode(body: ModeRequest, rig: Annotated[Rig, Depends(get_rig)]) -> 
     return rig.state()
 
 
-@router.post("/rigs/{rig}/estop", dependencies=admin)
+@router.post("/rigs/{rig}/estop", dependencies=admin, response_model=RigState,
+             response_model_exclude_unset=True)
 async def set_estop(body: EstopRequest, rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     await rig.set_estop(body.engaged)
     return rig.state()
@@ -214,7 +227,8 @@ async def put_settings(body: RigSettings, rig: Annotated[Rig, Depends(get_rig)])
     return settings_of(rig)
 
 
-@router.get("/rigs/{rig}/gestures", dependencies=admin)
+@router.get("/rigs/{rig}/gestures", dependencies=admin, response_model=GestureLog,
+            response_model_exclude_unset=True)
 async def gesture_log(rig: Annotated[Rig, Depends(get_rig)],
                       state: Annotated[WristPilot, Depends(app_state)],
                       limit: int = 50) -> dict:
@@ -225,20 +239,23 @@ async def gesture_log(rig: Annotated[Rig, Depends(get_rig)],
 
 # Devices and control --------------------------------------------------------------
 
-@router.get("/devices", dependencies=admin)
+@router.get("/devices", dependencies=admin, response_model=DeviceList,
+            response_model_exclude_unset=True)
 async def list_devices(state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     """Paired watches: revoked ones stay listed, marked."""
     return {"devices": await state.list_devices()}
 
 
-@router.post("/devices/{device_id}/revoke", dependencies=admin)
+@router.post("/devices/{device_id}/revoke", dependencies=admin, response_model=DeviceList,
+             response_model_exclude_unset=True)
 async def revoke_device(device_id: int, state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     if not await state.revoke_device(device_id):
         raise HTTPException(404, detail=f"device: no device {device_id}")
     return {"devices": await state.list_devices()}
 
 
-@router.post("/rigs/{rig}/control", dependencies=admin)
+@router.post("/rigs/{rig}/control", dependencies=admin, response_model=ControlTaken,
+             response_model_exclude_unset=True)
 async def take_control(rig: Annotated[Rig, Depends(get_rig)],
                        state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     """The console takes control: the watch is disconnected (Autonomous, robot stopped)
@@ -247,7 +264,8 @@ async def take_control(rig: Annotated[Rig, Depends(get_rig)],
     return {"taken_from": taken_from, **rig.state()}
 
 
-@router.delete("/rigs/{rig}/control", dependencies=admin)
+@router.delete("/rigs/{rig}/control", dependencies=admin, response_model=RigState,
+               response_model_exclude_unset=True)
 async def allow_control(rig: Annotated[Rig, Depends(get_rig)],
                         state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     """Let the watch the console took control from connect again."""

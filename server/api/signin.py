@@ -18,6 +18,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from pydantic import BaseModel, Field
 
+from server.api.account_responses import Caller, SignedIn, SignedOut
 from server.api.auth import SESSION_COOKIE, Principal, require_admin
 from server.api.rest import app_state
 from server.app import WristPilot
@@ -42,7 +43,7 @@ class SignInRequest(BaseModel):
     password: str = Field(min_length=1, max_length=1024)
 
 
-@router.post("/login")
+@router.post("/login", response_model=SignedIn, response_model_exclude_unset=True)
 async def login(body: SignInRequest, request: Request, response: Response,
                 state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     client = f"address:{request.client.host if request.client else 'unknown'}"
@@ -75,7 +76,7 @@ async def login(body: SignInRequest, request: Request, response: Response,
             "expires_at": signed_in.expires_at.isoformat()}
 
 
-@router.post("/logout")
+@router.post("/logout", response_model=SignedOut, response_model_exclude_unset=True)
 async def logout(request: Request, response: Response,
                  state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     token = request.cookies.get(SESSION_COOKIE)
@@ -86,7 +87,7 @@ async def logout(request: Request, response: Response,
     return {"signed_out": True}
 
 
-@router.get("/me")
+@router.get("/me", response_model=Caller, response_model_exclude_unset=True)
 async def me(principal: Annotated[Principal, Depends(require_admin)]) -> dict:
     """Who is signed in; a reloaded console gets its CSRF token back from here."""
     out: dict = {"name": principal.name, "via": principal.via}

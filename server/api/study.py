@@ -17,7 +17,27 @@ from pydantic import BaseModel, Field
 
 from server.api.auth import Principal, require_admin
 from server.api.json_stream import columns_response
+from server.api.response_types import streamed_json
 from server.api.rest import app_state, get_rig
+from server.api.study_responses import (
+    AuditTrail,
+    Identity,
+    ImportResult,
+    ParticipantList,
+    ParticipantView,
+    QuestionnaireAnswer,
+    QuestionnaireAnswers,
+    QuestionnaireForms,
+    RunningTrial,
+    RunSheet,
+    StudyList,
+    StudyReport,
+    StudyView,
+    TrialNow,
+    TrialStarted,
+    TrialTelemetry,
+    TrialView,
+)
 from server.api.uploads import read_text_body
 from server.app import WristPilot
 from server.control.rig import Rig
@@ -130,24 +150,25 @@ Caller = Annotated[Principal, Depends(require_admin)]
 
 # Studies ----------------------------------------------------------------------------
 
-@router.post("/studies", status_code=201)
+@router.post("/studies", status_code=201, response_model=StudyView,
+             response_model_exclude_unset=True)
 async def create_study(body: StudyRequest, state: State, caller: Caller) -> dict:
     return await asyncio.to_thread(lambda: state.study.create_study(
         body.name, body.interfaces, body.courses, body.penalty_per_pin_s,
         body.counterbalancing, body.notes, body.timing, account=caller.name))
 
 
-@router.get("/studies")
+@router.get("/studies", response_model=StudyList, response_model_exclude_unset=True)
 async def list_studies(state: State) -> dict:
     return {"studies": await asyncio.to_thread(state.study.list_studies)}
 
 
-@router.get("/studies/{study_id}")
+@router.get("/studies/{study_id}", response_model=StudyView, response_model_exclude_unset=True)
 async def get_study(study_id: int, state: State) -> dict:
     return await asyncio.to_thread(state.study.get_study, study_id)
 
 
-@router.patch("/studies/{study_id}")
+@router.patch("/studies/{study_id}", response_model=StudyView, response_model_exclude_unset=True)
 async def update_study(study_id: int, body: StudyChange, state: State,
                        caller: Caller) -> dict:
     return await asyncio.to_thread(lambda: state.study.update_study(
@@ -155,7 +176,8 @@ async def update_study(study_id: int, body: StudyChange, state: State,
         account=caller.name))
 
 
-@router.get("/studies/{study_id}/audit")
+@router.get("/studies/{study_id}/audit", response_model=AuditTrail,
+            response_model_exclude_unset=True)
 async def study_audit(study_id: int, state: State, participant_id: int | None = None) -> dict:
     """The study's audit trail, oldest first: {at, account, action, target, before,
     after} per change; with participant_id, that participant's entries and its
@@ -164,13 +186,14 @@ async def study_audit(study_id: int, state: State, participant_id: int | None = 
                                                participant_id)}
 
 
-@router.get("/studies/{study_id}/report")
+@router.get("/studies/{study_id}/report", response_model=StudyReport,
+            response_model_exclude_unset=True)
 async def study_report(study_id: int, state: State) -> dict:
     return await asyncio.to_thread(state.study.report, study_id)
 
 
 @router.get("/studies/{study_id}/export", response_class=PlainTextResponse,
-            responses={200: {"content": {"text/csv": {}}}})
+            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}}}})
 async def export_study(study_id: int, state: State,
                        format: Literal["long", "wide", "items", "audit", "codebook"] = "long",
                        identities: bool = False) -> PlainTextResponse:
@@ -183,7 +206,8 @@ async def export_study(study_id: int, state: State,
         "Content-Disposition": f'attachment; filename="{filename}"'})
 
 
-@router.post("/import", status_code=201)
+@router.post("/import", status_code=201, response_model=ImportResult,
+             response_model_exclude_unset=True)
 async def import_study(request: Request, state: State, caller: Caller, study: str) -> dict:
     """A long CSV into the named study (created when new), all or nothing."""
     text = await read_text_body(request)
@@ -191,7 +215,8 @@ async def import_study(request: Request, state: State, caller: Caller, study: st
         lambda: state.study.import_long(text, study, account=caller.name))
 
 
-@router.get("/questionnaire-forms")
+@router.get("/questionnaire-forms", response_model=QuestionnaireForms,
+            response_model_exclude_unset=True)
 async def questionnaire_forms() -> dict:
     """What the console needs to draw the SUS and NASA-TLX forms: the item texts, the
     subscales with their questions and scale ends, and the 15 pairwise comparisons keyed
@@ -211,7 +236,8 @@ async def questionnaire_forms() -> dict:
 
 # Participants -----------------------------------------------------------------------
 
-@router.post("/studies/{study_id}/participants", status_code=201)
+@router.post("/studies/{study_id}/participants", status_code=201, response_model=ParticipantView,
+             response_model_exclude_unset=True)
 async def add_participant(study_id: int, body: ParticipantRequest, state: State,
                           caller: Caller) -> dict:
     return await asyncio.to_thread(
@@ -221,13 +247,15 @@ async def add_participant(study_id: int, body: ParticipantRequest, state: State,
             contact=body.contact, notes=body.notes, account=caller.name))
 
 
-@router.get("/studies/{study_id}/participants")
+@router.get("/studies/{study_id}/participants", response_model=ParticipantList,
+            response_model_exclude_unset=True)
 async def list_participants(study_id: int, state: State) -> dict:
     return {"participants": await asyncio.to_thread(state.study.list_participants,
                                                     study_id)}
 
 
-@router.patch("/participants/{participant_id}")
+@router.patch("/participants/{participant_id}", response_model=ParticipantView,
+              response_model_exclude_unset=True)
 async def update_participant(participant_id: int, body: ParticipantChange,
                              state: State, caller: Caller) -> dict:
     changes = body.model_dump(exclude_unset=True)
@@ -235,24 +263,28 @@ async def update_participant(participant_id: int, body: ParticipantChange,
         participant_id, account=caller.name, **changes))
 
 
-@router.get("/participants/{participant_id}/identity")
+@router.get("/participants/{participant_id}/identity", response_model=Identity,
+            response_model_exclude_unset=True)
 async def participant_identity(participant_id: int, state: State) -> dict:
     return await asyncio.to_thread(state.study.identity, participant_id)
 
 
-@router.get("/participants/{participant_id}/run-sheet")
+@router.get("/participants/{participant_id}/run-sheet", response_model=RunSheet,
+            response_model_exclude_unset=True)
 async def run_sheet(participant_id: int, state: State) -> dict:
     return await asyncio.to_thread(state.study.run_sheet, participant_id)
 
 
-@router.post("/participants/{participant_id}/order")
+@router.post("/participants/{participant_id}/order", response_model=RunSheet,
+             response_model_exclude_unset=True)
 async def reorder(participant_id: int, body: ReorderRequest, state: State,
                   caller: Caller) -> dict:
     return await asyncio.to_thread(lambda: state.study.reorder(
         participant_id, body.trial_ids, body.reason, account=caller.name))
 
 
-@router.post("/participants/{participant_id}/questionnaires", status_code=201)
+@router.post("/participants/{participant_id}/questionnaires", status_code=201,
+             response_model=QuestionnaireAnswer, response_model_exclude_unset=True)
 async def answer_questionnaire(participant_id: int, body: QuestionnaireRequest,
                                state: State, caller: Caller) -> dict:
     return await asyncio.to_thread(lambda: state.study.answer_questionnaire(
@@ -260,7 +292,8 @@ async def answer_questionnaire(participant_id: int, body: QuestionnaireRequest,
         account=caller.name))
 
 
-@router.get("/participants/{participant_id}/questionnaires")
+@router.get("/participants/{participant_id}/questionnaires", response_model=QuestionnaireAnswers,
+            response_model_exclude_unset=True)
 async def list_questionnaires(participant_id: int, state: State) -> dict:
     return {"responses": await asyncio.to_thread(state.study.questionnaires,
                                                  participant_id)}
@@ -268,12 +301,13 @@ async def list_questionnaires(participant_id: int, state: State) -> dict:
 
 # Trials -----------------------------------------------------------------------------
 
-@router.get("/trials/{trial_id}")
+@router.get("/trials/{trial_id}", response_model=TrialNow, response_model_exclude_unset=True)
 async def get_trial(trial_id: int, state: State) -> dict:
     return await asyncio.to_thread(state.study.get_trial, trial_id)
 
 
-@router.post("/trials/{trial_id}/start")
+@router.post("/trials/{trial_id}/start", response_model=TrialStarted,
+             response_model_exclude_unset=True)
 async def start_trial(trial_id: int, body: StartRequest, state: State,
                       caller: Caller) -> dict:
     rig = get_rig(body.rig, state)
@@ -289,7 +323,8 @@ class HandRequest(BaseModel):
     hand: Literal["left", "right"] | None
 
 
-@router.put("/studies/{study_id}/timing")
+@router.put("/studies/{study_id}/timing", response_model=StudyView,
+            response_model_exclude_unset=True)
 async def set_study_timing(study_id: int, body: TimingRequest, state: State,
                            caller: Caller) -> dict:
     """The study's timing rule: `course` (left the start zone to the goal) or `manual`
@@ -298,7 +333,8 @@ async def set_study_timing(study_id: int, body: TimingRequest, state: State,
         study_id, body.timing, account=caller.name))
 
 
-@router.put("/participants/{participant_id}/hand")
+@router.put("/participants/{participant_id}/hand", response_model=ParticipantView,
+            response_model_exclude_unset=True)
 async def set_participant_hand(participant_id: int, body: HandRequest,
                                state: State, caller: Caller) -> dict:
     """The wrist the participant wears the watch on (null: not said)."""
@@ -306,19 +342,21 @@ async def set_participant_hand(participant_id: int, body: HandRequest,
         participant_id, body.hand, account=caller.name))
 
 
-@router.post("/trials/{trial_id}/stop")
+@router.post("/trials/{trial_id}/stop", response_model=TrialView, response_model_exclude_unset=True)
 async def stop_trial(trial_id: int, body: StopRequest, state: State,
                      caller: Caller) -> dict:
     return await state.stop_trial(trial_id, body.pins, body.notes, account=caller.name)
 
 
-@router.post("/trials/{trial_id}/abort")
+@router.post("/trials/{trial_id}/abort", response_model=TrialView,
+             response_model_exclude_unset=True)
 async def abort_trial(trial_id: int, body: AbortRequest, state: State,
                       caller: Caller) -> dict:
     return await state.abort_trial(trial_id, body.reason, account=caller.name)
 
 
-@router.post("/trials/{trial_id}/redo", status_code=201)
+@router.post("/trials/{trial_id}/redo", status_code=201, response_model=TrialView,
+             response_model_exclude_unset=True)
 async def redo_trial(trial_id: int, state: State, caller: Caller,
                      body: RedoRequest | None = None) -> dict:
     reason = body.reason if body is not None else ""
@@ -326,7 +364,7 @@ async def redo_trial(trial_id: int, state: State, caller: Caller,
         trial_id, reason, account=caller.name))
 
 
-@router.patch("/trials/{trial_id}")
+@router.patch("/trials/{trial_id}", response_model=TrialView, response_model_exclude_unset=True)
 async def update_trial(trial_id: int, body: TrialChange, state: State,
                        caller: Caller) -> dict:
     """Pins and notes while the trial runs, notes at any time; after it ended, its pins
@@ -337,7 +375,8 @@ async def update_trial(trial_id: int, body: TrialChange, state: State,
         add_pins=body.add_pins, reason=body.reason, account=caller.name))
 
 
-@router.get("/trials/{trial_id}/telemetry")
+@router.get("/trials/{trial_id}/telemetry", responses=streamed_json(
+    TrialTelemetry, "The trial's telemetry as columns, and its events (streamed)."))
 async def trial_telemetry(trial_id: int, state: State) -> StreamingResponse:
     # An hour at the control rate is megabytes of JSON: streamed, a piece at a time.
     document, array, events = await asyncio.to_thread(state.study.telemetry_array,
@@ -346,7 +385,7 @@ async def trial_telemetry(trial_id: int, state: State) -> StreamingResponse:
                             after={"events": events})
 
 
-@router.get("/rigs/{rig}/running")
+@router.get("/rigs/{rig}/running", response_model=RunningTrial, response_model_exclude_unset=True)
 async def running_trial(rig: Annotated[Rig, Depends(get_rig)], state: State) -> dict:
     """The trial running on the rig ({"trial": null} if none): a reloaded console
     restores its timer from it."""

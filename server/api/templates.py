@@ -13,6 +13,8 @@ from pydantic import BaseModel, Field
 
 from server.api.auth import require_admin
 from server.api.rest import app_state, get_rig
+from server.api.rig_responses import RigState
+from server.api.training_responses import TemplateSetList, TemplateSetView
 from server.app import WristPilot
 from server.control.rig import Rig
 from server.recognition.figures import confusion_svg
@@ -32,24 +34,26 @@ class ParticipantRequest(BaseModel):
     participant: str | None = Field(default=None, max_length=64)
 
 
-@router.post("/template-sets", status_code=201)
+@router.post("/template-sets", status_code=201, response_model=TemplateSetView,
+             response_model_exclude_unset=True)
 async def build_set(body: BuildRequest, state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     return await asyncio.to_thread(state.template_sets.build, body.recordings,
                                    body.participant, body.hand, body.method)
 
 
-@router.get("/template-sets")
+@router.get("/template-sets", response_model=TemplateSetList, response_model_exclude_unset=True)
 async def list_sets(state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     return {"template_sets": await asyncio.to_thread(state.template_sets.all)}
 
 
-@router.get("/template-sets/{set_id}")
+@router.get("/template-sets/{set_id}", response_model=TemplateSetView,
+            response_model_exclude_unset=True)
 async def get_set(set_id: int, state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     return await asyncio.to_thread(state.template_sets.get, set_id)
 
 
 @router.get("/template-sets/{set_id}/confusion.svg", response_class=Response,
-            responses={200: {"content": {"image/svg+xml": {}}}})
+            responses={200: {"content": {"image/svg+xml": {"schema": {"type": "string"}}}}})
 async def confusion_picture(set_id: int, state: Annotated[WristPilot, Depends(app_state)],
                             method: str | None = Query(default=None, max_length=16)
                             ) -> Response:
@@ -75,7 +79,8 @@ async def confusion_picture(set_id: int, state: Annotated[WristPilot, Depends(ap
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})
 
 
-@router.post("/template-sets/{set_id}/activate")
+@router.post("/template-sets/{set_id}/activate", response_model=TemplateSetView,
+             response_model_exclude_unset=True)
 async def activate_set(set_id: int, state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     stored = await asyncio.to_thread(state.template_sets.stored, set_id)
     try:
@@ -90,7 +95,7 @@ async def activate_set(set_id: int, state: Annotated[WristPilot, Depends(app_sta
     return described
 
 
-@router.put("/rigs/{rig}/participant")
+@router.put("/rigs/{rig}/participant", response_model=RigState, response_model_exclude_unset=True)
 async def set_participant(body: ParticipantRequest, rig: Annotated[Rig, Depends(get_rig)],
                           state: Annotated[WristPilot, Depends(app_state)]) -> dict:
     rig.participant = body.participant
