@@ -42,18 +42,7 @@ from server.api.uploads import read_text_body
 from server.app import WristPilot
 from server.control.rig import Rig
 from server.study import telemetry
-from server.study.questionnaires import (
-    SUS_ITEMS,
-    SUS_MAX,
-    SUS_MIN,
-    TLX_INFO,
-    TLX_PAIRS,
-    TLX_RATING_MAX,
-    TLX_RATING_MIN,
-    TLX_RATING_STEP,
-    TLX_SUBSCALES,
-    pair_key,
-)
+from server.study.questionnaires import form_spec
 from server.study.study_store import StudyError
 
 router = APIRouter(prefix="/api/study", dependencies=[Depends(require_admin)])
@@ -220,18 +209,10 @@ async def import_study(request: Request, state: State, caller: Caller, study: st
 async def questionnaire_forms() -> dict:
     """What the console needs to draw the SUS and NASA-TLX forms: the item texts, the
     subscales with their questions and scale ends, and the 15 pairwise comparisons keyed
-    as the questionnaire route expects them (see server.study.questionnaires)."""
-    return {
-        "sus": {"items": list(SUS_ITEMS), "min": SUS_MIN, "max": SUS_MAX,
-                "anchors": {"min": "Strongly disagree", "max": "Strongly agree"}},
-        "tlx": {"subscales": [{"key": key, "label": TLX_INFO[key].label,
-                               "description": TLX_INFO[key].description,
-                               "low": TLX_INFO[key].low, "high": TLX_INFO[key].high}
-                              for key in TLX_SUBSCALES],
-                "min": TLX_RATING_MIN, "max": TLX_RATING_MAX, "step": TLX_RATING_STEP,
-                "pairs": [{"key": pair_key(a, b), "first": a, "second": b}
-                          for a, b in TLX_PAIRS]},
-    }
+    as the questionnaire route expects them (see server.study.questionnaires), in their
+    canonical order (a participant's own order: the participant forms route). The
+    response model keeps the keys this route has always given."""
+    return form_spec()
 
 
 # Participants -----------------------------------------------------------------------

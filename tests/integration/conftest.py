@@ -30,6 +30,13 @@ def app_server(tmp_path, migrated_sqlite):
 
 
 @pytest.fixture
+def api(server):
+    """An admin client of the test's server (whichever `server` the file uses)."""
+    with server.client(admin=True) as client:
+        yield client
+
+
+@pytest.fixture
 def store(database_url):
     """The study store over a new migrated database of each backend."""
     upgrade(database_url)

@@ -34,12 +34,6 @@ def server(app_server):
 
 
 @pytest.fixture
-def api(server):
-    with server.client(admin=True) as client:
-        yield client
-
-
-@pytest.fixture
 def store(server):
     """The server's own database, read beside it (the audit trail has no route yet)."""
     engine = make_engine(f"sqlite:///{server.database.resolve()}")

@@ -27,12 +27,6 @@ def server(app_server):
     return app_server
 
 
-@pytest.fixture
-def api(server):
-    with server.client(admin=True) as client:
-        yield client
-
-
 def make_study(api, name: str = "Pilot", **extra) -> dict:
     response = api.post("/api/study/studies", json={"name": name, **extra})
     assert response.status_code == 201, response.text

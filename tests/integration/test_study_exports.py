@@ -30,12 +30,6 @@ def server(app_server):
 
 
 @pytest.fixture
-def api(server):
-    with server.client(admin=True) as client:
-        yield client
-
-
-@pytest.fixture
 def store(server):
     """The server's own database, read (and audited) beside it."""
     engine = make_engine(f"sqlite:///{server.database.resolve()}")
