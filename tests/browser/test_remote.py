@@ -292,6 +292,37 @@ def set_pad(page, axes=None, a: bool | None = None, present: bool | None = None)
            }""", [axes, a, present])
 
 
+def fly_slalom_by_gamepad(page, server) -> tuple[dict, int]:
+    """The slalom on the fake gamepad's left stick, closed loop on the REST pose, the
+    dead-man button held (pressed again if the dead man tripped): (the last state, how
+    many times it was pressed again)."""
+    pilot = Pilot(server)
+
+    def steer(distance: float, error: float) -> None:
+        # A gentle turn gain: the loop (this poll, the page's pad poll and frame, the
+        # server) can lag half a second on a loaded machine, and a stiffer gain then
+        # overshoots around and around instead of settling on the heading.
+        turn = max(-0.5, min(0.5, 0.8 * error))
+        forward = 0.75 * max(0.0, math.cos(error)) ** 4 if abs(error) < 0.6 else 0.0
+        forward = min(forward, 0.25 + distance)
+        # the left stick: x to the right, y down
+        set_pad(page, axes=[-turn, -forward, 0, 0])
+
+    def rearm() -> None:
+        set_pad(page, axes=[0, 0, 0, 0], a=False)
+        server.wait_for(lambda s: not (s["remote"] or {}).get("held"), WAIT_S)
+        set_pad(page, a=True)
+        server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, WAIT_S)
+
+    try:
+        final = pilot.fly(slalom_waypoints(), steer, tolerance=0.12, timeout=150.0,
+                          rearm=rearm)
+    finally:
+        set_pad(page, axes=[0, 0, 0, 0])
+        pilot.close()
+    return final, pilot.rearms
+
+
 def test_a_gamepad_drives_the_robot_through_the_slalom_and_its_dead_man_stops_it(
         browser, slalom_server):
     server = slalom_server
@@ -338,39 +369,59 @@ def test_a_gamepad_drives_the_robot_through_the_slalom_and_its_dead_man_stops_it
         reset_course(server)
         set_pad(page, a=True)  # pressed with the stick centred: armed
         server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, WAIT_S)
-        pilot = Pilot(server)
-
-        def steer(distance: float, error: float) -> None:
-            # A gentle turn gain: the loop (this poll, the page's pad poll and frame, the
-            # server) can lag half a second on a loaded machine, and a stiffer gain then
-            # overshoots around and around instead of settling on the heading.
-            turn = max(-0.5, min(0.5, 0.8 * error))
-            forward = 0.75 * max(0.0, math.cos(error)) ** 4 if abs(error) < 0.6 else 0.0
-            forward = min(forward, 0.25 + distance)
-            # the left stick: x to the right, y down
-            set_pad(page, axes=[-turn, -forward, 0, 0])
-
-        def rearm() -> None:
-            set_pad(page, axes=[0, 0, 0, 0], a=False)
-            server.wait_for(lambda s: not (s["remote"] or {}).get("held"), WAIT_S)
-            set_pad(page, a=True)
-            server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, WAIT_S)
-
-        try:
-            final = pilot.fly(slalom_waypoints(), steer, tolerance=0.12, timeout=150.0,
-                              rearm=rearm)
-        finally:
-            set_pad(page, axes=[0, 0, 0, 0])
-            pilot.close()
+        final, rearms = fly_slalom_by_gamepad(page, server)
         summary = final["course"]
-        assert summary["finished"] is True, (summary, final["pose"], final["remote"],
-                                             pilot.rearms)
+        assert summary["finished"] is True, (summary, final["pose"], final["remote"], rearms)
         assert summary["pins_touched"] == 0, summary
         set_pad(page, a=False)
         stopped = server.wait_for(lambda s: s["v"] == 0.0 and s["omega"] == 0.0, WAIT_S)
         assert stopped["v"] == 0.0
     finally:
         context.close()
+
+
+def test_a_remote_trial_on_the_full_slalom_ends_itself_at_the_goal_with_its_times(
+        browser, slalom_server):
+    """The study's baseline end to end: a course-timed remote trial started while the
+    Remote page holds control, the whole slalom driven on the gamepad, and the trial
+    ended by the course at the goal, with its clocks and pins stored."""
+    server = slalom_server
+    reset_course(server)
+    with server.client(admin=True) as api:
+        study = api.post("/api/study/studies", json={
+            "name": "Full slalom", "interfaces": ["remote", "smartwatch"],
+            "courses": ["slalom"], "penalty_per_pin_s": 5.0}).json()
+        assert study["timing"] == "course"
+        participant = api.post(f"/api/study/studies/{study['id']}/participants",
+                               json={"consent": True}).json()
+        trial = api.get(f"/api/study/participants/{participant['id']}/run-sheet"
+                        ).json()["trials"][0]
+    assert (trial["interface"], trial["course"]) == ("remote", "slalom")
+    context, page = open_remote(browser, server, gamepad=True)
+    try:
+        expect(page.locator(".remote")).to_have_attribute("data-gamepad", "connected")
+        take_control(page)
+        with server.client(admin=True) as api:
+            started = api.post(f"/api/study/trials/{trial['id']}/start", json={"rig": "sim"})
+        assert started.status_code == 200, started.text
+        set_pad(page, axes=[0, 0, 0, 0], a=True)  # pressed with the stick centred: armed
+        server.wait_for(lambda s: (s["remote"] or {}).get("armed") is True, WAIT_S)
+        final, rearms = fly_slalom_by_gamepad(page, server)
+        summary = final["course"]
+        assert summary["finished"] is True, (summary, final["pose"], rearms)
+        set_pad(page, a=False)
+    finally:
+        context.close()
+    with server.client(admin=True) as api:
+        stored = wait_for(lambda: api.get(f"/api/study/trials/{trial['id']}").json(),
+                          lambda t: t["state"] == "completed", WAIT_S)
+    assert stored["state"] == "completed", stored
+    assert stored["timing"] == "course" and stored["travel_time_s"] == stored["course_time_s"]
+    # The course's clock runs from leaving the start zone; Start to the goal is longer.
+    assert 0 < stored["course_time_s"] < stored["manual_time_s"]
+    assert stored["pins"] == summary["pins_touched"]
+    assert stored["total_time_s"] == pytest.approx(stored["travel_time_s"]
+                                                   + 5.0 * stored["pins"])
 
 
 def test_robots_eye_view_and_only_it_during_a_building_trial(browser, slalom_server):
