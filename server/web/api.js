@@ -2,7 +2,10 @@
 // (Authorization header) or as a signed-in experimenter (the HttpOnly session cookie,
 // which the browser sends by itself, plus the session's CSRF token in a header on every
 // request that changes state); token storage, JSON requests, and readable errors from
-// {"detail": ...} bodies.
+// {"detail": ...} bodies; and the two requests that are not JSON both ways: posting a
+// text body (a CSV file) and downloading a file.
+
+import { saveBlob } from './dom.js';
 
 const TOKEN_KEY = 'wristpilot.admin';
 
@@ -116,4 +119,49 @@ export function rigPath(rig, suffix = '') {
 export function socketUrl(path) {
   const proto = location.protocol === 'https:' ? 'wss:' : 'ws:';
   return `${proto}//${location.host}${path}`;
+}
+
+// ------------------------------------------------------------ raw requests
+
+let rawUnauthorized = null;
+
+/** Called with the error when a raw request (postText, download) gets a 401 (the console
+ *  signs out). */
+export function onRawUnauthorized(handler) { rawUnauthorized = handler; }
+
+async function rawFetch(path, init) {
+  let res;
+  try {
+    res = await fetch(path, { cache: 'no-store', credentials: 'same-origin', ...init,
+      headers: { ...authHeaders(init.method || 'GET'), ...(init.headers || {}) } });
+  } catch {
+    throw new ApiError(0, 'Cannot reach the WristPilot server.');
+  }
+  if (!res.ok) {
+    let data = null;
+    try { data = JSON.parse(await res.text()); } catch { data = null; }
+    const detail = data && typeof data === 'object' ? data.detail : undefined;
+    const err = new ApiError(res.status, describeDetail(detail) || `${res.status} ${res.statusText || 'error'}`.trim(), detail);
+    err.body = data;
+    if (res.status === 401 && rawUnauthorized) rawUnauthorized(err);
+    throw err;
+  }
+  return res;
+}
+
+/** POSTs `text` (a CSV file's content) with the console's credentials and returns the
+ *  JSON answer; a refused file is an ApiError whose `body` may carry {row, column}. */
+export async function postText(path, text, contentType = 'text/csv') {
+  const res = await rawFetch(path, { method: 'POST', body: text,
+    headers: { 'Content-Type': contentType, Accept: 'application/json' } });
+  return res.json();
+}
+
+/** Fetches a file with the console's credentials and saves it under the server's file
+ *  name (Content-Disposition), else `fallbackName`. */
+export async function download(path, fallbackName) {
+  const res = await rawFetch(path, { method: 'GET' });
+  const disposition = res.headers.get('Content-Disposition') || '';
+  const match = /filename="?([^";]+)"?/i.exec(disposition);
+  saveBlob(await res.blob(), match ? match[1] : fallbackName);
 }

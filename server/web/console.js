@@ -9,6 +9,7 @@ import { TrainingPage } from './training.js';
 import { StudyPage } from './study.js';
 import { RemotePage } from './remote.js';
 import { DevicesPage } from './devices.js';
+import { fill, h, q, qa, showError } from './dom.js';
 
 const RIG_KEY = 'wristpilot.console.rig';
 const NOTICE_MS = 8000;
@@ -27,15 +28,14 @@ const DEFAULT_PAGE = 'live';
 const OWN_ESTOP = new Set(['live', 'remote']);
 const ESTOP_POLL_MS = 2000;
 
-const $ = (id) => document.getElementById(id);
 const el = {
-  signinView: $('signin-view'), signinForm: $('signin-form'), tokenInput: $('admin-token'),
-  username: $('username'), password: $('password'), tokenFields: $('token-fields'),
-  signIn: $('sign-in'), signinError: $('signin-error'),
-  appView: $('app-view'), nav: $('nav'), rig: $('rig'), rigPick: $('rig-pick'), rigName: $('rig-name'),
-  live: $('live'), liveText: $('live-text'), signOut: $('sign-out'),
-  banner: $('estop-banner'), page: $('page'), notices: $('notices'),
-  shellEstop: $('shell-estop'),
+  signinView: q('#signin-view'), signinForm: q('#signin-form'), tokenInput: q('#admin-token'),
+  username: q('#username'), password: q('#password'), tokenFields: q('#token-fields'),
+  signIn: q('#sign-in'), signinError: q('#signin-error'),
+  appView: q('#app-view'), nav: q('#nav'), rig: q('#rig'), rigPick: q('#rig-pick'), rigName: q('#rig-name'),
+  live: q('#live'), liveText: q('#live-text'), signOut: q('#sign-out'),
+  banner: q('#estop-banner'), page: q('#page'), notices: q('#notices'),
+  shellEstop: q('#shell-estop'),
 };
 
 // token: the admin token when signed in with it; '' for an account's session (the
@@ -48,8 +48,7 @@ function showSignIn(error = '') {
   unmountPage();
   el.appView.hidden = true;
   el.signinView.hidden = false;
-  el.signinError.textContent = error;
-  el.signinError.hidden = !error;
+  showError(el.signinError, error);
   el.signIn.disabled = false;
   (el.tokenFields.open ? el.tokenInput : el.username).focus();
 }
@@ -145,24 +144,12 @@ async function signOut(reason = '') {
 // ------------------------------------------------------------ header
 
 function renderNav() {
-  el.nav.innerHTML = '';
-  for (const [name, page] of Object.entries(PAGES)) {
-    const a = document.createElement('a');
-    a.href = `#/${name}`;
-    a.textContent = page.title;
-    a.dataset.page = name;
-    el.nav.append(a);
-  }
+  fill(el.nav, Object.entries(PAGES).map(([name, page]) =>
+    h('a', { href: `#/${name}`, dataset: { page: name } }, page.title)));
 }
 
 function renderRigPicker() {
-  el.rig.innerHTML = '';
-  for (const r of shell.rigs) {
-    const opt = document.createElement('option');
-    opt.value = r.rig;
-    opt.textContent = r.rig;
-    el.rig.append(opt);
-  }
+  fill(el.rig, shell.rigs.map((r) => h('option', { value: r.rig }, r.rig)));
   el.rig.value = shell.rig || '';
   el.rigPick.hidden = shell.rigs.length < 2;
   el.rigName.hidden = shell.rigs.length !== 1;
@@ -208,18 +195,9 @@ async function followEstop() {
 }
 
 function notify(text, kind = 'info') {
-  const item = document.createElement('div');
-  item.className = `notice ${kind}`;
-  item.setAttribute('role', kind === 'error' ? 'alert' : 'status');
-  const span = document.createElement('span');
-  span.textContent = text;
-  const close = document.createElement('button');
-  close.type = 'button';
-  close.className = 'notice-close';
-  close.setAttribute('aria-label', 'Dismiss');
-  close.textContent = '×';
-  close.addEventListener('click', () => item.remove());
-  item.append(span, close);
+  const item = h('div', { className: `notice ${kind}`, role: kind === 'error' ? 'alert' : 'status' },
+    h('span', {}, text),
+    h('button', { type: 'button', className: 'notice-close', 'aria-label': 'Dismiss', onclick: () => item.remove() }, '×'));
   el.notices.append(item);
   while (el.notices.children.length > MAX_NOTICES) el.notices.firstElementChild.remove();
   setTimeout(() => item.remove(), NOTICE_MS);
@@ -244,12 +222,12 @@ function unmountPage() {
 function route() {
   if (!shell.signedIn) return;
   const name = currentPageName();
-  for (const a of el.nav.querySelectorAll('a')) a.classList.toggle('active', a.dataset.page === name);
+  for (const a of qa('a', el.nav)) a.classList.toggle('active', a.dataset.page === name);
   unmountPage();
   const def = PAGES[name];
   document.title = `${def.title} · WristPilot console`;
   if (def.needsRig && !shell.rig) {
-    el.page.innerHTML = '<p class="empty">The server runs no rig.</p>';
+    fill(el.page, h('p', { className: 'empty' }, 'The server runs no rig.'));
     setLive('offline');
     return;
   }

@@ -10,7 +10,8 @@
 // the server's reason). Every string from the server goes in as text.
 
 import { api, rigPath } from './api.js';
-import { h, fill, clock, title as titleCase } from './study_util.js';
+import { h, showError } from './dom.js';
+import { DASH, clock, title as titleCase } from './format.js';
 
 const POLL_MS = 500;
 
@@ -122,11 +123,11 @@ export class CourseCard {
     const e = this.el;
     e.title = h('div', { className: 'cc-title', id: 'cc-title' }, 'No course');
     e.kind = h('span', { className: 'chip cc-scoring', hidden: true });
-    e.timer = h('dd', { id: 'cc-timer', className: 'cc-timer' }, '—');
+    e.timer = h('dd', { id: 'cc-timer', className: 'cc-timer' }, DASH);
     e.timerState = h('span', { className: 'fine', id: 'cc-timer-state' });
-    e.pinsRow = h('div', { className: 'cc-row' }, h('dt', {}, 'Pins touched'), e.pins = h('dd', { id: 'cc-pins' }, '—'));
-    e.targetsRow = h('div', { className: 'cc-row' }, h('dt', {}, 'Targets left'), e.targets = h('dd', { id: 'cc-targets' }, '—'));
-    e.gatesRow = h('div', { className: 'cc-row' }, h('dt', {}, 'Gates passed'), e.gates = h('dd', { id: 'cc-gates' }, '—'));
+    e.pinsRow = h('div', { className: 'cc-row' }, h('dt', {}, 'Pins touched'), e.pins = h('dd', { id: 'cc-pins' }, DASH));
+    e.targetsRow = h('div', { className: 'cc-row' }, h('dt', {}, 'Targets left'), e.targets = h('dd', { id: 'cc-targets' }, DASH));
+    e.gatesRow = h('div', { className: 'cc-row' }, h('dt', {}, 'Gates passed'), e.gates = h('dd', { id: 'cc-gates' }, DASH));
     e.summary = h('dl', { className: 'cc-summary' },
       h('div', { className: 'cc-row' }, h('dt', {}, 'Timer'), e.timer), e.pinsRow, e.targetsRow, e.gatesRow);
     e.note = h('p', { className: 'fine cc-note' });
@@ -148,7 +149,7 @@ export class CourseCard {
           e.select.append(h('option', { value: c.name }, `${c.title || c.name} (${c.kind})`));
         }
         e.select.value = this.course ? this.course.name : '';
-      }).catch((err) => { this.#showError(`Course list not loaded: ${err.message}`); });
+      }).catch((err) => { showError(this.el.error, `Course list not loaded: ${err.message}`); });
     }
     parts.push(e.error);
     this.root = h('section', { className: 'card course-card', id: 'course-card', 'aria-label': 'Course' }, parts);
@@ -187,34 +188,29 @@ export class CourseCard {
       e.timer.dataset.state = s.finished ? 'finished' : timer.running ? 'running' : 'idle';
       e.timer.dataset.elapsedS = String(timer.elapsed_s);
     } else {
-      e.timer.textContent = '—';
+      e.timer.textContent = DASH;
       e.timer.dataset.state = 'none';
     }
     const targets = kind === 'targets';
     e.pinsRow.hidden = targets;
     e.targetsRow.hidden = !targets;
-    e.pins.textContent = s && Number.isFinite(s.pins_touched) ? String(s.pins_touched) : '—';
+    e.pins.textContent = s && Number.isFinite(s.pins_touched) ? String(s.pins_touched) : DASH;
     const nPins = c && Array.isArray(c.pins) ? c.pins.length : null;
     e.targets.textContent = s && Number.isFinite(s.targets_left)
-      ? (nPins != null ? `${s.targets_left} of ${nPins}` : String(s.targets_left)) : '—';
+      ? (nPins != null ? `${s.targets_left} of ${nPins}` : String(s.targets_left)) : DASH;
     const nGates = c && Array.isArray(c.gates) ? c.gates.length : 0;
     e.gatesRow.hidden = targets || !nGates;
-    e.gates.textContent = s && Number.isFinite(s.gates_passed) ? `${s.gates_passed} of ${nGates}` : '—';
+    e.gates.textContent = s && Number.isFinite(s.gates_passed) ? `${s.gates_passed} of ${nGates}` : DASH;
     e.note.textContent = !name ? 'The rig has no course: the robot drives on an open floor.'
       : s && s.scoring === 'manual' ? 'A real robot: the course is drawn; pins are counted by hand.'
         : '';
     e.note.hidden = !e.note.textContent;
   }
 
-  #showError(text) {
-    this.el.error.textContent = text;
-    this.el.error.hidden = !text;
-  }
-
   async #switch() {
     const e = this.el;
     const value = e.select.value || null;
-    this.#showError('');
+    showError(this.el.error, '');
     e.apply.disabled = true;
     try {
       const answer = await api(rigPath(this.rig, '/course'), { method: 'PUT', body: { course: value } });
@@ -228,7 +224,7 @@ export class CourseCard {
     } catch (err) {
       if (err.status === 401) return;
       // 409: a trial runs on the rig; the server says which.
-      this.#showError(`Not switched: ${err.message}`);
+      showError(this.el.error, `Not switched: ${err.message}`);
       e.select.value = this.course ? this.course.name : '';
     } finally {
       e.apply.disabled = false;

@@ -4,7 +4,8 @@
 // and each rig's pairing code, or that pairing is locked after too many wrong codes.
 
 import { api, rigPath } from './api.js';
-import { busy, dateTime, fill, h } from './study_util.js';
+import { busy, fill, h } from './dom.js';
+import { dateTime } from './format.js';
 
 export class DevicesPage {
   constructor(ctx) {

@@ -1,13 +1,14 @@
 // WristPilot console: the linear and angular velocity gauges shown on the Live and
-// Remote pages, and the number formatting they share. gaugesMarkup(prefix) is the
-// gauges' card (element ids `${prefix}v`, `${prefix}omega`, `${prefix}omega-deg`; the
-// page's own `extra` HTML at its foot);
+// Remote pages. gaugesMarkup(prefix) is the gauges' card (element ids `${prefix}v`,
+// `${prefix}omega`, `${prefix}omega-deg`; the page's own `extra` HTML at its foot);
 // new VelocityGauges(root, prefix).show(state) fills them from a rig state
 // (v, omega and limits.v_max / limits.omega_max), each reading labelled "measured" or
 // "commanded" from driver.speed_source: a robot without odometry only says what it was
 // told, and the experimenter must not read that as how fast it goes.
 
-const RAD2DEG = 180 / Math.PI;
+import { q, qa } from './dom.js';
+import { degrees, finite, fixed } from './format.js';
+
 const SPEED_SOURCES = {
   measured: { label: 'measured', title: 'as the robot reports it (odometry)' },
   commanded: { label: 'commanded', title: 'the last command sent: the robot reports no odometry, it may not be moving' },
@@ -38,12 +39,11 @@ export function gaugesMarkup(prefix = '', extra = '') {
 
 export class VelocityGauges {
   constructor(root, prefix = '') {
-    const q = (sel) => root.querySelector(sel);
     this.el = {
-      v: q(`#${prefix}v`), omega: q(`#${prefix}omega`), omegaDeg: q(`#${prefix}omega-deg`),
-      vGauge: q('[data-role="v-gauge"]'), omegaGauge: q('[data-role="omega-gauge"]'),
-      vMax: q('[data-role="v-max"]'), omegaMax: q('[data-role="omega-max"]'),
-      sources: [...root.querySelectorAll('[data-role="speed-source"]')],
+      v: q(`#${prefix}v`, root), omega: q(`#${prefix}omega`, root), omegaDeg: q(`#${prefix}omega-deg`, root),
+      vGauge: q('[data-role="v-gauge"]', root), omegaGauge: q('[data-role="omega-gauge"]', root),
+      vMax: q('[data-role="v-max"]', root), omegaMax: q('[data-role="omega-max"]', root),
+      sources: qa('[data-role="speed-source"]', root),
     };
   }
 
@@ -53,11 +53,11 @@ export class VelocityGauges {
     const wMax = positive(limits.omega_max, 3.5);
     const v = finite(state.v);
     const w = finite(state.omega);
-    this.el.v.textContent = fmt(v, 2);
-    this.el.omega.textContent = fmt(w, 2);
-    this.el.omegaDeg.textContent = fmt(w * RAD2DEG, 1);
-    this.el.vMax.textContent = `±${fmt(vMax, 2)} m/s`;
-    this.el.omegaMax.textContent = `±${fmt(wMax, 2)} rad/s`;
+    this.el.v.textContent = fixed(v, 2);
+    this.el.omega.textContent = fixed(w, 2);
+    this.el.omegaDeg.textContent = fixed(degrees(w), 1);
+    this.el.vMax.textContent = `±${fixed(vMax, 2)} m/s`;
+    this.el.omegaMax.textContent = `±${fixed(wMax, 2)} rad/s`;
     const source = SPEED_SOURCES[state.driver?.speed_source];
     for (const label of this.el.sources) {
       label.textContent = source ? source.label : '';
@@ -69,23 +69,13 @@ export class VelocityGauges {
   }
 }
 
-export function finite(x) {
-  return typeof x === 'number' && Number.isFinite(x) ? x : 0;
-}
-
 function positive(x, fallback) {
   return typeof x === 'number' && x > 0 ? x : fallback;
 }
 
-/** Fixed decimals with an ASCII minus and no "-0.00". */
-export function fmt(x, digits) {
-  const s = x.toFixed(digits);
-  return Number(s) === 0 ? (0).toFixed(digits) : s;
-}
-
 function setBar(gauge, fraction) {
   const f = Math.max(-1, Math.min(1, fraction));
-  const fill = gauge.querySelector('.fill');
+  const fill = q('.fill', gauge);
   fill.style.left = `${50 + Math.min(0, f) * 50}%`;
   fill.style.width = `${Math.abs(f) * 50}%`;
   gauge.classList.toggle('saturated', Math.abs(fraction) >= 0.999);

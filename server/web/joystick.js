@@ -7,6 +7,8 @@
 // The joystick only aims: the robot moves only while the dead man is held as well
 // (remote.js), and only if the stick was centred when it was pressed.
 
+import { h } from './dom.js';
+
 export class Joystick {
   /**
    * @param {HTMLElement} container where the pad goes
@@ -17,17 +19,10 @@ export class Joystick {
     this.onChange = onChange;
     this.pointerId = null;
     this.value = { forward: 0, turn: 0, active: false };
-    this.pad = document.createElement('div');
-    this.pad.className = 'joystick';
-    this.pad.setAttribute('role', 'group');
-    this.pad.setAttribute('aria-label', `${label}: drag the knob; up drives forward, left turns left; it returns to the centre when let go`);
-    this.knob = document.createElement('div');
-    this.knob.className = 'joystick-knob';
-    this.knob.setAttribute('aria-hidden', 'true');
-    const ring = document.createElement('div');
-    ring.className = 'joystick-ring';
-    ring.setAttribute('aria-hidden', 'true');
-    this.pad.append(ring, this.knob);
+    this.knob = h('div', { className: 'joystick-knob', 'aria-hidden': 'true' });
+    this.pad = h('div', { className: 'joystick', role: 'group',
+      'aria-label': `${label}: drag the knob; up drives forward, left turns left; it returns to the centre when let go` },
+    h('div', { className: 'joystick-ring', 'aria-hidden': 'true' }), this.knob);
     container.append(this.pad);
     this.listeners = [
       ['pointerdown', (e) => this.#down(e)],

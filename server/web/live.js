@@ -6,13 +6,14 @@
 
 import { api, rigPath } from './api.js';
 import { LiveSocket } from './socket.js';
-import { gaugesMarkup, VelocityGauges, finite, fmt } from './gauges.js';
+import { gaugesMarkup, VelocityGauges } from './gauges.js';
 import { WorldView } from './world.js';
 import { CourseFeed, CourseCard, viewState } from './course_view.js';
 import { guardRelease, releaseGuarded } from './estop_guard.js';
+import { q, qa } from './dom.js';
+import { age, countdown, degrees, finite, fixed } from './format.js';
 
 const PAIRING_REFRESH_MS = 5000;
-const RAD2DEG = 180 / Math.PI;
 
 const TEMPLATE = `
   <div class="live not-live">
@@ -95,24 +96,23 @@ export class LivePage {
   mount(el) {
     el.innerHTML = TEMPLATE;
     this.root = el;
-    const q = (sel) => el.querySelector(sel);
     this.gauges = new VelocityGauges(el);
     this.el = {
-      world: q('#world'), estop: q('#estop'),
-      mode: q('#mode'), armed: q('[data-role="armed"]'),
-      modeButtons: [...el.querySelectorAll('.segmented button')],
-      watch: q('#watch'), watchText: q('[data-role="watch-text"]'), watchDevice: q('[data-role="watch-device"]'),
-      pairingCode: q('#pairing-code'), pairingExpiry: q('[data-role="pairing-expiry"]'),
-      driver: q('#driver'), driverText: q('[data-role="driver-text"]'), driverDetail: q('[data-role="driver-detail"]'),
-      pose: q('#pose'), poseX: q('[data-role="x"]'), poseY: q('[data-role="y"]'), poseTheta: q('[data-role="theta"]'),
-      lastGesture: q('#last-gesture'), gestureAge: q('[data-role="gesture-age"]'),
-      centre: q('[data-act="centre"]'),
+      world: q('#world', el), estop: q('#estop', el),
+      mode: q('#mode', el), armed: q('[data-role="armed"]', el),
+      modeButtons: qa('.segmented button', el),
+      watch: q('#watch', el), watchText: q('[data-role="watch-text"]', el), watchDevice: q('[data-role="watch-device"]', el),
+      pairingCode: q('#pairing-code', el), pairingExpiry: q('[data-role="pairing-expiry"]', el),
+      driver: q('#driver', el), driverText: q('[data-role="driver-text"]', el), driverDetail: q('[data-role="driver-detail"]', el),
+      pose: q('#pose', el), poseX: q('[data-role="x"]', el), poseY: q('[data-role="y"]', el), poseTheta: q('[data-role="theta"]', el),
+      lastGesture: q('#last-gesture', el), gestureAge: q('[data-role="gesture-age"]', el),
+      centre: q('[data-act="centre"]', el),
     };
 
     this.world = new WorldView(this.el.world, {
       onFollowChange: (follow) => this.el.centre.classList.toggle('attention', !follow),
     });
-    el.querySelector('.world-tools').addEventListener('click', (e) => {
+    q('.world-tools', el).addEventListener('click', (e) => {
       const act = e.target.closest('button')?.dataset.act;
       if (act === 'centre') this.world.centre();
       else if (act === 'fit') this.world.fit();
@@ -124,7 +124,7 @@ export class LivePage {
       rig: this.rig, picker: true, notify: this.ctx.notify,
       onSwitched: () => { this.world.clearTrail(); this.courseFeed.refresh(); },
     });
-    el.querySelector('[data-role="course-slot"]').replaceWith(this.courseCard.root);
+    q('[data-role="course-slot"]', el).replaceWith(this.courseCard.root);
     this.courseFeed = new CourseFeed(this.rig, {
       onCourse: (detail) => {
         this.world.setCourse(detail ? detail.course : null, detail ? detail.robot : null);
@@ -220,9 +220,9 @@ export class LivePage {
 
     // pose
     const pose = st.pose || {};
-    this.el.poseX.textContent = fmt(finite(pose.x), 2);
-    this.el.poseY.textContent = fmt(finite(pose.y), 2);
-    this.el.poseTheta.textContent = fmt(finite(pose.theta) * RAD2DEG, 1);
+    this.el.poseX.textContent = fixed(finite(pose.x), 2);
+    this.el.poseY.textContent = fixed(finite(pose.y), 2);
+    this.el.poseTheta.textContent = fixed(degrees(finite(pose.theta)), 1);
 
     // last gesture
     const lg = st.last_gesture;
@@ -265,12 +265,12 @@ export class LivePage {
 
   #tick() {
     if (this.lastGesture) {
-      const age = Date.now() / 1000 - this.clockOffset - this.lastGesture.at;
-      this.el.gestureAge.textContent = age >= 0 ? `${formatAge(age)} ago` : '';
+      const seconds = Date.now() / 1000 - this.clockOffset - this.lastGesture.at;
+      this.el.gestureAge.textContent = seconds >= 0 ? `${age(seconds)} ago` : '';
     }
     if (this.pairing && this.pairing.code) {
       const left = (this.pairing.expiresAt - Date.now()) / 1000;
-      this.el.pairingExpiry.textContent = left > 0 ? `expires in ${formatClock(left)}` : 'expired';
+      this.el.pairingExpiry.textContent = left > 0 ? `expires in ${countdown(left)}` : 'expired';
       this.el.pairingCode.classList.toggle('expired', left <= 0);
       if (left <= 0 && !this.busy.has('pairing')) this.#refreshPairing();
     }
@@ -358,7 +358,7 @@ function driverDetail(d) {
   if (robot.subclass) parts.push(`${robot.name || 'robot'} (${robot.subclass})`);
   else if (robot.cmd_vel) parts.push(String(robot.cmd_vel));
   if (d.detail) parts.push(String(d.detail));
-  if (typeof d.battery === 'number') parts.push(`battery ${fmt(d.battery, 1)} V`);
+  if (typeof d.battery === 'number') parts.push(`battery ${fixed(d.battery, 1)} V`);
   if (d.motors_enabled === false) parts.push('motors off');
   const stall = d.stall || {};
   const stalled = [stall.left && 'left', stall.right && 'right'].filter(Boolean);
@@ -369,19 +369,7 @@ function driverDetail(d) {
   }
   const last = d.last_command;
   if (last && typeof last.v === 'number') {
-    parts.push(`last ${last.name ?? 'command'} ${fmt(last.v, 2)} m/s ${fmt(finite(last.omega), 2)} rad/s`);
+    parts.push(`last ${last.name ?? 'command'} ${fixed(last.v, 2)} m/s ${fixed(finite(last.omega), 2)} rad/s`);
   }
   return parts.join(' · ');
-}
-
-function formatAge(s) {
-  if (s < 60) return `${Math.floor(s)} s`;
-  if (s < 3600) return `${Math.floor(s / 60)} min`;
-  return `${Math.floor(s / 3600)} h`;
-}
-
-function formatClock(s) {
-  const m = Math.floor(s / 60);
-  const r = Math.floor(s % 60);
-  return `${m}:${String(r).padStart(2, '0')}`;
 }

@@ -7,9 +7,11 @@
 // tablet's localStorage until it is submitted.
 
 import { SusForm, TlxForm, draftKey, loadDraft, saveDraft, clearDraft, installFormStyle } from './questionnaire_forms.js';
-import { h, fill, showError, busy, errorBox, title, INSTRUMENT_TITLES } from './study_util.js';
+import { h, fill, showError, busy, errorBox, q } from './dom.js';
+import { title } from './format.js';
+import { INSTRUMENT_TITLES } from './study_util.js';
 
-const root = document.getElementById('pf');
+const root = q('#pf');
 
 function codeFromHash() {
   return decodeURIComponent(location.hash.replace(/^#/, '')).trim();

@@ -4,28 +4,17 @@
 // boxPlot: per group a Tukey box plot (quartiles, median, whiskers to the furthest
 // point within 1.5 IQR, outliers) over the individual values. Both return an <svg>
 // element sized by its viewBox, so it scales with its container. Text goes in as text
-// nodes only.
+// nodes only (dom.js's svg(), here `s`).
 
-const NS = 'http://www.w3.org/2000/svg';
+import { svg as s } from './dom.js';
+import { num } from './format.js';
+
 const W = 440;
 const H = 280;
 const PAD = { left: 52, right: 16, top: 16, bottom: 40 };
 
 /** Colours of the study's interfaces, in study order (A, B, then the rest). */
 export const SERIES_COLOURS = ['#38bdf8', '#fb923c', '#a78bfa', '#4ade80', '#f472b6', '#facc15'];
-
-/** An SVG element: s('line', {x1: 0, ...}, children...). */
-export function s(tag, attrs = {}, ...children) {
-  const node = document.createElementNS(NS, tag);
-  for (const [key, value] of Object.entries(attrs)) {
-    if (value != null && value !== false) node.setAttribute(key, String(value));
-  }
-  for (const child of children.flat()) {
-    if (child == null || child === false) continue;
-    node.append(child instanceof Node ? child : String(child));
-  }
-  return node;
-}
 
 /** The q-quantile of ascending `sorted` values, linear between order statistics. */
 export function quantile(sorted, q) {
@@ -130,7 +119,7 @@ export function pairedPlot({ labels, pairs, unit, colours = SERIES_COLOURS, titl
     const ya = scale.y(p.a);
     const yb = scale.y(p.b);
     lines.append(s('g', { class: 'plot-pair', 'data-participant': p.label },
-      s('title', {}, `${p.label}: ${nameA} ${p.a.toFixed(1)} ${unit}, ${nameB} ${p.b.toFixed(1)} ${unit}`),
+      s('title', {}, `${p.label}: ${nameA} ${num(p.a, 1)} ${unit}, ${nameB} ${num(p.b, 1)} ${unit}`),
       s('line', { x1: xa, y1: ya, x2: xb, y2: yb, stroke: colour, 'stroke-width': 2, 'stroke-opacity': 0.85 }),
       s('circle', { cx: xa, cy: ya, r: 4, fill: colours[0] }),
       s('circle', { cx: xb, cy: yb, r: 4, fill: colours[1] }),
@@ -140,7 +129,7 @@ export function pairedPlot({ labels, pairs, unit, colours = SERIES_COLOURS, titl
   const meanA = pairs.reduce((t, p) => t + p.a, 0) / pairs.length;
   const meanB = pairs.reduce((t, p) => t + p.b, 0) / pairs.length;
   svg.append(s('g', { class: 'plot-mean' },
-    s('title', {}, `mean: ${nameA} ${meanA.toFixed(1)} ${unit}, ${nameB} ${meanB.toFixed(1)} ${unit}`),
+    s('title', {}, `mean: ${nameA} ${num(meanA, 1)} ${unit}, ${nameB} ${num(meanB, 1)} ${unit}`),
     s('line', { x1: xa - 18, y1: scale.y(meanA), x2: xa + 18, y2: scale.y(meanA) }),
     s('line', { x1: xb - 18, y1: scale.y(meanB), x2: xb + 18, y2: scale.y(meanB) }),
     s('line', { x1: xa, y1: scale.y(meanA), x2: xb, y2: scale.y(meanB), 'stroke-dasharray': '6 4' })));
@@ -182,8 +171,8 @@ export function boxPlot({ groups, unit, domain = null, title = 'Box plot' }) {
       const lo = inside.length ? inside[0] : q1;
       const hi = inside.length ? inside[inside.length - 1] : q3;
       g.append(
-        s('title', {}, `${group.label}: median ${med.toFixed(1)}, quartiles ${q1.toFixed(1)}–${q3.toFixed(1)}, ` +
-          `range ${values[0].toFixed(1)}–${values[values.length - 1].toFixed(1)} ${unit}`),
+        s('title', {}, `${group.label}: median ${num(med, 1)}, quartiles ${num(q1, 1)}–${num(q3, 1)}, ` +
+          `range ${num(values[0], 1)}–${num(values[values.length - 1], 1)} ${unit}`),
         s('line', { x1: cx, x2: cx, y1: scale.y(hi), y2: scale.y(q3), class: 'plot-whisker' }),
         s('line', { x1: cx, x2: cx, y1: scale.y(q1), y2: scale.y(lo), class: 'plot-whisker' }),
         s('line', { x1: cx - boxW / 4, x2: cx + boxW / 4, y1: scale.y(hi), y2: scale.y(hi), class: 'plot-whisker' }),

@@ -13,7 +13,9 @@
 // code that opens it on the participant's tablet.
 
 import { api } from './api.js';
-import { h, fill, showError, busy, crumbs, errorBox, field, paths, title, num, dateTime, INSTRUMENT_TITLES } from './study_util.js';
+import { h, fill, showError, busy, errorBox, field } from './dom.js';
+import { title, num, dateTime } from './format.js';
+import { crumbs, paths, INSTRUMENT_TITLES } from './study_util.js';
 
 const DRAFT_PREFIX = 'wristpilot.draft';
 const LINK_POLL_MS = 3000;

@@ -29,12 +29,14 @@
 
 import { api, rigPath } from './api.js';
 import { LiveSocket } from './socket.js';
-import { gaugesMarkup, VelocityGauges, finite, fmt } from './gauges.js';
+import { gaugesMarkup, VelocityGauges } from './gauges.js';
 import { WorldView } from './world.js';
 import { FirstPersonView } from './first_person.js';
 import { Joystick } from './joystick.js';
 import { CourseFeed, CourseCard, viewState, loadCatalogue } from './course_view.js';
 import { guardRelease, releaseGuarded } from './estop_guard.js';
+import { q, qa, showError } from './dom.js';
+import { finite, fixed } from './format.js';
 
 const SEND_MS = 40;              // 25 Hz while claimed
 const RUNNING_POLL_MS = 2000;
@@ -137,23 +139,22 @@ export class RemotePage {
   mount(el) {
     el.innerHTML = TEMPLATE;
     this.root = el.firstElementChild;
-    const q = (sel) => el.querySelector(sel);
     this.gauges = new VelocityGauges(el, 'rm-');
     this.el = {
-      hold: q('#rm-hold'), driveState: q('#rm-drive-state'), gamepad: q('#rm-gamepad'),
-      forward: q('#rm-forward'), turn: q('#rm-turn'),
-      claim: q('#rm-claim'), release: q('#rm-release'), chip: q('#rm-claim-chip'),
-      controlState: q('#rm-control-state'), error: q('#rm-error'), estop: q('#rm-estop'),
-      mode: q('#rm-mode'), input: q('#rm-input'),
-      topdown: q('#rm-topdown'), eyePane: q('#rm-eye-pane'), viewNote: q('#rm-view-note'),
-      viewButtons: [...el.querySelectorAll('.rm-view-pick button')],
+      hold: q('#rm-hold', el), driveState: q('#rm-drive-state', el), gamepad: q('#rm-gamepad', el),
+      forward: q('#rm-forward', el), turn: q('#rm-turn', el),
+      claim: q('#rm-claim', el), release: q('#rm-release', el), chip: q('#rm-claim-chip', el),
+      controlState: q('#rm-control-state', el), error: q('#rm-error', el), estop: q('#rm-estop', el),
+      mode: q('#rm-mode', el), input: q('#rm-input', el),
+      topdown: q('#rm-topdown', el), eyePane: q('#rm-eye-pane', el), viewNote: q('#rm-view-note', el),
+      viewButtons: qa('.rm-view-pick button', el),
     };
 
-    this.world = new WorldView(q('#rm-world'));
-    this.eye = new FirstPersonView(q('#rm-eye'));
-    this.joystick = new Joystick(q('#rm-joystick'), { onChange: (value) => { this.joy = value; this.#showCommand(); } });
+    this.world = new WorldView(q('#rm-world', el));
+    this.eye = new FirstPersonView(q('#rm-eye', el));
+    this.joystick = new Joystick(q('#rm-joystick', el), { onChange: (value) => { this.joy = value; this.#showCommand(); } });
     this.courseCard = new CourseCard({ rig: this.rig, picker: false, notify: this.ctx.notify });
-    q('[data-role="course-slot"]').replaceWith(this.courseCard.root);
+    q('[data-role="course-slot"]', el).replaceWith(this.courseCard.root);
     this.courseFeed = new CourseFeed(this.rig, {
       onCourse: (detail) => {
         const course = detail ? detail.course : null;
@@ -294,7 +295,7 @@ export class RemotePage {
     this.pad.held = false;
     this.#inputChanged();
     if (wasHeld && this.claimed) {
-      this.#showError(`Dead man released: ${why}. Hold again to drive.`);
+      showError(this.el.error, `Dead man released: ${why}. Hold again to drive.`);
       this.letGoShown = true;
     }
   }
@@ -364,7 +365,7 @@ export class RemotePage {
   /** Something the operator did: a held change goes out now, the rest with the next tick. */
   #inputChanged() {
     const held = this.#command().held;
-    if (held && this.letGoShown) { this.letGoShown = false; this.#showError(''); }
+    if (held && this.letGoShown) { this.letGoShown = false; showError(this.el.error, ''); }
     if (held !== this.wasHeld) this.#send();
     this.#showCommand();
   }
@@ -400,9 +401,9 @@ export class RemotePage {
   // ------------------------------------------------------------ claiming
 
   #claim() {
-    this.#showError('');
+    showError(this.el.error, '');
     if (!this.socket.open) {
-      this.#showError('Not connected to the server yet: wait for "live", then try again.');
+      showError(this.el.error, 'Not connected to the server yet: wait for "live", then try again.');
       return;
     }
     this.claiming = true;
@@ -436,7 +437,7 @@ export class RemotePage {
     if (msg.type === 'remote' && typeof msg.claimed === 'boolean') {
       if (msg.claimed && !this.claimed) {
         this.#setClaimed(true);
-        this.#showError('');
+        showError(this.el.error, '');
       } else if (!msg.claimed && this.claimed) {
         this.#setClaimed(false);
       }
@@ -447,23 +448,18 @@ export class RemotePage {
     const text = String(msg.detail || msg.code || 'server error');
     if (this.claiming || msg.code === 'rig_busy') {
       this.claiming = false;
-      this.#showError(msg.code === 'rig_busy' ? `Rig busy: ${text}` : text);
+      showError(this.el.error, msg.code === 'rig_busy' ? `Rig busy: ${text}` : text);
       this.#showControl();
       return;
     }
-    this.#showError(text);
+    showError(this.el.error, text);
   }
 
   #lostSocket() {
     if (this.claimed || this.claiming) {
       this.#setClaimed(false);
-      this.#showError('The connection to the server dropped: the robot stopped. Take control again when it is back.');
+      showError(this.el.error, 'The connection to the server dropped: the robot stopped. Take control again when it is back.');
     }
-  }
-
-  #showError(text) {
-    this.el.error.textContent = text;
-    this.el.error.hidden = !text;
   }
 
   // ------------------------------------------------------------ state
@@ -523,8 +519,8 @@ export class RemotePage {
     const st = this.state || {};
     const remote = st.remote || {};
     const e = this.el;
-    e.forward.textContent = fmt(c.forward, 2);
-    e.turn.textContent = fmt(c.turn, 2);
+    e.forward.textContent = fixed(c.forward, 2);
+    e.turn.textContent = fixed(c.turn, 2);
     const held = this.claimed && c.held;
     e.hold.classList.toggle('held', held);
     e.hold.setAttribute('aria-pressed', String(held));

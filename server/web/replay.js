@@ -11,12 +11,12 @@
 // its canvas (#rp-world) the WorldView's data-robot-x / -y and pin counts.
 
 import { api } from './api.js';
-import { h, fill, clock, title } from './study_util.js';
+import { h, fill } from './dom.js';
+import { clock, degrees, num, secs, title } from './format.js';
 import { WorldView } from './world.js';
 import { loadCatalogue, courseStateAt } from './course_view.js';
 
 const SPEEDS = [0.5, 1, 2, 4];
-const RAD2DEG = 180 / Math.PI;
 
 const EVENT_TEXT = {
   left_start: 'left the start zone',
@@ -226,11 +226,11 @@ class ReplayDialog {
 
     const e = this.el;
     e.slider.value = String(this.t);
-    e.slider.setAttribute('aria-valuetext', `${this.t.toFixed(1)} s of ${this.duration.toFixed(1)} s`);
+    e.slider.setAttribute('aria-valuetext', `${secs(this.t)} of ${secs(this.duration)}`);
     e.time.textContent = `${clock(this.t * 1000)} / ${clock(this.duration * 1000)}`;
-    e.values.v.textContent = r.v[i].toFixed(2);
-    e.values.omega.textContent = `${r.omega[i].toFixed(2)}`;
-    e.values.omega.title = `${(r.omega[i] * RAD2DEG).toFixed(1)} °/s`;
+    e.values.v.textContent = num(r.v[i], 2);
+    e.values.omega.textContent = num(r.omega[i], 2);
+    e.values.omega.title = `${num(degrees(r.omega[i]), 1)} °/s`;
     e.values.mode.textContent = mode === 'teleoperated' ? 'Teleoperated' : 'Autonomous';
     e.values.mode.dataset.mode = mode;
     const course = this.world.course;
@@ -278,7 +278,7 @@ class ReplayDialog {
 function eventText(ev) {
   if (typeof ev.course_event === 'string') {
     const base = EVENT_TEXT[ev.course_event] || ev.course_event.replace(/_/g, ' ');
-    if (ev.course_event === 'finished' && Number.isFinite(ev.travel_time_s)) return `${base}: ${ev.travel_time_s.toFixed(2)} s`;
+    if (ev.course_event === 'finished' && Number.isFinite(ev.travel_time_s)) return `${base}: ${secs(ev.travel_time_s, 2)}`;
     return Number.isInteger(ev.index) ? `${base} ${ev.index + 1}` : base;
   }
   if (ev.gesture) {

@@ -8,10 +8,10 @@
 // the questionnaire items (every SUS and TLX answer), the audit trail and the codebook
 // (every exported column described); and the report as JSON.
 
-import { api } from './api.js';
-import {
-  h, fill, crumbs, paths, title, num, secs, signed, percent, pValue, download, saveBlob, busy,
-} from './study_util.js';
+import { api, download } from './api.js';
+import { h, fill, saveBlob, busy } from './dom.js';
+import { title, num, secs, signed, percent, pValue, plural } from './format.js';
+import { crumbs, paths } from './study_util.js';
 import { pairedPlot, boxPlot, SERIES_COLOURS } from './plots.js';
 
 const INSTRUMENTS = [
@@ -147,7 +147,7 @@ export class ResultsView {
     const any = c.table.rows.length > 0;
     return h('section', { className: 'card sx-card rs-course', dataset: { course } },
       h('div', { className: 'card-head' }, h('h2', {}, title(course)),
-        cmp ? h('span', { className: 'fine' }, `${c.n_pairs} paired participant${c.n_pairs === 1 ? '' : 's'}`) : null),
+        cmp ? h('span', { className: 'fine' }, plural(c.n_pairs, 'paired participant')) : null),
       table, cmp && any ? this.stats(c, cmp) : null, any ? plots : null);
   }
 

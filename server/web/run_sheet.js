@@ -19,10 +19,9 @@
 import { api } from './api.js';
 import { openReplay } from './replay.js';
 import { questionnaireState, STATE_LABELS as FORM_STATE_LABELS } from './questionnaire_forms.js';
-import {
-  h, fill, showError, busy, crumbs, errorBox, paths, clock, secs, title, INSTRUMENT_TITLES,
-  formDialog, auditList,
-} from './study_util.js';
+import { h, fill, showError, busy, errorBox, formDialog } from './dom.js';
+import { clock, plural, secs, title } from './format.js';
+import { crumbs, paths, INSTRUMENT_TITLES, auditList } from './study_util.js';
 
 const TICK_MS = 100;
 const NOTES_SAVE_MS = 1000;   // a pause in typing a trial's notes saves them
@@ -30,8 +29,6 @@ const WATCH_MS = 1500;        // while a trial runs: how often to check it (stat
 const STATE_LABELS = {
   planned: 'planned', running: 'running', completed: 'completed', aborted: 'aborted', interrupted: 'interrupted',
 };
-
-const pinsText = (n) => `${n} pin${n === 1 ? '' : 's'}`;
 
 /** Milliseconds a trial has been running, from the server's clock when it answered. */
 function elapsedAtAnswer(trial, serverTime) {
@@ -340,7 +337,7 @@ export class RunSheetView {
         h('div', {}, h('dt', {}, 'Penalty'), h('dd', { dataset: { role: 'penalty' } }, secs(t.penalty_s, 1))),
         h('div', { className: 'total' }, h('dt', {}, 'Total'), h('dd', { dataset: { role: 'total' } }, secs(t.total_time_s, 2)))),
       t.corrected && t.original ? h('p', { className: 'fine', dataset: { role: 'original' } },
-        `Corrected (${t.correction_reason}); originally ${secs(t.original.travel_time_s, 2)}, ${pinsText(t.original.pins)}.`) : null,
+        `Corrected (${t.correction_reason}); originally ${secs(t.original.travel_time_s, 2)}, ${plural(t.original.pins, 'pin')}.`) : null,
       h('div', { className: 'sx-actions' }, redo,
         h('button', { type: 'button', className: 'quiet', id: 'sr-correct-last', onclick: () => this.correct(t) }, 'Correct…')));
   }
@@ -407,7 +404,7 @@ export class RunSheetView {
   showPins() {
     if (!this.pinsEl) return;
     this.pinsEl.textContent = String(this.pins);
-    this.penaltyEl.textContent = this.pins ? `+${(this.pins * this.penaltyPerPin).toFixed(1)} s penalty` : 'no penalty';
+    this.penaltyEl.textContent = this.pins ? `+${secs(this.pins * this.penaltyPerPin, 1)} penalty` : 'no penalty';
     const minus = this.runner.querySelector('#sr-pin-minus');
     if (minus) minus.disabled = this.pins <= 0;
     this.showPinState(this.pinsPending ? 'saving' : 'saved');
@@ -604,10 +601,10 @@ export class RunSheetView {
       value: String(trial.pins) });
     const reason = h('input', { id: 'sr-correct-reason', type: 'text', maxlength: 1000, autocomplete: 'off',
       placeholder: 'e.g. the video shows a second touched pin' });
-    const was = trial.original ? `originally ${secs(trial.original.travel_time_s, 2)}, ${pinsText(trial.original.pins)}; ` : '';
+    const was = trial.original ? `originally ${secs(trial.original.travel_time_s, 2)}, ${plural(trial.original.pins, 'pin')}; ` : '';
     formDialog({
       id: 'sr-correct-dialog', title: `Correct trial ${trial.number}`,
-      intro: `${title(trial.interface)} · ${title(trial.course)}: ${was}now ${secs(trial.travel_time_s, 2)}, ${pinsText(trial.pins)}, ` +
+      intro: `${title(trial.interface)} · ${title(trial.course)}: ${was}now ${secs(trial.travel_time_s, 2)}, ${plural(trial.pins, 'pin')}, ` +
         `total ${secs(trial.total_time_s, 2)}. The trial is rescored; the values before are kept in its history.`,
       fields: [['Travel time (s)', travel], ['Pins touched', pins], ['Reason (required, kept with the correction)', reason]],
       submitLabel: 'Save correction',
@@ -666,7 +663,7 @@ export class RunSheetView {
       t.abort_reason ? `reason: ${t.abort_reason}` : '',
       t.reorder_reason ? `moved: ${t.reorder_reason}` : '',
       t.redo_reason ? `redo: ${t.redo_reason}` : '',
-      t.corrected && t.original ? `corrected (was ${secs(t.original.travel_time_s, 2)}, ${pinsText(t.original.pins)}): ${t.correction_reason}` : '',
+      t.corrected && t.original ? `corrected (was ${secs(t.original.travel_time_s, 2)}, ${plural(t.original.pins, 'pin')}): ${t.correction_reason}` : '',
       t.notes ? `notes: ${t.notes}` : '',
       t.state === 'completed' && !t.counted ? 'not counted (a later attempt counts)' : '',
       t.source === 'import' ? 'imported' : '',

@@ -10,11 +10,10 @@
 // it shows when it mounts. Page interface (see console.js): new StudyPage(ctx),
 // mount(el), unmount().
 
-import { api } from './api.js';
-import {
-  h, fill, showError, busy, crumbs, field, errorBox, paths, parseStudyHash, postText,
-  onRawUnauthorized, dateTime, date, title,
-} from './study_util.js';
+import { api, postText, onRawUnauthorized } from './api.js';
+import { h, fill, showError, busy, field, errorBox } from './dom.js';
+import { dateTime, date, title, plural } from './format.js';
+import { crumbs, paths, parseStudyHash } from './study_util.js';
 import { RunSheetView } from './run_sheet.js';
 import { QuestionnaireView } from './questionnaire_forms.js';
 import { ResultsView } from './results.js';
@@ -218,8 +217,8 @@ class StudiesView {
       if (!this.alive) return;
       fill(this.importResult,
         h('p', {}, `Imported ${file.name} into “${res.study.name}”: `,
-          h('b', { dataset: { role: 'added' } }, `${res.added} trial${res.added === 1 ? '' : 's'} added`), ', ',
-          `${res.skipped} skipped (already there), ${res.participants_created} participant${res.participants_created === 1 ? '' : 's'} created.`),
+          h('b', { dataset: { role: 'added' } }, `${plural(res.added, 'trial')} added`), ', ',
+          `${res.skipped} skipped (already there), ${plural(res.participants_created, 'participant')} created.`),
         h('a', { className: 'sx-button quiet', href: paths.study(res.study.id) }, `Open ${res.study.name}`));
       this.load();
     } catch (err) {

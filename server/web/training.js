@@ -12,6 +12,7 @@
 // panel and list), training_epochs.js (one recording's epochs and the segmenter's cuts),
 // training_plot.js (its plot), training_sets.js (template sets and the rig's source).
 
+import { q, showError } from './dom.js';
 import { epochReview } from './training_epochs.js';
 import { streamPlot } from './training_plot.js';
 import { GESTURES, recordingPanel } from './training_recording.js';
@@ -116,22 +117,21 @@ export class TrainingPage {
     el.innerHTML = TEMPLATE;
     this.root = el;
     this.alive = true;
-    const q = (sel) => el.querySelector(sel);
     this.el = {
-      participant: q('#tr-participant'), reps: q('#tr-reps'), period: q('#tr-period'),
-      start: q('#tr-start'), stop: q('#tr-stop'), progress: q('#tr-progress'),
-      startError: q('[data-role="start-error"]'),
-      list: q('#tr-recordings'), importFile: q('#tr-import'),
-      view: q('[data-role="view"]'), viewTitle: q('[data-role="view-title"]'),
-      plot: q('#tr-plot'), cutBands: q('#tr-cuts'), cutsLine: q('[data-role="cuts"]'),
-      epochs: q('#tr-epochs'), acceptAll: q('#tr-accept-all'),
-      save: q('#tr-save'), dirty: q('[data-role="dirty"]'), exportBtn: q('#tr-export'),
-      build: q('#tr-build'), method: q('#tr-method'), viewError: q('[data-role="view-error"]'),
-      reportCard: q('[data-role="report-card"]'), report: q('#tr-report'),
-      activate: q('#tr-activate'), use: q('#tr-use'), setState: q('[data-role="set-state"]'),
-      reportError: q('[data-role="report-error"]'),
-      source: q('#tr-source'), sourceProblems: q('#tr-source-problems'),
-      rigName: q('[data-role="rig"]'),
+      participant: q('#tr-participant', el), reps: q('#tr-reps', el), period: q('#tr-period', el),
+      start: q('#tr-start', el), stop: q('#tr-stop', el), progress: q('#tr-progress', el),
+      startError: q('[data-role="start-error"]', el),
+      list: q('#tr-recordings', el), importFile: q('#tr-import', el),
+      view: q('[data-role="view"]', el), viewTitle: q('[data-role="view-title"]', el),
+      plot: q('#tr-plot', el), cutBands: q('#tr-cuts', el), cutsLine: q('[data-role="cuts"]', el),
+      epochs: q('#tr-epochs', el), acceptAll: q('#tr-accept-all', el),
+      save: q('#tr-save', el), dirty: q('[data-role="dirty"]', el), exportBtn: q('#tr-export', el),
+      build: q('#tr-build', el), method: q('#tr-method', el), viewError: q('[data-role="view-error"]', el),
+      reportCard: q('[data-role="report-card"]', el), report: q('#tr-report', el),
+      activate: q('#tr-activate', el), use: q('#tr-use', el), setState: q('[data-role="set-state"]', el),
+      reportError: q('[data-role="report-error"]', el),
+      source: q('#tr-source', el), sourceProblems: q('#tr-source-problems', el),
+      rigName: q('[data-role="rig"]', el),
     };
     this.el.rigName.textContent = this.rig;
     this.el.start.addEventListener('click', () => this.startRecording());
@@ -186,17 +186,10 @@ export class TrainingPage {
 
   // ---------------------------------------------------------- helpers
 
+  /** The kit's showError; an error for want of the server also shows the page offline. */
   showError(node, err) {
-    if (!node) return;
-    const text = err ? (err.message || String(err)) : '';
-    node.textContent = text;
-    node.hidden = !text;
-    if (err && err.status === 0) this.ctx.setLive('offline');
-  }
-
-  async busy(button, fn) {
-    if (button) button.disabled = true;
-    try { return await fn(); } finally { if (button && this.alive) button.disabled = false; }
+    showError(node, err);
+    if (node && err && err.status === 0) this.ctx.setLive('offline');
   }
 }
 

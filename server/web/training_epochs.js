@@ -3,9 +3,9 @@
 // missed epoch's why, and the line in the set's report). Methods of TrainingPage
 // (training.js mixes them in), so `this` is the page.
 
-import { api } from './api.js';
-import { download } from './study_util.js';
-import { esc, secs } from './training_format.js';
+import { api, download } from './api.js';
+import { busy, esc, fill, h } from './dom.js';
+import { plural, secsSpan } from './format.js';
 
 const WHY = {
   none: 'no segment (its motion stayed under the thresholds, or was too short or too long)',
@@ -73,7 +73,7 @@ export const epochReview = {
     }
     const missed = c.epochs.filter((e) => e.segment == null);
     line.innerHTML = `Segmenter (${esc(c.source)}): <b data-role="cuts-count">${esc(c.found)} segments found / ${esc(c.labelled)} epochs labelled</b>` +
-      ` · ${esc(c.matched)} epoch${c.matched === 1 ? '' : 's'} with a segment of ${esc(c.labelled)}` +
+      ` · ${esc(plural(c.matched, 'epoch'))} with a segment of ${esc(c.labelled)}` +
       (missed.length ? ` · <span class="tr-warn">unfound: ${missed.map((e) => `${esc(e.index + 1)}. ${esc(e.gesture)}`).join(', ')}</span>` : '') +
       ' <span class="fine">(dashed bands on the plot)</span>';
     this.renderReportCuts();
@@ -100,16 +100,12 @@ export const epochReview = {
 
   renderEpochs() {
     const list = this.el.epochs;
-    list.innerHTML = '';
-    if (!this.epochs.length) list.innerHTML = '<li class="fine">No epochs.</li>';
+    fill(list, this.epochs.length ? null : h('li', { className: 'fine' }, 'No epochs.'));
     for (const ep of this.epochs) {
-      const li = document.createElement('li');
-      li.className = 'tr-epoch';
-      li.dataset.status = ep.status;
-      li.dataset.epoch = ep.id;
+      const li = h('li', { className: 'tr-epoch', dataset: { status: ep.status, epoch: ep.id } });
       li.innerHTML = `<span class="tr-swatch"></span>
         <b>${esc(ep.index + 1)}. ${esc(ep.gesture)}</b>
-        <span class="tr-times">${secs(ep.start_ms - this.t0())}–${secs(ep.end_ms - this.t0())} s</span>
+        <span class="tr-times">${secsSpan(ep.start_ms - this.t0(), ep.end_ms - this.t0())}</span>
         <span class="tr-status" data-status="${esc(ep.status)}">${esc(ep.status)}${this.dirty.has(ep.id) ? ' *' : ''}</span>
         ${ep.found === false ? '<span class="fine">no motion found</span>' : ''}
         ${this.cutWhy(ep)}
@@ -118,7 +114,7 @@ export const epochReview = {
         <button type="button" class="tr-reject" data-epoch-id="${esc(ep.id)}" aria-pressed="${ep.status === 'rejected'}">Reject</button>`;
       list.append(li);
     }
-    this.el.dirty.textContent = this.dirty.size ? `${this.dirty.size} unsaved change${this.dirty.size > 1 ? 's' : ''}` : '';
+    this.el.dirty.textContent = this.dirty.size ? plural(this.dirty.size, 'unsaved change') : '';
   },
 
   cutWhy(ep) {
@@ -133,7 +129,7 @@ export const epochReview = {
     const changed = this.epochs.filter((e) => this.dirty.has(e.id))
       .map((e) => ({ id: e.id, start_ms: e.start_ms, end_ms: e.end_ms, status: e.status }));
     this.showError(this.el.viewError, null);
-    await this.busy(this.el.save, async () => {
+    await busy(this.el.save, async () => {
       try {
         const rec = await api(`/api/recordings/${id}/epochs`, { method: 'PUT', body: { epochs: changed } });
         if (!this.alive || !this.recording || this.recording.id !== id) return;

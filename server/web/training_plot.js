@@ -2,7 +2,8 @@
 // canvas, the segmenter's cuts as bands over it, and dragging an epoch's edges. Methods
 // of TrainingPage (training.js mixes them in), so `this` is the page.
 
-import { secs } from './training_format.js';
+import { fill, h } from './dom.js';
+import { secsSpan } from './format.js';
 
 const HANDLE_PX = 14;         // how near (css px) a pointer must be to grab a boundary
 const MIN_EPOCH_MS = 40;
@@ -154,11 +155,11 @@ export const streamPlot = {
 
   // The cuts as bands over the plot (elements, so that they can be pointed at): dashed
   // edges, blue when the segment performs an epoch, red when it performs none.
-  drawCuts(geo, h) {
+  drawCuts(geo, height) {
     const layer = this.el.cutBands;
-    layer.innerHTML = '';
+    fill(layer);
     layer.style.top = `${this.el.plot.offsetTop}px`;
-    layer.style.height = `${h}px`;
+    layer.style.height = `${height}px`;
     const c = this.cuts;
     this.el.plot.dataset.cuts = c ? c.segments.length : '';
     if (!c) return;
@@ -166,13 +167,10 @@ export const streamPlot = {
       const x0 = geo.x(seg.start_s * 1000);
       const x1 = Math.max(x0 + 2, geo.x(seg.end_s * 1000));
       const rgb = seg.epoch == null ? CUT_COLOURS.unmatched : CUT_COLOURS.matched;
-      const band = document.createElement('div');
-      band.className = 'tr-cut';
-      band.dataset.start = seg.start_s;
-      band.dataset.end = seg.end_s;
-      band.dataset.epoch = seg.epoch == null ? '' : seg.epoch;
-      band.title = `segment ${i + 1}: ${secs(seg.start_s * 1000 - geo.t0)}–${secs(seg.end_s * 1000 - geo.t0)} s, ` +
-        (seg.epoch == null ? 'no epoch' : `epoch ${seg.epoch + 1} (${seg.gesture})`);
+      const band = h('div', { className: 'tr-cut',
+        dataset: { start: seg.start_s, end: seg.end_s, epoch: seg.epoch == null ? '' : seg.epoch },
+        title: `segment ${i + 1}: ${secsSpan(seg.start_s * 1000 - geo.t0, seg.end_s * 1000 - geo.t0)}, ` +
+          (seg.epoch == null ? 'no epoch' : `epoch ${seg.epoch + 1} (${seg.gesture})`) });
       Object.assign(band.style, {
         position: 'absolute', left: `${x0}px`, width: `${x1 - x0}px`, top: `${PAD.top - 4}px`,
         bottom: `${PAD.bottom - 4}px`, background: `rgba(${rgb},0.10)`,

@@ -2,16 +2,16 @@
 // following its progress, the recordings list and CSV import. Methods of TrainingPage
 // (training.js mixes them in), so `this` is the page.
 
-import { api, rigPath } from './api.js';
-import { postText } from './study_util.js';
-import { esc } from './training_format.js';
+import { api, rigPath, postText } from './api.js';
+import { busy, esc, fill, h, q } from './dom.js';
+import { stamp } from './format.js';
 
 export const GESTURES = ['up', 'down', 'left', 'right', 'circle'];
 const POLL_MS = 500;
 
 export const recordingPanel = {
   async startRecording() {
-    const gestures = GESTURES.filter((g) => this.root.querySelector(`#tr-g-${g}`).checked);
+    const gestures = GESTURES.filter((g) => q(`#tr-g-${g}`, this.root).checked);
     const repetitions = Number(this.el.reps.value);
     const period = Number(this.el.period.value);
     if (!gestures.length) { this.showError(this.el.startError, new Error('Choose at least one gesture.')); return; }
@@ -21,7 +21,7 @@ export const recordingPanel = {
     if (!Number.isFinite(period)) { this.showError(this.el.startError, new Error('Period: a number of seconds.')); return; }
     const participant = this.el.participant.value.trim() || null;
     this.showError(this.el.startError, null);
-    await this.busy(this.el.start, async () => {
+    await busy(this.el.start, async () => {
       try {
         const progress = await api(rigPath(this.rig, '/recording'), {
           method: 'POST', body: { participant, gestures, repetitions, period_s: period } });
@@ -34,7 +34,7 @@ export const recordingPanel = {
   },
 
   async stopRecording() {
-    await this.busy(this.el.stop, async () => {
+    await busy(this.el.stop, async () => {
       try {
         await api(rigPath(this.rig, '/recording'), { method: 'DELETE' });
         if (this.running) this.running.stopped = true;
@@ -92,27 +92,19 @@ export const recordingPanel = {
       data = await api('/api/recordings');
     } catch (err) {
       if (!this.alive) return;
-      this.el.list.innerHTML = '';
-      const li = document.createElement('li');
-      li.className = 'tr-error';
-      li.textContent = err.message;
-      this.el.list.append(li);
+      fill(this.el.list, h('li', { className: 'tr-error' }, err.message));
       return;
     }
     if (!this.alive) return;
     const rows = (data && data.recordings) || [];
-    this.el.list.innerHTML = rows.length ? '' : '<li class="fine">No recordings yet.</li>';
+    fill(this.el.list, rows.length ? null : h('li', { className: 'fine' }, 'No recordings yet.'));
     for (const r of rows) {
-      const li = document.createElement('li');
-      li.className = 'tr-rec';
-      li.dataset.id = r.id;
-      li.tabIndex = 0;
-      li.setAttribute('role', 'button');
-      if (this.recording && this.recording.id === r.id) li.classList.add('active');
+      const active = this.recording && this.recording.id === r.id;
+      const li = h('li', { className: active ? 'tr-rec active' : 'tr-rec', dataset: { id: r.id }, tabindex: 0, role: 'button' });
       li.innerHTML = `<b>#${esc(r.id)}</b> <span>${esc(r.participant || 'shared')}</span>
         <span class="fine">${esc((r.gestures || []).join(', '))}</span>
         <span class="tr-status" data-status="${esc(r.status)}">${esc(r.status)}</span>
-        <span class="fine">${esc(r.epochs)} epochs · ${esc(r.created_at ? r.created_at.slice(0, 16).replace('T', ' ') : '')}</span>`;
+        <span class="fine">${esc(r.epochs)} epochs · ${esc(stamp(r.created_at))}</span>`;
       this.el.list.append(li);
     }
   },

@@ -3,9 +3,9 @@
 // which set the rig uses. Methods of TrainingPage (training.js mixes them in), so `this`
 // is the page.
 
-import { api, rigPath } from './api.js';
-import { download } from './study_util.js';
-import { esc } from './training_format.js';
+import { api, rigPath, download } from './api.js';
+import { busy, esc } from './dom.js';
+import { num, percent, plural, secs } from './format.js';
 
 export const METHODS = {
   paper: 'original (one template per gesture)',
@@ -22,7 +22,7 @@ export const templateSets = {
       this.showError(this.el.viewError, new Error('Save the epoch changes first: the set is built from the saved epochs.'));
       return;
     }
-    await this.busy(this.el.build, async () => {
+    await busy(this.el.build, async () => {
       try {
         const set = await api('/api/template-sets', {
           method: 'POST',
@@ -49,7 +49,7 @@ export const templateSets = {
     const methods = r.methods || { [set.method || 'paper']: r };
     const order = Object.keys(methods).sort((a, b) => (a === 'paper' ? -1 : b === 'paper' ? 1 : 0));
     const own = methods[set.method] || methods[order[0]];
-    const acc = typeof own.loo_accuracy === 'number' ? `${(own.loo_accuracy * 100).toFixed(1)} %` : '—';
+    const acc = percent(own.loo_accuracy, 1);
     const columns = order.map((m) => this.methodColumn(m, methods[m], m === set.method)).join('');
     const gestures = Object.entries(r.gestures || {}).map(([name, info]) => {
       const W = 300;
@@ -63,12 +63,12 @@ export const templateSets = {
       const axis = `<line x1="8" x2="${W - 8}" y1="28" y2="28" stroke="#475569"/>` +
         [0, 0.5, 1].map((v) => `<text x="${X(v)}" y="37" font-size="9" fill="#94a3b8" text-anchor="middle">${v}</text>`).join('');
       const v = (r.verified || {})[name];
-      const verified = v ? `<div class="fine tr-verified-line">verified: ${esc((v.clusters || []).length)} template${(v.clusters || []).length === 1 ? '' : 's'}
-          · DTW limit ${Number(v.limit).toFixed(3)}${v.own_beyond_limit ? ` · <span class="tr-warn">${esc(v.own_beyond_limit)} beyond</span>` : ''}
-          ${v.wait_s ? ` · waits ${Number(v.wait_s).toFixed(2)} s` : ''}</div>` : '';
+      const verified = v ? `<div class="fine tr-verified-line">verified: ${esc(plural((v.clusters || []).length, 'template'))}
+          · DTW limit ${num(Number(v.limit), 3)}${v.own_beyond_limit ? ` · <span class="tr-warn">${esc(v.own_beyond_limit)} beyond</span>` : ''}
+          ${v.wait_s ? ` · waits ${secs(Number(v.wait_s), 2)}` : ''}</div>` : '';
       return `<div class="tr-gesture" data-gesture="${esc(name)}">
         <div><b>${esc(name)}</b> <span class="fine">${esc(info.epochs)} epochs · threshold
-          <b class="tr-thr">${Number(info.threshold).toFixed(3)}</b>${info.null_p99 == null ? '' : ` · null p99 ${Number(info.null_p99).toFixed(3)}`}
+          <b class="tr-thr">${num(Number(info.threshold), 3)}</b>${info.null_p99 == null ? '' : ` · null p99 ${num(Number(info.null_p99), 3)}`}
           ${info.own_below_threshold ? ` · <span class="tr-warn">${esc(info.own_below_threshold)} below</span>` : ''}</span></div>
         <svg width="${W}" height="${H}" viewBox="0 0 ${W} ${H}" role="img" aria-label="${esc(name)} correlations">${axis}${p99}${thr}${dots}</svg>
         ${verified}
@@ -89,7 +89,7 @@ export const templateSets = {
     const rejected = m.rejected || [];
     const anyRejected = rejected.some((n) => n > 0);
     const max = Math.max(1, ...conf.flat());
-    const acc = typeof m.loo_accuracy === 'number' ? `${(m.loo_accuracy * 100).toFixed(1)} %` : '—';
+    const acc = percent(m.loo_accuracy, 1);
     const cols = labels.length + (anyRejected ? 1 : 0);
     let grid = `<div class="tr-conf" style="grid-template-columns: auto repeat(${cols}, 44px)">` +
       '<span class="tr-conf-corner">true \\ got</span>' +
@@ -107,9 +107,8 @@ export const templateSets = {
     });
     grid += '</div>';
     const rp = m.replay;
-    const pct = (x) => (typeof x === 'number' ? `${(x * 100).toFixed(0)} %` : '—');
     const replay = rp ? `<p class="fine tr-replay" data-role="replay">On the recording: found ${esc(rp.found)} of ${esc(rp.gestures)}
-        (recall ${pct(rp.recall)}), precision ${pct(rp.precision)}, ${esc(rp.false)} false
+        (recall ${percent(rp.recall)}), precision ${percent(rp.precision)}, ${esc(rp.false)} false
         ${rp.false_per_10_min == null ? '' : `(${esc(rp.false_per_10_min)} per 10 min of non-gesture motion)`}</p>` : '';
     // Per gesture: which one goes unfound (under 80 %, marked) or is declared for nothing.
     const counts = (rp && rp.per_gesture) || {};
@@ -134,7 +133,7 @@ export const templateSets = {
     if (!this.set) return;
     const id = this.set.id;
     this.showError(this.el.reportError, null);
-    await this.busy(button, async () => {
+    await busy(button, async () => {
       try {
         await download(`/api/template-sets/${id}/confusion.svg?method=${encodeURIComponent(method)}`,
           `template-set-${id}-${method}-confusion.svg`);
@@ -147,7 +146,7 @@ export const templateSets = {
   async activateSet() {
     if (!this.set) return;
     this.showError(this.el.reportError, null);
-    await this.busy(this.el.activate, async () => {
+    await busy(this.el.activate, async () => {
       try {
         const set = await api(`/api/template-sets/${this.set.id}/activate`, { method: 'POST' });
         if (!this.alive) return;
@@ -165,7 +164,7 @@ export const templateSets = {
     const participant = this.set ? (this.set.participant ?? null)
       : (this.recording ? this.recording.participant ?? null : null);
     this.showError(this.el.reportError, null);
-    await this.busy(this.el.use, async () => {
+    await busy(this.el.use, async () => {
       try {
         const state = await api(rigPath(this.rig, '/participant'), { method: 'PUT', body: { participant } });
         if (!this.alive) return;
