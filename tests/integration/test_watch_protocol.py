@@ -93,12 +93,21 @@ def test_bad_frame_gets_documented_error_and_never_moves_the_robot(server, name)
                 t_ms = watch.last_send_monotonic * 1000.0 + 20.0
                 seen = len(watch.received)
                 await watch.send_raw(make(watch.seq + 1, t_ms))
-                errors.append(await watch.wait_for(lambda m: m["type"] == "error",
-                                                   timeout=2.0, start=seen))
-                await watch.stream(rest_stream(0.1))
-            # The connection stays: it still answers a ping.
+                # The watch streams on while the answer comes, as the real one does: a
+                # watch silent for the dead-man time, waiting, would disarm the rig.
+                error, deadline = None, time.monotonic() + 2.0
+                while error is None and time.monotonic() < deadline:
+                    await watch.stream(rest_stream(0.1))
+                    error = next((m for m in watch.received[seen:] if m["type"] == "error"),
+                                 None)
+                errors.append(error)
+            # The connection stays: it still answers a ping (streaming on meanwhile).
+            seen = len(watch.received)
             await watch.send_raw(json.dumps({"type": "ping", "t": 12.5}))
-            pong = await watch.wait_for(lambda m: m["type"] == "pong", timeout=2.0)
+            pong, deadline = None, time.monotonic() + 2.0
+            while pong is None and time.monotonic() < deadline:
+                await watch.stream(rest_stream(0.1))
+                pong = next((m for m in watch.received[seen:] if m["type"] == "pong"), None)
             after = await asyncio.to_thread(server.rig)
             return errors, pong, before, after
 
