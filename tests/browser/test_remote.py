@@ -200,6 +200,23 @@ class Keys:
     def release(self) -> None:
         self.set(set())
 
+    def steer(self, distance: float, error: float) -> None:
+        """A Pilot's steer on the arrow keys: turn toward the heading, forward when
+        nearly on it (or when not turning)."""
+        wanted = set()
+        if error > 0.1:
+            wanted.add("ArrowLeft")
+        elif error < -0.1:
+            wanted.add("ArrowRight")
+        if abs(error) < 0.45 or not wanted:
+            wanted.add("ArrowUp")
+        self.set(wanted)
+
+    def rearm(self, server) -> None:  # noqa: ANN001
+        """A Pilot's rearm: let go (held keys re-arm with the next press)."""
+        self.release()
+        server.wait_for(lambda s: not (s["remote"] or {}).get("held"), WAIT_S)
+
 
 def test_keyboard_drives_the_robot_through_the_slalom_and_the_dead_man_stops_it(
         browser, slalom_server):
@@ -246,26 +263,9 @@ def test_keyboard_drives_the_robot_through_the_slalom_and_the_dead_man_stops_it(
         take_control(page)
         keys = Keys(page)
         pilot = Pilot(server)
-
-        def steer(distance: float, error: float) -> None:
-            wanted = set()
-            if error > 0.1:
-                wanted.add("ArrowLeft")
-            elif error < -0.1:
-                wanted.add("ArrowRight")
-            if abs(error) < 0.45:
-                wanted.add("ArrowUp")
-            if not wanted:
-                wanted.add("ArrowUp")
-            keys.set(wanted)
-
-        def rearm() -> None:
-            keys.release()
-            server.wait_for(lambda s: not (s["remote"] or {}).get("held"), WAIT_S)
-
         try:
-            final = pilot.fly(slalom_waypoints(), steer, tolerance=0.1, timeout=150.0,
-                              rearm=rearm)
+            final = pilot.fly(slalom_waypoints(), keys.steer, tolerance=0.1, timeout=150.0,
+                              rearm=lambda: keys.rearm(server))
         finally:
             keys.release()
             pilot.close()

@@ -81,24 +81,9 @@ def test_a_remote_trial_is_set_up_at_start_and_ends_itself_at_the_goal(
 
         keys = Keys(remote)
         pilot = Pilot(server)
-
-        def steer(distance: float, error: float) -> None:
-            wanted = set()
-            if error > 0.1:
-                wanted.add("ArrowLeft")
-            elif error < -0.1:
-                wanted.add("ArrowRight")
-            if abs(error) < 0.45 or not wanted:
-                wanted.add("ArrowUp")
-            keys.set(wanted)
-
-        def rearm() -> None:
-            keys.release()
-            server.wait_for(lambda s: not (s["remote"] or {}).get("held"), WAIT_S)
-
         try:
-            final = pilot.fly([(4.0, 1.65)], steer, tolerance=0.1, timeout=120.0,
-                              rearm=rearm)
+            final = pilot.fly([(4.0, 1.65)], keys.steer, tolerance=0.1, timeout=120.0,
+                              rearm=lambda: keys.rearm(server))
         finally:
             keys.release()
             pilot.close()

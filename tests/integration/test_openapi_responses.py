@@ -14,14 +14,13 @@ from typing import Any
 
 import httpx
 import jsonschema_rs  # schemathesis's validator (a dev dependency, through schemathesis)
-import numpy as np
 import pytest
 
 from server.api.app import create_app
 from server.config import ServerConfig
 from server.db.accounts import AccountStore
 from server.db.engine import make_engine, session_factory
-from server.recognition.synthetic import synth_gesture
+from tests.support.recordings import performances_csv
 from tests.support.server import ADMIN_TOKEN, InProcessServer, copy_sqlite
 
 OPENAPI = create_app(ServerConfig(database_url="sqlite://", admin_token=ADMIN_TOKEN)).openapi()
@@ -120,20 +119,6 @@ def answer(client: httpx.Client, method: str, path: str, status: int = 200,
     return body
 
 
-def performances_csv(seed: int = 31) -> str:
-    """A recordings CSV of synthetic up, down and circle performances, six each."""
-    rng = np.random.default_rng(seed)
-    lines = ["example,label,t_ms,ax,ay,az,gx,gy,gz"]
-    for n in range(18):
-        name = ("up", "down", "circle")[n % 3]
-        epoch = synth_gesture(name, 50.0, "right", rng, amplitude=rng.uniform(0.85, 1.15),
-                              speed=rng.uniform(0.9, 1.1), margin=0.1)
-        for i, row in enumerate(epoch):
-            lines.append(",".join([f"e{n}", name, f"{i * 20.0:.1f}",
-                                   *(f"{v:.5f}" for v in row)]))
-    return "\n".join(lines) + "\n"
-
-
 def test_representative_answers_match_their_schema_and_keep_their_keys(app_server) -> None:
     with app_server.client(admin=True) as api:
         answer(api, "PUT", "/api/rigs/{rig}/course", url="/api/rigs/sim/course",
@@ -191,7 +176,7 @@ def test_representative_answers_match_their_schema_and_keep_their_keys(app_serve
         assert list(telemetry["data"]) == telemetry["columns"]
 
         imported = answer(api, "POST", "/api/recordings/import", 201,
-                          params={"participant": "P01"}, content=performances_csv(),
+                          params={"participant": "P01"}, content=performances_csv(31),
                           headers={"Content-Type": "text/csv"})
         assert list(imported) == RECORDING_KEYS
         recording = answer(api, "GET", "/api/recordings/{recording_id}",

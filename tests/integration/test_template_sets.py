@@ -11,6 +11,7 @@ import pytest
 
 from server.recognition.synthetic import synth_gesture
 from tests.support.prompts import perform_prompts
+from tests.support.recordings import performances_csv
 from tests.support.stored_sets import rewrite_stored_set
 from tests.support.streams import rest_stream
 from tests.support.watch import WatchClient
@@ -93,24 +94,10 @@ def test_record_build_activate_and_the_rig_uses_the_new_set(server):
     assert server.rig()["templates"]["source"] == "participant"
 
 
-def _csv_of_performances(seed: int) -> str:
-    """A recordings CSV of synthetic performances: up, down and circle, six each."""
-    rng = np.random.default_rng(seed)
-    lines = ["example,label,t_ms,ax,ay,az,gx,gy,gz"]
-    for n in range(18):
-        name = ("up", "down", "circle")[n % 3]
-        epoch = synth_gesture(name, 50.0, "right", rng, amplitude=rng.uniform(0.85, 1.15),
-                              speed=rng.uniform(0.9, 1.1), margin=0.1)
-        for i, row in enumerate(epoch):
-            lines.append(",".join([f"e{n}", name, f"{i * 20.0:.1f}",
-                                   *(f"{v:.5f}" for v in row)]))
-    return "\n".join(lines) + "\n"
-
-
 def test_build_with_the_verified_method_activate_and_the_rig_recognises(server):
     with server.client(admin=True) as c:
         imported = c.post("/api/recordings/import", params={"participant": "P08"},
-                          content=_csv_of_performances(31),
+                          content=performances_csv(31),
                           headers={"Content-Type": "text/csv"})
         assert imported.status_code == 201, imported.text
         recording_id = imported.json()["id"]
@@ -180,7 +167,7 @@ def test_a_set_this_version_cannot_use_is_refused_at_activation_and_passed_over(
     token = server.pair()
     with server.client(admin=True) as c:
         recording_id = c.post("/api/recordings/import", params={"participant": "P09"},
-                              content=_csv_of_performances(32),
+                              content=performances_csv(32),
                               headers={"Content-Type": "text/csv"}).json()["id"]
 
         def build(participant: str | None, method: str) -> int:
@@ -218,7 +205,7 @@ def test_a_set_this_version_cannot_use_is_refused_at_activation_and_passed_over(
 
 def test_builds_refuse_what_would_give_a_wrong_set_and_name_it(server):
     with server.client(admin=True) as c:
-        text = _csv_of_performances(5)
+        text = performances_csv(5)
         right = c.post("/api/recordings/import", params={"participant": "P02"},
                        content=text).json()["id"]
         left = c.post("/api/recordings/import", params={"participant": "P02", "hand": "left"},
@@ -245,7 +232,7 @@ def test_builds_refuse_what_would_give_a_wrong_set_and_name_it(server):
 def test_two_activations_at_once_leave_one_set_active(server):
     with server.client(admin=True) as c:
         recording = c.post("/api/recordings/import", params={"participant": "P03"},
-                           content=_csv_of_performances(6)).json()["id"]
+                           content=performances_csv(6)).json()["id"]
         sets = [c.post("/api/template-sets", json={"recordings": [recording],
                                                    "participant": "P03"}).json()["id"]
                 for _ in range(4)]

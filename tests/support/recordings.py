@@ -13,7 +13,7 @@ import numpy as np
 
 from server.db.engine import make_engine, session_factory
 from server.recognition.epochs import EpochProposal
-from server.recognition.synthetic import GESTURES, gesture_duration, synth_stream
+from server.recognition.synthetic import GESTURES, gesture_duration, synth_gesture, synth_stream
 from server.training.recordings import RecordingStore
 
 RATE_HZ = 50.0
@@ -51,3 +51,18 @@ def store_synthetic_recording(database: Path, seed: int = 7) -> SyntheticRecordi
     finally:
         engine.dispose()
     return SyntheticRecording(recording_id, performed, empty)
+
+
+def performances_csv(seed: int) -> str:
+    """A recordings CSV of synthetic performances (the wrist model's, right wrist, 50 Hz,
+    varied size and speed): up, down and circle, six each."""
+    rng = np.random.default_rng(seed)
+    lines = ["example,label,t_ms,ax,ay,az,gx,gy,gz"]
+    for n in range(18):
+        name = ("up", "down", "circle")[n % 3]
+        epoch = synth_gesture(name, 50.0, "right", rng, amplitude=rng.uniform(0.85, 1.15),
+                              speed=rng.uniform(0.9, 1.1), margin=0.1)
+        for i, row in enumerate(epoch):
+            lines.append(",".join([f"e{n}", name, f"{i * 20.0:.1f}",
+                                   *(f"{v:.5f}" for v in row)]))
+    return "\n".join(lines) + "\n"

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from server.recognition.datasets import FORMATS, DatasetError, read_examples
+from tests.unit.test_datasets import TS  # the same toy set in the .ts format
 
 ARFF = Path(__file__).resolve().parents[1] / "data" / "arff"
 
@@ -49,17 +50,6 @@ RELATIONAL = """% the UEA archive's relational ARFF
 '0.1,0.2,0.3,?\\n1.0,2.0,3.0,?',Walking
 
 '4,5,6,7\\n8,9,10,11',Badminton
-"""
-TS = """@problemName Toy
-@timeStamps false
-@missing true
-@univariate false
-@dimensions 2
-@equalLength false
-@classLabel true Walking Badminton
-@data
-0.1,0.2,0.3,?:1.0,2.0,3.0,?:Walking
-4,5,6,7:8,9,10,11:Badminton
 """
 
 
