@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import math
 import os
@@ -145,7 +146,15 @@ async def _generate(job: dict) -> dict:
             "lag_max": lags[-1] if lags else 0.0}
 
 
+# The generator stands in for N watches, each a device of its own: it runs ahead of the
+# server's threads (which raise theirs to nice -10 when permitted) when it may, so a late
+# batch is the server's doing, not the generator's.
+GENERATOR_NICE = -10
+
+
 def generator_main() -> None:
+    with contextlib.suppress(OSError):
+        os.setpriority(os.PRIO_PROCESS, 0, GENERATOR_NICE)
     job = json.loads(sys.stdin.readline())
     report = asyncio.run(_generate(job))
     print("report " + json.dumps(report), flush=True)

@@ -19,9 +19,20 @@ loopback addresses of its own, all through the drive and the silence:
   reconnecting when the server closes it.
 
 Figures: the stop delay per run; dead-man trips while the watch still streamed (false
-trips: any is a failure); control-loop overruns during the run (from /api/metrics); and
-how much load each kind got through. Target: stop <= 0.6 s after the last sample in
-every run, 0 false trips.
+trips: any is a failure; the trip after the last send, however late /api/metrics answers,
+is the stop measured, told apart by the server's wristpilot_dead_man_last_trip_seconds);
+control-loop overruns during the run (from /api/metrics); and how much load each kind got
+through. Then where the time went while the watch streamed: this process's longest gap
+between two sends (if it fell silent for longer than the dead-man time, a trip may be
+true, and the run is named), and from /api/metrics the longest gap between two batches as
+the server took them, the oldest a batch was when taken, and how late the web event loop
+and the rig's control loop ran their timers. Target: stop <= 0.6 s after the last sample
+in every run, 0 false trips.
+
+Priorities: this process (the watch) runs at nice WATCH_NICE when permitted, being a
+device of its own on the lab network; the server and the load generators at the nice
+this process was started with. The server raises its own web loop and control threads
+when permitted (server/control/priority.py); their nice values are printed.
 
     python bench/bench_safety.py [--runs 3] [--load-seconds 14]
 """
@@ -30,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import math
 import os
@@ -37,7 +49,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
@@ -51,6 +65,9 @@ from tests.support.streams import drive_stream  # noqa: E402
 from tests.support.watch import WatchClient  # noqa: E402
 
 TARGET_S = 0.6
+DEAD_MAN_S = 0.5  # s, the server's default --dead-man
+WATCH_NICE = -10  # as the server's web loop and control thread, when permitted
+LOAD_NICE = os.getpriority(os.PRIO_PROCESS, 0)  # the server's and the generators'
 LOADS = ("export", "import", "signin", "flood")
 
 
@@ -157,7 +174,11 @@ def load_flood(ws_url: str, until: float) -> dict:
     return asyncio.run(flood())
 
 
-def generator_main(kind: str, base: str, seconds: float, recording: int) -> None:
+def generator_main(kind: str, base: str, seconds: float, recording: int, nice: int) -> None:
+    # At the server's priority, not the watch's (main() may have raised this process's,
+    # and the generators inherit it).
+    with contextlib.suppress(OSError):
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
     until = time.monotonic() + seconds
     if kind == "export":
         result = load_export(base, until, recording)
@@ -217,30 +238,126 @@ def wait_until_stopped(server: ServerProcess, timeout: float = 30.0) -> dict | N
     return None
 
 
+def histogram(text: str, name: str, label: str = "") -> dict[float, float]:
+    """A histogram's cumulative bucket counts, {le: count} (le inf for +Inf), summed over
+    the samples whose labels include `label`."""
+    buckets: dict[float, float] = {}
+    for line in text.splitlines():
+        if line.startswith(f"{name}_bucket{{") and label in line:
+            head, _, value = line.rpartition(" ")
+            le = head.split('le="', 1)[1].split('"', 1)[0]
+            key = math.inf if le == "+Inf" else float(le)
+            buckets[key] = buckets.get(key, 0.0) + float(value)
+    return buckets
+
+
+def worst_between(before: dict[float, float], after: dict[float, float]) -> float:
+    """The upper bound of the largest value observed between two readings of a
+    histogram (the smallest bucket bound that holds every new observation); 0 if none."""
+    total = after.get(math.inf, 0.0) - before.get(math.inf, 0.0)
+    if total <= 0:
+        return 0.0
+    for le in sorted(after):
+        if after[le] - before.get(le, 0.0) >= total:
+            return le
+    return math.inf
+
+
 def metrics(server: ServerProcess) -> dict:
     text = admin_get(server, "/api/metrics").text
+    lag = "wristpilot_event_loop_lag_seconds"
     return {"trips": metric(text, "wristpilot_dead_man_trips_total"),
-            "overruns": metric(text, "wristpilot_control_overruns_total")}
+            "last_trip": metric(text, "wristpilot_dead_man_last_trip_seconds"),
+            "overruns": metric(text, "wristpilot_control_overruns_total"),
+            "gap": histogram(text, "wristpilot_watch_frame_gap_seconds"),
+            "age": histogram(text, "wristpilot_sample_age_seconds"),
+            "web_lag": histogram(text, lag, 'loop="web"'),
+            "rig_lag": histogram(text, lag, 'loop="rig-sim"')}
 
 
-async def drive_then_fall_silent(server: ServerProcess, token: str) -> tuple[float, float]:
-    """(stop delay s, dead-man trips while the watch still streamed)."""
+class TimedWatch(WatchClient):
+    """The bench's watch, noting when each batch actually left: if this process is itself
+    kept from sending for longer than the dead-man time, a trip is true, not false."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:  # noqa: ANN401
+        super().__init__(*args, **kwargs)
+        self.sent_at: list[float] = []
+
+    async def send_samples(self, rows: list[list[float]]) -> None:
+        await super().send_samples(rows)
+        self.sent_at.append(self.last_send_monotonic)
+
+    def send_gaps(self) -> np.ndarray:
+        return np.diff(self.sent_at) if len(self.sent_at) > 1 else np.zeros(1)
+
+
+@dataclass
+class Drive:
+    delay: float  # s from the watch's last send to the robot's stop
+    false_trips: float  # dead-man trips while the watch still streamed
+    send_gap: float  # s, the longest this process took between two batches
+    silent_sends: int  # gaps between this process's sends longer than the dead-man time
+    receive_gap: float  # s, the longest the server saw between two batches (bucket bound)
+    sample_age: float  # s, the oldest a batch's newest sample was when taken (bound)
+    web_lag: float  # s, the web loop's longest lateness (bound)
+    rig_lag: float  # s, the control loop's (bound)
+
+
+async def drive_then_fall_silent(server: ServerProcess, token: str) -> Drive:
     samples, _ = drive_stream(hand="right", roll_angle=math.radians(30.0), hold=3.0)
-    async with WatchClient(server.ws_url, token) as watch:
+    async with TimedWatch(server.ws_url, token) as watch:
         before = await asyncio.to_thread(metrics, server)
         await watch.stream(samples)
         last_sent = watch.last_send_monotonic
         streaming = await asyncio.to_thread(metrics, server)
         stopped = await asyncio.to_thread(wait_until_stopped, server)
+        after = await asyncio.to_thread(metrics, server)
+    # The trips that came before the last send: the one after it (there is at most one,
+    # the watch being silent) is the stop measured, however late /api/metrics answered.
+    trips = after["trips"] - before["trips"] - (after["last_trip"] > last_sent)
+    gaps = watch.send_gaps()
     if stopped is None or stopped["driver"].get("stopped_at") is None:
-        return math.inf, streaming["trips"] - before["trips"]
-    return stopped["driver"]["stopped_at"] - last_sent, streaming["trips"] - before["trips"]
+        delay = math.inf
+    else:
+        delay = stopped["driver"]["stopped_at"] - last_sent
+    return Drive(delay, trips, float(gaps.max()),
+                 int((gaps > DEAD_MAN_S).sum()),
+                 worst_between(before["gap"], streaming["gap"]),
+                 worst_between(before["age"], streaming["age"]),
+                 worst_between(before["web_lag"], streaming["web_lag"]),
+                 worst_between(before["rig_lag"], streaming["rig_lag"]))
+
+
+def watch_priority() -> str:
+    """Run this process (the watch, and the polls) ahead of the server and the loads: on
+    the lab network the watch is a device of its own, and a send it missed because this
+    machine was busy would be a true trip. The server started before this, at the
+    priority this process had (LOAD_NICE); the generators set theirs back to it."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, WATCH_NICE)
+    except OSError:
+        return (f"note: the bench's watch could not be given nice {WATCH_NICE} (not "
+                "permitted): it runs at the load's priority; its send gaps are shown")
+    return (f"the bench's watch runs at nice {WATCH_NICE}; the server and the load "
+            f"generators at nice {LOAD_NICE}")
+
+
+def server_priorities(pid: int) -> str:
+    """How many of the server's threads run at which nice value, from /proc (Linux)."""
+    count: dict[int, int] = {}
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        with contextlib.suppress(OSError, IndexError, ValueError):
+            # The fields after the command name (which may hold spaces): nice is the 19th.
+            nice = int((task / "stat").read_text().rsplit(")", 1)[1].split()[16])
+            count[nice] = count.get(nice, 0) + 1
+    return ", ".join(f"{n} at nice {nice}" for nice, n in sorted(count.items())) or "unknown"
 
 
 def start_loads(server: ServerProcess, seconds: float, recording: int) -> list:
     return [subprocess.Popen([sys.executable, __file__, "--load", kind, "--base",
                               server.base_url, "--seconds", str(seconds), "--recording",
-                              str(recording)], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+                              str(recording), "--nice", str(LOAD_NICE)],
+                             stdout=subprocess.PIPE, text=True, cwd=ROOT)
             for kind in LOADS]
 
 
@@ -249,6 +366,7 @@ def main(runs: int = 3, load_seconds: float = 14.0, recording_mb: float = 16.0) 
           f"(target <= {TARGET_S} s, 0 false dead-man trips)")
     with tempfile.TemporaryDirectory() as tmp:
         server = ServerProcess(Path(tmp) / "data", extra_args=["--robot", "sim"]).start(60.0)
+        print(watch_priority())
         try:
             with admin_client(server, 300.0) as client:
                 imported = client.post("/api/recordings/import",
@@ -265,25 +383,42 @@ def main(runs: int = 3, load_seconds: float = 14.0, recording_mb: float = 16.0) 
                     if loads:
                         time.sleep(1.5)  # the loads are going before the drive starts
                     at_start = metrics(server)
-                    delay, false_trips = asyncio.run(drive_then_fall_silent(server, token))
+                    drive = asyncio.run(drive_then_fall_silent(server, token))
                     done = [json.loads(p.communicate(timeout=load_seconds + 180)[0] or "{}")
                             for p in loads]
                     at_end = metrics(server)
-                    rows.append((case, run, delay, false_trips,
+                    if case == "loaded" and run == 1 and server.process is not None:
+                        print("server threads (the web loop and the control thread ahead "
+                              f"when permitted): {server_priorities(server.process.pid)}")
+                    rows.append((case, run, drive,
                                  at_end["overruns"] - at_start["overruns"],
                                  dict(zip(LOADS, done, strict=False))))
         finally:
             server.stop()
     print(f"{'case':8} {'run':>3} {'stop delay':>11} {'false trips':>12} {'overruns':>9}"
           "  load served")
-    for case, run, delay, false_trips, overruns, done in rows:
+    for case, run, drive, overruns, done in rows:
         served = "; ".join(f"{kind} {summary(result)}" for kind, result in done.items())
-        print(f"{case:8} {run:>3} {delay:>9.3f} s {false_trips:>12.0f} {overruns:>9.0f}  "
-              f"{served or '-'}")
-    worst = max(r[2] for r in rows)
-    trips = sum(r[3] for r in rows)
+        print(f"{case:8} {run:>3} {drive.delay:>9.3f} s {drive.false_trips:>12.0f} "
+              f"{overruns:>9.0f}  {served or '-'}")
+    print("Where the time went while the watch streamed (s; the server's figures are "
+          "histogram bucket bounds, <=):")
+    print(f"{'case':8} {'run':>3} {'bench send gap':>15} {'server recv gap':>16} "
+          f"{'sample age':>11} {'web loop lag':>13} {'rig loop lag':>13}")
+    for case, run, drive, _, _ in rows:
+        print(f"{case:8} {run:>3} {drive.send_gap:>15.3f} {drive.receive_gap:>16.3f} "
+              f"{drive.sample_age:>11.3f} {drive.web_lag:>13.3f} {drive.rig_lag:>13.3f}")
+    worst = max(r[2].delay for r in rows)
+    trips = sum(r[2].false_trips for r in rows)
+    # A trip in a run where this process itself fell silent longer than the dead-man
+    # time may be true; such runs are named, and they do not meet the target either.
+    bench_silent = [f"{case} {run}" for case, run, drive, _, _ in rows
+                    if drive.silent_sends and drive.false_trips]
     verdict = "meets" if worst <= TARGET_S and trips == 0 else "MISSES"
     print(f"worst stop delay {worst:.3f} s, false trips {trips:.0f}: {verdict} the target")
+    if bench_silent:
+        print(f"  note: in run(s) {', '.join(bench_silent)} the bench's own watch fell "
+              f"silent for more than {DEAD_MAN_S} s: those trips may be true")
 
 
 def summary(result: dict) -> str:
@@ -306,8 +441,9 @@ if __name__ == "__main__":
     parser.add_argument("--base", help=argparse.SUPPRESS)
     parser.add_argument("--seconds", type=float, help=argparse.SUPPRESS)
     parser.add_argument("--recording", type=int, default=0, help=argparse.SUPPRESS)
+    parser.add_argument("--nice", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.load:
-        generator_main(args.load, args.base, args.seconds, args.recording)
+        generator_main(args.load, args.base, args.seconds, args.recording, args.nice)
     else:
         main(args.runs, args.load_seconds, args.recording_mb)

@@ -9,6 +9,10 @@ kept-alive connection, the headers must be complete within `header_timeout` seco
 or the server answers 408 and closes. Once a request's headers are in, the timer stops:
 a slow upload or a long-lived WebSocket is not affected.
 
+WebSockets go uncompressed (no permessage-deflate): the frames are small JSON on a LAN, and
+compressing each one, both ways, costs the web event loop CPU that the watch's samples
+wait behind; a flood of compressed junk also packs ten times the frames into every read.
+
 Proxies: uvicorn believes X-Forwarded-For from 127.0.0.1 unless told otherwise, so any
 local process could pose as any address (and escape the per-address limits on pairing
 and sign-in). Here no proxy is believed unless named (--trusted-proxy).
@@ -87,9 +91,10 @@ def header_timeout_protocol(seconds: float) -> type[HeaderTimeoutProtocol]:
 
 def uvicorn_config(app: Any, config: ServerConfig, **options: Any) -> uvicorn.Config:  # noqa: ANN401
     """uvicorn's Config for the app of config: where to listen, the header timeout, the
-    proxies believed, the WebSocket frame limit; options add to them (TLS, logging)."""
+    proxies believed, the WebSocket frame limit and no compression; options add to them
+    (TLS, logging)."""
     trusted = list(config.trusted_proxies)
     return uvicorn.Config(app, host=config.host, port=config.port,
                           http=header_timeout_protocol(config.header_timeout),
                           proxy_headers=bool(trusted), forwarded_allow_ips=trusted or None,
-                          ws_max_size=1 << 20, **options)
+                          ws_max_size=1 << 20, ws_per_message_deflate=False, **options)

@@ -16,7 +16,7 @@ from fastapi.responses import JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy.exc import OperationalError
 
-from server import __version__
+from server import __version__, offload
 from server.api import (
     console_socket,
     courses,
@@ -103,6 +103,9 @@ def create_app(config: ServerConfig) -> FastAPI:
             for rig in state.rigs.values():
                 await rig.close()
             await state.interrupt_trials("the server was shut down during the trial")
+            # The worker of heavy work (an export's encoding) goes with the app, rather
+            # than holding the interpreter's exit until its piece is done.
+            await asyncio.to_thread(offload.shutdown)
             engine.dispose()
 
     # No /docs or /redoc: their pages load scripts from a CDN, and labs are offline.

@@ -119,10 +119,15 @@ async def _read(websocket: WebSocket, sender: FrameSender, state: WristPilot, ri
             raw = await receive_text(websocket)
             try:
                 try:
-                    limit.admit()
+                    if not limit.admit():
+                        state.metrics.dropped.labels(socket="console").inc()
+                        continue
                 except Flood as flood:
                     await close_flood(sender, flood, state.metrics.error)
                     return
+                except ProtocolError:
+                    state.metrics.dropped.labels(socket="console").inc()
+                    raise
                 message = parse_frame(raw)
                 kind = message["type"]
                 state.metrics.messages.labels(

@@ -1,88 +1,61 @@
 """Large JSON responses (a recording's samples, a trial's telemetry) streamed in bounded
-chunks, each encoded in a worker thread.
+chunks, each encoded in the worker process of server/offload.py.
 
 One json.dumps of 16 MB is a single C call that holds the interpreter (and with it the
 event loop and every thread of the server) for the better part of a second; encoded a
-few thousand samples at a time, no step holds it for more than a few milliseconds and
-the watch's sockets and the control loop run in between. The body is the same JSON the
-whole document would give: clients read it unchanged.
+few thousand samples at a time, no step holds it for more than a few milliseconds. In a
+worker thread even those steps, thousands of them for a large export, took the
+interpreter from the watch's socket and the control loop, again and again; in a process
+they hold a lock of their own. The body is the same JSON the whole document would give:
+clients read it unchanged.
 """
 
 from __future__ import annotations
 
-import asyncio
 import json
 from collections.abc import AsyncIterator, Callable, Sequence
-from functools import partial
 from typing import Any
 
 import numpy as np
 from fastapi.responses import StreamingResponse
 
+from server import offload
+from server.api.json_encode import (
+    encode_column,
+    encode_member,
+    encode_rows,
+    head_opening,
+)
+
 ROWS_PER_CHUNK = 4000  # about 200 kB of JSON for a recording's 7 columns
-DECIMALS = 5
 
 
-def _values(array: np.ndarray) -> list:
-    """The array rounded, as lists; NaN and infinity as None (JSON has no such numbers:
-    the browser's parser would refuse the whole document)."""
-    rounded = np.round(array.astype(float), DECIMALS)
-    finite = np.isfinite(rounded)
-    if finite.all():
-        return rounded.tolist()
-    cells = rounded.astype(object)
-    cells[~finite] = None
-    return cells.tolist()
+# A piece of the body: text as it is, or (function, arguments) giving it in the worker.
+Piece = str | tuple[Callable[..., str], tuple[Any, ...]]
 
 
-def _encode_rows(rows: np.ndarray) -> str:
-    """Rows of a 2-D array as the inside of a JSON array of arrays ("[..],[..]")."""
-    return json.dumps(_values(rows), separators=(",", ":"), allow_nan=False)[1:-1]
-
-
-def _encode_column(column: np.ndarray) -> str:
-    return json.dumps(_values(column), separators=(",", ":"), allow_nan=False)[1:-1]
-
-
-def _encode_column_rows(array: np.ndarray, column: int, start: int, stop: int) -> str:
-    """Rows start:stop of one column of a 2-D array, as _encode_column gives them."""
-    return _encode_column(array[start:stop, column])
-
-
-def _encode_member(name: str, value: Any) -> str:
-    """`,"name":value`: one more member of a JSON object."""
-    return "," + json.dumps(name) + ":" + json.dumps(value, separators=(",", ":"))
-
-
-def _head(document: dict[str, Any], key: str) -> str:
-    """The document's JSON up to the opening of its last member, `key`."""
-    text = json.dumps({k: v for k, v in document.items() if k != key},
-                      separators=(",", ":"))
-    return (text[:-1] + "," if len(text) > 2 else "{") + json.dumps(key) + ":"
-
-
-async def _pieces(parts: Sequence[Callable[[], str] | str]) -> AsyncIterator[bytes]:
+async def _pieces(parts: Sequence[Piece]) -> AsyncIterator[bytes]:
     for part in parts:
-        text = part if isinstance(part, str) else await asyncio.to_thread(part)
+        text = part if isinstance(part, str) else await offload.run(part[0], *part[1])
         if text:
             yield text.encode()
 
 
-def _chunked(count: int, encode: Callable[[int, int], str]) -> list[Callable[[], str] | str]:
-    parts: list[Callable[[], str] | str] = []
-    for start in range(0, count, ROWS_PER_CHUNK):
+def _chunked(encode: Callable[[np.ndarray], str], array: np.ndarray) -> list[Piece]:
+    """array (rows, or one column) in pieces of ROWS_PER_CHUNK, comma-separated."""
+    parts: list[Piece] = []
+    for start in range(0, len(array), ROWS_PER_CHUNK):
         if start:
             parts.append(",")
-        stop = min(start + ROWS_PER_CHUNK, count)
-        parts.append(partial(encode, start, stop))
+        parts.append((encode, (array[start:start + ROWS_PER_CHUNK],)))
     return parts
 
 
 def rows_response(document: dict[str, Any], key: str, rows: np.ndarray) -> StreamingResponse:
     """`document` with `key` set to `rows` (n x m, rounded to 5 decimals) as a list of
     lists, streamed."""
-    parts: list[Callable[[], str] | str] = [lambda: _head(document, key) + "["]
-    parts += _chunked(len(rows), lambda a, b: _encode_rows(rows[a:b]))
+    parts: list[Piece] = [(head_opening, (document, key, "["))]
+    parts += _chunked(encode_rows, rows)
     parts.append("]}")
     return StreamingResponse(_pieces(parts), media_type="application/json")
 
@@ -92,13 +65,13 @@ def columns_response(document: dict[str, Any], key: str, names: Sequence[str],
                      ) -> StreamingResponse:
     """`document` with `key` set to {name: column} for the columns of `array` (rounded to
     5 decimals), then the members of `after` (e.g. a trial's events), streamed."""
-    parts: list[Callable[[], str] | str] = [lambda: _head(document, key) + "{"]
+    parts: list[Piece] = [(head_opening, (document, key, "{"))]
     for i, name in enumerate(names):
         parts.append(("," if i else "") + json.dumps(name) + ":[")
-        parts += _chunked(len(array), partial(_encode_column_rows, array, i))
+        parts += _chunked(encode_column, array[:, i])
         parts.append("]")
     parts.append("}")
     for name, value in (after or {}).items():
-        parts.append(partial(_encode_member, name, value))
+        parts.append((encode_member, (name, value)))
     parts.append("}")
     return StreamingResponse(_pieces(parts), media_type="application/json")

@@ -2,6 +2,13 @@
 them within a deadline, closing a socket that can always be taken back, and the frame
 rate limit that ends a flood.
 
+Every socket shares the one web event loop with the controlling watch, so none may hold
+it: a frame is received one per turn of the loop (receive_text), a socket's reads are
+small (keep_buffers_small), and a frame over the rate limit is dropped without an answer
+but the first in a while (FrameRateLimit). A flood read in as thousands of frames at once
+was otherwise answered frame by frame before the loop turned again, and the watch's
+samples waited behind it for longer than the dead-man time.
+
 A peer that stops reading its socket (a frozen watch page, a stuck console) makes every
 send wait: once the socket's buffers are full, the server's write waits for the peer,
 and so would a close handshake. A FrameSender gives each send a deadline; past it, and
@@ -14,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import math
 import socket
 import time
 from collections.abc import Callable
@@ -29,14 +37,23 @@ CLOSE_GRACE = 0.5  # s a close (frame and handshake) may take before the connect
 CLOSE_ABNORMAL = 1006  # RFC 6455: closed without a close frame
 # Bytes of kernel send buffer per socket: seconds of a console's state at 10 Hz.
 SOCKET_SEND_BUFFER = 64 * 1024
+# Bytes read from a socket at a time (asyncio reads 256 KiB): every frame of a read is
+# parsed in one callback, so this bounds how long one peer's backlog holds the loop. A
+# watch's batch is at most 16 KiB.
+SOCKET_READ_BYTES = 16 * 1024
 
 RATE_LIMIT = 100.0  # frames per second, sustained; the watch sends about 25
 RATE_BURST = 200.0
 DROP_BURST = 400.0  # frames dropped as rate_limited before a flood ends the connection
+DROP_ANSWER_EVERY = 1.0  # s: a client over the limit is told so once in this long
 CLOSE_FLOOD = 1008  # policy violation (RFC 6455): the watch app reconnects after a pause
 
 
 async def receive_text(websocket: WebSocket) -> str | bytes:
+    """The next frame, after one turn of the event loop: a frame already queued would
+    otherwise come back at once, and a peer with a backlog would be served to its end
+    before anything else on the loop (the watch's samples, the E-stop) ran."""
+    await asyncio.sleep(0)
     message = await websocket.receive()
     if message["type"] == "websocket.disconnect":
         raise WebSocketDisconnect(message.get("code", 1000))
@@ -55,11 +72,16 @@ def transport_of(send: Callable) -> asyncio.Transport | None:
 def keep_buffers_small(transport: asyncio.Transport) -> None:
     """A small kernel send buffer (Linux grows it to megabytes otherwise), so that a peer
     that stops reading is noticed after SOCKET_SEND_BUFFER and the transport's own
-    buffer, not after minutes of frames queued for nobody."""
+    buffer, not after minutes of frames queued for nobody; and small reads
+    (SOCKET_READ_BYTES), so that no read holds the loop for long."""
     sock = transport.get_extra_info("socket")
     if sock is not None:
         with contextlib.suppress(OSError):
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SOCKET_SEND_BUFFER)
+    # asyncio's selector transports read max_size bytes a time (an attribute, 256 KiB);
+    # others have no such attribute and are left as they are.
+    if isinstance(getattr(transport, "max_size", None), int):
+        transport.max_size = SOCKET_READ_BYTES  # type: ignore[attr-defined]
 
 
 def abort(websocket: WebSocket) -> None:
@@ -151,22 +173,30 @@ class Flood(Exception):
 
 class FrameRateLimit:
     """RATE_LIMIT frames a second sustained, in bursts of RATE_BURST. Beyond it a frame is
-    dropped (ProtocolError rate_limited, to be answered); a client that goes on far
-    beyond it (DROP_BURST dropped frames, then more than RATE_LIMIT dropped a second) is
-    a flood (Flood): answering it frame by frame would starve the event loop that runs
-    the dead man and the E-stop."""
+    dropped, and the client is told (ProtocolError rate_limited, to be answered) once
+    every DROP_ANSWER_EVERY; a client that goes on far beyond it (DROP_BURST dropped
+    frames, then more than RATE_LIMIT dropped a second) is a flood (Flood): answering it
+    frame by frame would starve the event loop that runs the watch's samples and the
+    E-stop."""
 
     def __init__(self) -> None:
         self.bucket = TokenBucket(RATE_LIMIT, RATE_BURST)
         self.drops = TokenBucket(RATE_LIMIT, DROP_BURST)
+        self._told = -math.inf  # when the client was last told it is over the limit
 
-    def admit(self) -> None:
+    def admit(self) -> bool:
+        """True: handle the frame. False: drop it, unanswered (the client was told
+        lately). Raises ProtocolError (drop it and answer) or Flood (disconnect)."""
         if self.bucket.take():
-            return
+            return True
         if not self.drops.take():
             raise Flood()
+        now = time.monotonic()
+        if now - self._told < DROP_ANSWER_EVERY:
+            return False
+        self._told = now
         raise ProtocolError("rate_limited", f"more than {RATE_LIMIT:.0f} frames per second; "
-                                            "frame dropped")
+                                            "frames dropped")
 
 
 async def close_flood(sender: FrameSender, flood: Flood, metrics_error: Callable[[str], None]

@@ -4,10 +4,10 @@ hello must come first (within HELLO_TIMEOUT) with a device token from pairing; t
 imu batches go to the rig. Bad frames are answered with an error frame and dropped,
 the connection stays; a bad token, a wrong protocol version, a missing hello or a rig
 another watch controls end it with the documented close codes. More than
-RATE_LIMIT frames per second (sustained) are answered rate_limited and dropped; a client
-that goes on far beyond it (DROP_BURST dropped frames, then more than RATE_LIMIT dropped a
-second) is disconnected, which stops the robot: answering it would starve the event loop
-that runs the dead man and the E-stop (socket_io.FrameRateLimit).
+RATE_LIMIT frames per second (sustained) are dropped, and answered rate_limited once a
+second; a client that goes on far beyond it (DROP_BURST dropped frames, then more than
+RATE_LIMIT dropped a second) is disconnected, which stops the robot: answering it would
+starve the event loop that runs the dead man and the E-stop (socket_io.FrameRateLimit).
 
 Every send has the rig's dead-man timeout as its deadline: a watch that stops reading its
 socket is dropped then (the rig goes Autonomous and stops), and the console's take-control
@@ -76,7 +76,9 @@ async def watch_socket(websocket: WebSocket) -> None:
         code = CLOSE_UNAUTHORIZED if error.code == "unauthorized" else CLOSE_PROTOCOL
         await refuse(websocket, error, code)
         return
-    found = await state.find_device(hello.token)
+    found = await state.find_device(
+        hello.token, device=hello.device,
+        address=websocket.client.host if websocket.client else None)
     if found is None:
         await refuse(websocket, ProtocolError("unauthorized", "token: unknown or revoked; "
                                                "pair again"), CLOSE_UNAUTHORIZED)
@@ -140,10 +142,15 @@ async def _serve(websocket: WebSocket, sender: FrameSender, rig, session) -> Non
         raw = await receive_text(websocket)
         try:
             try:
-                limit.admit()
+                if not limit.admit():
+                    metrics.dropped.labels(socket="watch").inc()
+                    continue
             except Flood as flood:
                 await close_flood(sender, flood, metrics.error)
                 return
+            except ProtocolError:
+                metrics.dropped.labels(socket="watch").inc()
+                raise
             message = parse_frame(raw)
             kind = message["type"]
             metrics.messages.labels(socket="watch", type=kind if kind in KNOWN_TYPES

@@ -3,6 +3,7 @@ own, with its own clock, so that nothing handled on the web side's event loop (a
 response being encoded, an import, a burst of sign-ins, a socket flood) can delay a
 control tick or the dead man's stop. The web side reaches it only through run() (a
 coroutine to run there, awaited from the web side) and call_soon() (a callback, FIFO).
+The thread runs ahead of the machine's other work where that is permitted (priority.py).
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import sys
 import threading
 from collections.abc import Callable, Coroutine
 from typing import Any, TypeVar
+
+from server.control.priority import raise_this_thread
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -36,6 +39,7 @@ class ControlThread:
         self._ready.wait()
 
     def _run(self) -> None:
+        raise_this_thread(f"control thread {self.name}")
         asyncio.set_event_loop(self.loop)
         self.loop.call_soon(self._ready.set)
         try:

@@ -13,7 +13,9 @@ The control loop and the driver run on the rig's own thread and event loop
 (control_thread.py), the sockets and requests on the web side's: a web loop that is
 busy or stuck only stops the samples, and the dead man, on its own clock, stops the
 robot. The controller is shared between the two, behind a lock held only for the
-synchronous core's calls; what goes out to sockets is handed back to the web loop.
+synchronous core's calls; what goes out to sockets is handed back to the web loop. Both
+loops run ahead of the machine's other work where that is permitted (priority.py), and
+/api/metrics shows how late each ran and how far apart the watch's batches came.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from server.control.control_thread import ControlThread
 from server.control.controller import Controller, ControllerSettings
 from server.control.modes import Mode, Transition
 from server.control.pipeline import SamplePipeline
+from server.control.priority import raise_web_loop
 from server.control.rig_publisher import RigPublisher, Sender, send_quietly
 from server.metrics import Metrics
 from server.recognition.methods import make_spotter
@@ -71,6 +74,7 @@ class WatchSession:
     pipeline: SamplePipeline
     last_seq: int = 0
     lost_batches: int = 0
+    last_arrival: float | None = None  # server monotonic time of the last imu batch
 
 
 @dataclass
@@ -97,6 +101,8 @@ class Rig:
         self._latency = self.metrics.latency.labels(rig=name)
         self._overruns = self.metrics.overruns.labels(rig=name)
         self._dead_man_trips = self.metrics.dead_man_trips.labels(rig=name)
+        self._sample_age = self.metrics.sample_age.labels(rig=name)
+        self._last_trip = self.metrics.last_trip.labels(rig=name)
         self._batch_arrived: float | None = None  # the oldest batch not yet acted upon
         self.driver = driver
         self.period = 1.0 / control_rate
@@ -121,6 +127,7 @@ class Rig:
         self._recording_task: asyncio.Task | None = None
         self.remote_owner: object | None = None  # the console driving by remote control
         self.course: CourseRun | None = None  # set up by server/study/auto_scoring.py
+        self.trial: dict | None = None  # the study trial running on the rig, if any
         # The driver as last seen by the loop: its status, why the robot cannot be
         # driven (None when it can), and the fault that holds the rig in Autonomous.
         self._driver_seen: str | None = None
@@ -155,12 +162,15 @@ class Rig:
     async def start(self) -> None:
         """Start the rig's control thread, then the driver and the loop on it."""
         self.publisher.bind(asyncio.get_running_loop())
+        raise_web_loop()  # the watch's samples arrive on it
+        self.metrics.probe_loop("web")
         self._control = ControlThread(f"rig-{self.name}")
         self._control.start()
         await self._control.run(self._start_on_control())
 
     async def _start_on_control(self) -> None:
         await self.driver.start()
+        self.metrics.probe_loop(f"rig-{self.name}")
         self._task = asyncio.create_task(self._loop(), name=f"rig-{self.name}")
 
     async def close(self) -> None:
@@ -177,9 +187,11 @@ class Rig:
         finally:
             if self._control is not None:
                 await asyncio.to_thread(self._control.stop)
+            self.metrics.stop_probe("web")
             self.publisher.cancel_all()
 
     async def _close_on_control(self) -> None:
+        self.metrics.stop_probe(f"rig-{self.name}")
         if self._task is not None:
             self._task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
@@ -245,12 +257,16 @@ class Rig:
         now = time.monotonic()
         if self._batch_arrived is None:
             self._batch_arrived = now
+        if session.last_arrival is not None:
+            self.metrics.observe_watch_gap(self.name, now - session.last_arrival)
+        session.last_arrival = now
         if session.last_seq and seq > session.last_seq + 1:
             session.lost_batches += seq - session.last_seq - 1
         session.last_seq = seq
         newest = rows[-1][0] / 1000.0
         # The newest sample of a batch is the least delayed: it bounds the clock offset.
         session.clock.observe(newest, now)
+        self._sample_age.observe(max(0.0, now - session.clock.to_server(newest)))
         if session.clock.runs_fast:
             # Its samples' ages cannot be told: none is acted upon (the dead man stops the
             # robot), none is recorded.
@@ -485,6 +501,7 @@ class Rig:
         if (self.controller.stale and not was_stale
                 and self.controller.mode is Mode.TELEOPERATED):
             self._dead_man_trips.inc()  # the robot was being driven when input stopped
+            self._last_trip.set(now)
         self._broadcast_state(force=self.controller.stale != was_stale or driver_changed)
 
     # The driver ---------------------------------------------------------------------
@@ -581,8 +598,18 @@ class Rig:
                           "problems": self.template_problems},
             "recording": self.recording.progress() if self.recording else None,
             "course": self.course.summary() if self.course is not None else None,
+            "trial": self.trial,
             "t": time.time(),
         }
+
+    def set_trial(self, trial: dict | None) -> None:
+        """The study trial now running on the rig (None: none), in its state, so the
+        pages see a trial start (REC, the trail cleared) in the same frame as its start
+        pose."""
+        self.trial = None if trial is None else {
+            key: trial.get(key) for key in ("id", "number", "participant", "interface",
+                                            "course", "started_at")}
+        self._broadcast_state(force=True)
 
     def _broadcast_state(self, force: bool = False) -> None:
         if not self.publisher.state_due(force):

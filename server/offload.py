@@ -1,0 +1,96 @@
+"""CPU-heavy pure work (encoding a large JSON response, parsing a large CSV) run in a
+worker process of its own, off the server's interpreter lock, at a lower priority.
+
+A worker thread is no help for such work: Python code, and C calls that keep the lock
+(json.dumps, ndarray.tolist), hold the one interpreter lock of the server, and the web
+event loop (the watch's samples) and every rig's control thread wait for it at each
+wake-up and each system call. A process has its own lock; and its nice value
+(OFFLOAD_NICE) makes it yield the CPU to the server's own threads on a busy machine: the
+export waits, not the robot.
+
+`await run(fn, *args)`: fn(*args) in the pool, fn a module-level function, args and
+result picklable. One worker: pieces of concurrent requests queue and interleave rather
+than take both cores. If the pool cannot be started, or its worker died, the work runs in
+a thread as before (logged), so a request is answered either way.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import multiprocessing
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import BrokenExecutor, ProcessPoolExecutor
+from typing import TypeVar
+
+from server.control.priority import base_nice
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+
+# Added to the worker's nice value: a third of the CPU weight of the server's threads when
+# they compete (not 19: the machine may be busy with others too, and an export that never
+# ends is a failure of its own).
+OFFLOAD_NICE = 5
+WORKERS = 1
+
+_pool: ProcessPoolExecutor | None = None
+_pool_lock = threading.Lock()
+_unavailable = False  # the pool could not be started here: threads from now on
+
+
+def _lower_priority(nice: int) -> None:
+    with contextlib.suppress(OSError, AttributeError):
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
+
+
+def _get_pool() -> ProcessPoolExecutor | None:
+    global _pool, _unavailable
+    with _pool_lock:
+        if _pool is None and not _unavailable:
+            try:
+                # spawn, not fork: the server has threads (and their locks) by now. The
+                # nice value absolute, not relative: the process is started from the web
+                # loop's thread, which may run ahead of the rest and would pass that on.
+                nice = min(19, base_nice() + OFFLOAD_NICE)
+                _pool = ProcessPoolExecutor(WORKERS, mp_context=multiprocessing.get_context(
+                    "spawn"), initializer=_lower_priority, initargs=(nice,))
+            except (OSError, ValueError, NotImplementedError) as exc:
+                _unavailable = True
+                log.warning("no worker process for heavy work (%s): it runs in threads", exc)
+        return _pool
+
+
+def _discard(pool: ProcessPoolExecutor) -> None:
+    global _pool
+    with _pool_lock:
+        if _pool is pool:
+            _pool = None
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+async def run(fn: Callable[..., T], *args: object) -> T:
+    """fn(*args) in the worker process (a thread if there is none)."""
+    pool = _get_pool()
+    if pool is not None:
+        try:
+            return await asyncio.wrap_future(pool.submit(fn, *args))
+        except BrokenExecutor:  # the worker died (killed, out of memory): a new one next
+            log.warning("the worker process for heavy work died; this piece runs in a "
+                        "thread")
+            _discard(pool)
+        except RuntimeError:  # shut down under us (interpreter exit)
+            pass
+    return await asyncio.to_thread(fn, *args)
+
+
+def shutdown() -> None:
+    """Stop the worker (tests; the interpreter stops it at exit by itself)."""
+    global _pool
+    with _pool_lock:
+        pool, _pool = _pool, None
+    if pool is not None:
+        pool.shutdown(wait=True, cancel_futures=True)
