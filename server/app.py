@@ -90,9 +90,11 @@ class WristPilot:
     async def create_device(self, rig: str, description: str) -> str:
         return await asyncio.to_thread(self.devices.create, rig, description)
 
-    async def find_device(self, token: str) -> tuple[int, str] | None:
-        """(device id, rig) for a valid device token."""
-        return await asyncio.to_thread(self.devices.find, token)
+    async def find_device(self, token: str, device: str | None = None,
+                          address: str | None = None) -> tuple[int, str] | None:
+        """(device id, rig) for a valid device token; what the watch calls itself and
+        the address it connects from are kept on its row for the Devices page."""
+        return await asyncio.to_thread(self.devices.find, token, device, address)
 
     async def list_devices(self) -> list[dict]:
         devices = await asyncio.to_thread(self.devices.all)
@@ -159,6 +161,7 @@ class WristPilot:
     async def _begin_trial(self, trial_id: int, rig: Rig, account: str | None) -> dict:
         trial = await asyncio.to_thread(
             lambda: self.study.start_trial(trial_id, rig.name, account=account))
+        rig.set_trial(trial)
         writer = TelemetryWriter(self.study, rig, trial_id)
         self.telemetry_writers[rig.name] = writer
         writer.start()
@@ -176,6 +179,9 @@ class WristPilot:
         return trial
 
     async def _end_recording(self, trial_id: int) -> None:
+        for rig in self.rigs.values():
+            if rig.trial is not None and rig.trial["id"] == trial_id:
+                rig.set_trial(None)
         for rig_name, scorer in list(self.auto_scorers.items()):
             if scorer.trial_id == trial_id:
                 del self.auto_scorers[rig_name]
@@ -224,6 +230,8 @@ class WristPilot:
 
     async def interrupt_trials(self, reason: str) -> None:
         """Server shutdown: running trials are written out and marked interrupted."""
+        for rig in self.rigs.values():
+            rig.set_trial(None)
         for rig_name, scorer in list(self.auto_scorers.items()):
             del self.auto_scorers[rig_name]
             await scorer.stop()

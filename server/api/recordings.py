@@ -22,6 +22,7 @@ from server.api.training_responses import (
     RecordingDocument,
     RecordingList,
     RecordingProgress,
+    RecordingStatus,
     SegmenterCuts,
 )
 from server.api.uploads import read_text_body
@@ -76,12 +77,16 @@ async def start_recording(body: RecordingRequest,
     return session.progress()
 
 
-@router.get("/rigs/{rig}/recording", response_model=RecordingProgress,
+@router.get("/rigs/{rig}/recording", response_model=RecordingStatus,
             response_model_exclude_unset=True)
 async def recording_progress(rig: Annotated[Rig, Depends(get_rig)]) -> dict:
-    if rig.recording is None:
-        raise HTTPException(404, detail="recording: none is running on this rig")
-    return rig.recording.progress()
+    """The running recording's progress, or {"running": false}: an idle rig is the
+    usual answer of a page that asks, not a missing thing."""
+    recording = rig.recording
+    if recording is None:
+        return {"running": False}
+    progress = recording.progress()
+    return {"running": progress["state"] == "running", **progress}
 
 
 @router.delete("/rigs/{rig}/recording", response_model=RecordingProgress,

@@ -131,6 +131,17 @@ class CourseSummary(BaseModel):
     finished: bool | None = None
 
 
+class RigTrial(BaseModel):
+    """The study trial running on the rig, as the rig's state names it."""
+
+    id: int
+    number: int = Field(description="the trial's number on its participant's run sheet")
+    participant: str = Field(description="the participant's code")
+    interface: str
+    course: str
+    started_at: str = Field(description="ISO 8601, UTC")
+
+
 class RigState(BaseModel):
     """A rig's state: mode, motion, the watch and remote, the driver, the course."""
 
@@ -156,6 +167,9 @@ class RigState(BaseModel):
     recording: RecordingProgress | None = Field(description="the prompted recording "
                                                             "running on the rig")
     course: CourseSummary | None = Field(description="the course set up on the rig")
+    trial: RigTrial | None = Field(default=None, description="the study trial running on "
+                                                             "the rig; null if none (absent "
+                                                             "from a rig that does not say)")
     t: Number = Field(description="when the state was taken, Unix epoch s")
 
 
@@ -194,6 +208,11 @@ class DeviceView(BaseModel):
     created_at: str = Field(description="ISO 8601, UTC")
     last_seen_at: str | None = Field(description="ISO 8601, UTC")
     revoked: bool
+    device: str | None = Field(description="what the watch says it is (its hello's `device` "
+                                           "text: model, browser) as of its last "
+                                           "connection; null before it first connects")
+    last_address: str | None = Field(description="the network address it last connected "
+                                                 "from; null before it first connects")
     connected: bool = Field(description="the device is connected to its rig now")
 
 

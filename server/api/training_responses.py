@@ -28,6 +28,25 @@ class RecordingProgress(BaseModel):
                                                 "set")
 
 
+class RecordingStatus(BaseModel):
+    """What GET /api/rigs/{rig}/recording answers: {"running": false} while no recording
+    runs on the rig (the Training page asks whenever it opens), else the running
+    recording's progress with "running": true."""
+
+    running: bool = Field(description="whether a prompted recording runs on the rig now")
+    recording: int | None = Field(default=None, description="the recording's id; absent "
+                                                            "while none runs")
+    state: str | None = Field(default=None, description="running, complete or aborted; "
+                                                        "absent while none runs")
+    done: int | None = Field(default=None, description="prompts shown so far")
+    total: int | None = Field(default=None, description="prompts in the plan (gestures x "
+                                                        "repetitions)")
+    gesture: str | None = Field(default=None, description="the gesture last prompted; null "
+                                                          "before the first prompt")
+    participant: str | None = Field(default=None, description="participant code; null for "
+                                                              "the shared set")
+
+
 class RecordingSummary(BaseModel):
     """A stored recording as the list gives it."""
 

@@ -13,6 +13,18 @@ from sqlalchemy.orm import Session, sessionmaker
 from server.db.models import Device, GestureLog
 from server.db.pairing import new_token, token_hash
 
+DEVICE_TEXT_MAX = 200  # the column's width, and the watch protocol's cap on the hello's text
+ADDRESS_MAX = 64  # an IPv6 address with a zone fits
+
+
+def _check_text(name: str, value: str | None, limit: int) -> None:
+    if value is None:
+        return
+    if not isinstance(value, str):
+        raise ValueError(f"{name}: must be text, not {type(value).__name__}")
+    if len(value) > limit:
+        raise ValueError(f"{name}: at most {limit} characters, not {len(value)}")
+
 
 class DeviceStore:
     def __init__(self, sessions: sessionmaker[Session]) -> None:
@@ -25,15 +37,24 @@ class DeviceStore:
             session.add(Device(token_hash=token_hash(token), rig=rig, description=description))
         return token
 
-    def find(self, token: str) -> tuple[int, str] | None:
-        """(device id, rig) for a valid, unrevoked token; marks the device seen."""
+    def find(self, token: str, device: str | None = None,
+             address: str | None = None) -> tuple[int, str] | None:
+        """(device id, rig) for a valid, unrevoked token; marks the device seen, and keeps
+        what the watch says it is (its hello's `device` text) and the address it connects
+        from, when given (None leaves the stored one)."""
+        _check_text("device", device, DEVICE_TEXT_MAX)
+        _check_text("address", address, ADDRESS_MAX)
         with self.sessions.begin() as session:
-            device = session.scalar(select(Device).where(Device.token_hash == token_hash(token),
-                                                         Device.revoked.is_(False)))
-            if device is None:
+            row = session.scalar(select(Device).where(Device.token_hash == token_hash(token),
+                                                      Device.revoked.is_(False)))
+            if row is None:
                 return None
-            device.last_seen_at = datetime.now(UTC)
-            return device.id, device.rig
+            row.last_seen_at = datetime.now(UTC)
+            if device is not None:
+                row.device = device
+            if address is not None:
+                row.last_address = address
+            return row.id, row.rig
 
     def all(self) -> list[dict]:
         with self.sessions.begin() as session:
@@ -41,7 +62,8 @@ class DeviceStore:
             return [{"id": d.id, "rig": d.rig, "description": d.description,
                      "created_at": d.created_at.isoformat(),
                      "last_seen_at": d.last_seen_at.isoformat() if d.last_seen_at else None,
-                     "revoked": d.revoked}
+                     "revoked": d.revoked, "device": d.device,
+                     "last_address": d.last_address}
                     for d in rows]
 
     def revoke(self, device_id: int) -> str | None:

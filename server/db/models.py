@@ -66,6 +66,9 @@ class Device(Base):
     last_seen_at: Mapped[datetime | None] = mapped_column(UtcDateTime)
     description: Mapped[str] = mapped_column(String(200), default="")
     revoked: Mapped[bool] = mapped_column(default=False)
+    # What the watch said it is in its last hello, and the address it connected from.
+    device: Mapped[str | None] = mapped_column(String(200))
+    last_address: Mapped[str | None] = mapped_column(String(64))
 
 
 class GestureLog(Base):

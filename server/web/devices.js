@@ -2,6 +2,8 @@
 // disconnected at once and must pair again) and, per rig, who controls it: take control
 // from the watch (it is disconnected and kept out; the robot stops) and give it back,
 // and each rig's pairing code, or that pairing is locked after too many wrong codes.
+// Each watch is named by what it says it is (the `device` text of its hello) and shown
+// with the address it last connected from.
 
 import { api, rigPath } from './api.js';
 import { busy, fill, h } from './dom.js';
@@ -87,9 +89,10 @@ export class DevicesPage {
       return h('tr', { dataset: { device: String(d.id) }, className: d.revoked ? 'revoked' : '' },
         h('td', { className: 'num' }, String(d.id)),
         h('td', {}, d.rig),
-        h('td', {}, d.description || '—'),
+        this.deviceCell(d),
         h('td', {}, dateTime(d.created_at)),
-        h('td', {}, d.last_seen_at ? dateTime(d.last_seen_at) : 'never'),
+        h('td', {}, d.last_seen_at ? dateTime(d.last_seen_at) : 'never',
+          d.last_address ? h('div', { className: 'fine', dataset: { role: 'address' } }, `from ${d.last_address}`) : null),
         h('td', {}, d.revoked ? 'revoked' : d.connected ? 'connected' : 'paired'),
         h('td', { className: 'actions' }, revoke));
     });
@@ -97,10 +100,21 @@ export class DevicesPage {
       h('h2', {}, 'Paired watches'),
       devices.length
         ? h('table', { className: 'sx-table', id: 'devices-table' },
-          h('thead', {}, h('tr', {}, ['#', 'Rig', 'Device', 'Paired', 'Last seen', 'State', '']
+          h('thead', {}, h('tr', {}, ['#', 'Rig', 'Device', 'Paired', 'Last seen (from)', 'State', '']
             .map((x) => h('th', { scope: 'col' }, x)))),
           h('tbody', {}, rows))
         : h('p', { className: 'fine' }, 'No watch has paired yet.'));
+  }
+
+  /** What the watch says it is (its hello's text, as of its last connection), and what
+   *  it said at pairing when that differs. */
+  deviceCell(d) {
+    const said = d.device || '';
+    const paired = d.description || '';
+    return h('td', { dataset: { role: 'device' } },
+      h('span', { dataset: { role: 'device-name' } }, said || paired || '—'),
+      said && paired && paired !== said ? h('div', { className: 'fine' }, `paired as ${paired}`) : null,
+      !said && !d.last_seen_at ? h('div', { className: 'fine' }, 'not connected yet') : null);
   }
 
   async control(rig, method) {
@@ -115,7 +129,7 @@ export class DevicesPage {
   }
 
   async revoke(device) {
-    if (!window.confirm(`Revoke watch #${device.id} (${device.description || device.rig})? It will have to pair again.`)) return;
+    if (!window.confirm(`Revoke watch #${device.id} (${device.device || device.description || device.rig})? It will have to pair again.`)) return;
     try {
       await api(`/api/devices/${device.id}/revoke`, { method: 'POST' });
       this.ctx.notify(`Watch #${device.id} revoked.`);

@@ -1,14 +1,15 @@
 // WristPilot console, "Live" page: one rig's state as it happens — the world view (with
 // the rig's course: course_view.js), mode and mode switch, v/omega gauges, the course's
 // summary and picker, watch and driver status, pairing code, pose, last gesture, and the
-// E-STOP. Page interface (see console.js): new LivePage(ctx), mount(el),
+// E-STOP; a REC badge while a study trial runs on the rig, whose Start begins the robot's
+// trail afresh. Page interface (see console.js): new LivePage(ctx), mount(el),
 // unmount().
 
 import { api, rigPath } from './api.js';
 import { LiveSocket } from './socket.js';
 import { gaugesMarkup, VelocityGauges } from './gauges.js';
 import { WorldView } from './world.js';
-import { CourseFeed, CourseCard, viewState } from './course_view.js';
+import { CourseFeed, CourseCard, TrialWatch, viewState } from './course_view.js';
 import { guardRelease, releaseGuarded } from './estop_guard.js';
 import { q, qa } from './dom.js';
 import { age, countdown, degrees, finite, fixed } from './format.js';
@@ -25,6 +26,8 @@ const TEMPLATE = `
         <button type="button" class="tool icon" data-act="zoom-in" title="Zoom in" aria-label="Zoom in">+</button>
         <button type="button" class="tool icon" data-act="zoom-out" title="Zoom out" aria-label="Zoom out">&minus;</button>
         <button type="button" class="tool" data-act="clear" title="Forget the trail drawn so far">Clear trail</button>
+        <span id="live-rec" class="sr-rec live-rec" role="status" hidden
+              title="A study trial runs on this rig: it is recorded"><span class="sr-rec-dot" aria-hidden="true"></span><span data-role="rec-text">REC</span></span>
       </div>
     </section>
 
@@ -91,6 +94,8 @@ export class LivePage {
     this.socket = null;
     this.courseFeed = null;
     this.courseCard = null;
+    this.trials = null;        // TrialWatch: the study trial running on the rig
+    this.linkLive = false;     // the console socket is live (REC shows only then)
   }
 
   mount(el) {
@@ -107,6 +112,7 @@ export class LivePage {
       pose: q('#pose', el), poseX: q('[data-role="x"]', el), poseY: q('[data-role="y"]', el), poseTheta: q('[data-role="theta"]', el),
       lastGesture: q('#last-gesture', el), gestureAge: q('[data-role="gesture-age"]', el),
       centre: q('[data-act="centre"]', el),
+      rec: q('#live-rec', el), recText: q('[data-role="rec-text"]', el),
     };
 
     this.world = new WorldView(this.el.world, {
@@ -133,6 +139,11 @@ export class LivePage {
       onState: (state) => this.world.setCourseState(viewState(state)),
     });
     this.courseFeed.start();
+    this.trials = new TrialWatch(this.rig, (trial, started) => {
+      // The runner put the robot on the course's start: the old path means nothing there.
+      if (started) this.world.clearTrail();
+      this.#showRec();
+    });
     this.el.estop.addEventListener('click', () => this.#toggleEstop());
     for (const b of this.el.modeButtons) b.addEventListener('click', () => this.#setMode(b.dataset.mode));
     this.onKey = (e) => {
@@ -147,11 +158,14 @@ export class LivePage {
       onStatus: (status, detail) => {
         this.ctx.setLive(status, detail);
         this.root.firstElementChild.classList.toggle('not-live', status !== 'live');
+        this.linkLive = status === 'live';
+        this.#showRec();
       },
       onUnauthorized: () => this.ctx.signOut('Signed out: the server no longer accepts this sign-in (a wrong or changed admin token, or the account\'s password changed).'),
       onError: (msg) => this.ctx.notify(msg.detail || msg.code || 'server error', 'error'),
     });
     this.socket.start();
+    this.trials.start();
     this.#refreshPairing();
     this.pairingTimer = setInterval(() => this.#refreshPairing(), PAIRING_REFRESH_MS);
     this.tickTimer = setInterval(() => this.#tick(), 1000);
@@ -163,6 +177,7 @@ export class LivePage {
   unmount() {
     this.socket?.stop();
     this.courseFeed?.stop();
+    this.trials?.stop();
     this.world?.destroy();
     clearInterval(this.pairingTimer);
     clearInterval(this.tickTimer);
@@ -244,6 +259,18 @@ export class LivePage {
       this.courseFeed.noteSummary(st.course);
       this.courseCard.setSummary(st.course);
     }
+    // After the pose: a trial's first frame already has the robot on the course's start.
+    this.trials.noteState(s);
+  }
+
+  /** REC while a trial runs on the rig and the socket says so as it happens. */
+  #showRec() {
+    const trial = this.trials ? this.trials.trial : null;
+    const on = Boolean(trial) && this.linkLive;
+    this.el.rec.hidden = !on;
+    this.el.rec.dataset.trialId = trial ? String(trial.id) : '';
+    const who = trial && trial.participant ? ` · ${trial.participant}` : '';
+    this.el.recText.textContent = trial ? `REC · trial ${trial.number ?? trial.id}${who}` : 'REC';
   }
 
   #gesture(msg) {

@@ -33,7 +33,7 @@ import { gaugesMarkup, VelocityGauges } from './gauges.js';
 import { WorldView } from './world.js';
 import { FirstPersonView } from './first_person.js';
 import { Joystick } from './joystick.js';
-import { CourseFeed, CourseCard, viewState, loadCatalogue } from './course_view.js';
+import { CourseFeed, CourseCard, TrialWatch, viewState, loadCatalogue } from './course_view.js';
 import { guardRelease, releaseGuarded } from './estop_guard.js';
 import { q, qa, showError } from './dom.js';
 import { finite, fixed } from './format.js';
@@ -121,6 +121,7 @@ export class RemotePage {
     this.state = null;
     this.claimed = false;
     this.claiming = false;
+    this.link = 'connecting';       // the console socket: connecting | live | reconnecting
     this.keys = new Set();          // codes of the drive keys and Space held down
     this.shift = false;
     this.holdPointers = new Set();  // pointers pressing HOLD TO DRIVE
@@ -209,6 +210,9 @@ export class RemotePage {
       onStatus: (status, detail) => {
         this.ctx.setLive(status, detail);
         this.root.classList.toggle('not-live', status !== 'live');
+        this.link = status;
+        this.root.dataset.server = status === 'live' ? 'live' : status === 'connecting' ? 'connecting' : 'unreachable';
+        this.#showControl();
       },
       onMessage: (msg) => this.#message(msg),
       onError: (msg) => this.#serverError(msg),
@@ -219,12 +223,16 @@ export class RemotePage {
     this.courseFeed.start();
     loadCatalogue().then((byName) => {
       for (const c of byName.values()) this.courseKinds.set(c.name, c.kind);
-      this.#showViews();
+      this.#runningTrial(this.trials ? this.trials.trial : null);  // its course's kind is known now
     }).catch(() => {});
     if (this.ctx.initialState) this.#apply(this.ctx.initialState);
     this.timers.push(setInterval(() => this.#tick(), SEND_MS));
-    this.timers.push(setInterval(() => this.#checkRunning(), RUNNING_POLL_MS));
-    this.#checkRunning();
+    this.trials = new TrialWatch(this.rig, (trial, started) => {
+      // The runner put the robot on the course's start: the old path means nothing there.
+      if (started) this.world.clearTrail();
+      this.#runningTrial(trial);
+    }, { intervalMs: RUNNING_POLL_MS });
+    this.trials.start();
     this.#showViews();
     this.#showControl();
     this.#showCommand();
@@ -241,6 +249,7 @@ export class RemotePage {
     this.listeners = [];
     this.socket?.stop();
     this.courseFeed?.stop();
+    this.trials?.stop();
     this.world?.destroy();
     this.eye?.destroy();
     this.joystick?.destroy();
@@ -456,6 +465,7 @@ export class RemotePage {
   }
 
   #lostSocket() {
+    this.link = 'reconnecting';  // before anything redraws: the last state is old news now
     if (this.claimed || this.claiming) {
       this.#setClaimed(false);
       showError(this.el.error, 'The connection to the server dropped: the robot stopped. Take control again when it is back.');
@@ -486,6 +496,7 @@ export class RemotePage {
       this.courseFeed.noteSummary(st.course);
       this.courseCard.setSummary(st.course);
     }
+    this.trials?.noteState(s);  // after the pose: a trial's first frame has the robot at its start
     this.#showControl();
     this.#showCommand();
   }
@@ -494,14 +505,19 @@ export class RemotePage {
     const st = this.state || {};
     const remote = st.remote || null;
     const e = this.el;
-    e.claim.disabled = this.claimed || this.claiming;
+    const live = this.link === 'live';
+    e.claim.disabled = this.claimed || this.claiming || !live;
     e.claim.textContent = this.claiming ? 'Taking control…' : 'Take control';
     e.release.disabled = !this.claimed;
     e.hold.disabled = !this.claimed;
     e.chip.hidden = !this.claimed;
     this.root.dataset.claimed = String(this.claimed);
     let text;
-    if (this.claimed) {
+    // Without the socket the last state is old news: who drove then says nothing now.
+    if (!live) {
+      text = this.link === 'connecting' ? 'Connecting to the server…'
+        : 'Server unreachable: the robot is not driven from here; reconnecting…';
+    } else if (this.claimed) {
       text = st.estop ? 'In control, but the E-STOP is engaged: the robot stays still.'
         : 'In control: hold to drive.';
     } else if (remote) {
@@ -547,18 +563,10 @@ export class RemotePage {
 
   // ------------------------------------------------------------ views
 
-  async #checkRunning() {
-    if (this.busy.has('running')) return;
-    this.busy.add('running');
-    try {
-      const answer = await api(`/api/study/rigs/${encodeURIComponent(this.rig)}/running`);
-      const trial = answer && answer.trial ? answer.trial : null;
-      const kind = trial ? (this.courseKinds.get(trial.course) || trial.course) : null;
-      this.buildingTrial = trial && kind === 'building' ? trial : null;
-      this.#showViews();
-    } catch { /* the next poll tries again */ } finally {
-      this.busy.delete('running');
-    }
+  #runningTrial(trial) {
+    const kind = trial ? (this.courseKinds.get(trial.course) || trial.course) : null;
+    this.buildingTrial = trial && kind === 'building' ? trial : null;
+    this.#showViews();
   }
 
   #showViews() {

@@ -15,8 +15,15 @@
 // reason (the server rescores it and keeps the original, shown in the row); Redo asks
 // why too. The History card lists the participant's audit trail, newest first: when,
 // who, what changed and why.
+// Reachability: the sheet keeps a console socket open to its rig, which closes the moment
+// the server goes away; then (once a request confirms the server does not answer) a
+// banner says so, the timer stops counting and the REC badge goes off, since nothing here
+// can tell whether the trial still records. When the server answers again the sheet
+// reloads: the timer from the server's clock, or the trial as the server now has it
+// (a restarted server marks it interrupted).
 
 import { api } from './api.js';
+import { LiveSocket } from './socket.js';
 import { openReplay } from './replay.js';
 import { questionnaireState, STATE_LABELS as FORM_STATE_LABELS } from './questionnaire_forms.js';
 import { h, fill, showError, busy, errorBox, formDialog } from './dom.js';
@@ -26,6 +33,10 @@ import { crumbs, paths, INSTRUMENT_TITLES, auditList } from './study_util.js';
 const TICK_MS = 100;
 const NOTES_SAVE_MS = 1000;   // a pause in typing a trial's notes saves them
 const WATCH_MS = 1500;        // while a trial runs: how often to check it (state, pins)
+const PROBE_MS = 2000;        // while the server does not answer (and no socket tells): how often to ask
+// A check that gets no answer in this long counts as unreachable: a stopped server or a
+// network that drops packets closes no socket. Generous, for a loaded server.
+const ANSWER_MS = 10000;
 const STATE_LABELS = {
   planned: 'planned', running: 'running', completed: 'completed', aborted: 'aborted', interrupted: 'interrupted',
 };
@@ -57,6 +68,9 @@ export class RunSheetView {
     this.watchTimer = null;
     this.refusal = '';          // why the last Start was refused (kept across redraws)
     this.realRobot = false;     // the rig drives a real robot: confirm it is at the start
+    this.unreachable = false;   // the server stopped answering: timer stopped, REC off
+    this.socket = null;
+    this.probeTimer = null;
   }
 
   mount(root) {
@@ -69,7 +83,8 @@ export class RunSheetView {
     this.table = h('div', { className: 'sx-table-wrap' });
     this.history = h('div', { className: 'sx-history-wrap', id: 'sr-history-list', 'aria-live': 'polite' },
       h('p', { className: 'fine' }, 'loading…'));
-    fill(root, this.crumbBar, this.head, this.runner,
+    this.offline = h('div', { className: 'sr-offline', id: 'sr-offline', role: 'alert', hidden: true });
+    fill(root, this.crumbBar, this.offline, this.head, this.runner,
       h('section', { className: 'card sx-card' },
         h('div', { className: 'card-head' }, h('h2', {}, 'Run sheet'),
           h('span', { className: 'fine' }, 'move planned trials with ▲ ▼; questionnaires follow each interface block')),
@@ -79,16 +94,111 @@ export class RunSheetView {
           h('span', { className: 'fine' }, 'every change to this participant and its trials, newest first; kept, never edited')),
         this.history));
     this.load();
+    this.watchServer();
   }
 
   unmount() {
     this.alive = false;
+    this.socket?.stop();
+    this.socket = null;
+    clearTimeout(this.probeTimer);
     clearInterval(this.tickTimer);
     clearTimeout(this.watchTimer);
     if (this.notesTimer) {  // notes typed a moment ago: saved on the way out
       clearTimeout(this.notesTimer);
       this.saveNotes();
     }
+  }
+
+  // ---------------------------------------------------------- reachability
+
+  /** The rig's console socket: it closes at once when the server dies or the network
+   *  drops, and opens again when the server is back. */
+  watchServer() {
+    if (!this.rig) return;  // no rig: the requests' failures tell (see watchRunning)
+    this.socket = new LiveSocket(this.rig, this.ctx.token, {
+      onStatus: (status) => {
+        if (!this.alive) return;
+        if (status === 'live') this.serverAnswered();
+        else if (status === 'reconnecting') this.checkServer();
+      },
+      onUnauthorized: () => this.ctx.signOut('Signed out: the server no longer accepts this sign-in (a wrong or changed admin token, or the account\'s password changed). Sign in again.'),
+    });
+    this.socket.start();
+  }
+
+  /** The socket dropped: the server is unreachable if a request cannot reach it either
+   *  (a socket closed by a server that still answers is only reopened). */
+  async checkServer() {
+    try {
+      await api('/api/health', { signal: AbortSignal.timeout(ANSWER_MS) });
+      if (this.alive && !this.socketTells()) this.serverAnswered();
+    } catch (err) {
+      if (this.alive && err.status === 0) this.serverLost();
+    }
+  }
+
+  /** Whether the socket will say when the server is back: it is closed and retrying
+   *  (an open one did not notice the server stop answering). */
+  socketTells() {
+    return Boolean(this.socket) && !this.socket.open;
+  }
+
+  serverLost() {
+    if (!this.alive) return;
+    if (!this.unreachable) {
+      this.unreachable = true;
+      clearInterval(this.tickTimer);  // the shown time stays where it was
+      this.tickTimer = null;
+      clearTimeout(this.watchTimer);
+      this.ctx.setLive('offline');
+      fill(this.offline,
+        h('b', {}, 'Server unreachable.'),
+        this.running
+          ? ' The trial timer is stopped and REC is off: this sheet cannot tell whether the trial still records. ' +
+            'It picks up when the server answers again.'
+          : ' Trials cannot start until the server answers again.');
+      this.offline.hidden = false;
+      this.showRecording();
+      const start = this.runner.querySelector('#sr-start');
+      if (start) start.disabled = true;
+    }
+    if (!this.socketTells()) {
+      clearTimeout(this.probeTimer);
+      this.probeTimer = setTimeout(() => this.checkServer(), PROBE_MS);
+    }
+  }
+
+  /** The server answers again: the sheet as the server has it now. */
+  async serverAnswered() {
+    if (!this.alive || !this.unreachable) return;
+    this.unreachable = false;
+    clearTimeout(this.probeTimer);
+    this.offline.hidden = true;
+    this.offline.replaceChildren();
+    this.ctx.setLive('live');
+    const was = this.running ? this.running.trial : null;
+    this.running = null;  // restored from the server's clock, if it still runs
+    await this.load();
+    if (!this.alive || !was || (this.running && this.running.trial.id === was.id)) return;
+    const now = this.sheet && this.sheet.trials.find((t) => t.id === was.id);
+    if (now && now.state !== 'running') {
+      this.ctx.notify(`Trial ${now.number} is no longer running: it is ${now.state}.`, 'error');
+      this.lastResult = now;
+      this.renderRunner();
+    }
+  }
+
+  /** The REC badge: on while a trial runs and the server answers. */
+  showRecording() {
+    const rec = this.runner.querySelector('#sr-rec');
+    const on = Boolean(this.running) && !this.unreachable;
+    this.runner.classList.toggle('recording', on);
+    if (!rec) return;
+    rec.dataset.state = on ? 'on' : 'off';
+    rec.classList.toggle('off', !on);
+    rec.lastChild.textContent = on ? 'REC' : 'REC off';
+    rec.title = on ? 'the trial records' : 'the server does not answer: recording cannot be confirmed';
   }
 
   // ---------------------------------------------------------- loading
@@ -102,9 +212,14 @@ export class RunSheetView {
       ]);
     } catch (err) {
       if (!this.alive) return;
+      if (err.status === 0 && this.sheet) {  // the sheet stays as it was, marked unreachable
+        this.serverLost();
+        return;
+      }
       fill(this.runner, h('p', { className: 'sx-error' }, err.status === 404
         ? `Participant ${this.participantId} does not exist.` : `Could not load the run sheet: ${err.message}`));
       this.ctx.fail('', err);
+      if (err.status === 0) this.serverLost();
       return;
     }
     if (!this.alive) return;
@@ -228,8 +343,8 @@ export class RunSheetView {
       else if (!p.consent_at) blocked = `Record ${p.code}'s consent before running trials.`;
       else if (otherOnRig) blocked = `Rig ${this.rig} is running trial ${otherOnRig.number} of ${otherOnRig.participant}: stop it first.`;
       const confirm = this.realRobot && !blocked ? h('input', { type: 'checkbox', id: 'sr-at-start',
-        onchange: () => { start.disabled = !confirm.checked; } }) : null;
-      const start = h('button', { type: 'button', id: 'sr-start', className: 'sr-start', disabled: Boolean(blocked) || Boolean(confirm),
+        onchange: () => { start.disabled = !confirm.checked || this.unreachable; } }) : null;
+      const start = h('button', { type: 'button', id: 'sr-start', className: 'sr-start', disabled: Boolean(blocked) || Boolean(confirm) || this.unreachable,
         onclick: (e) => this.start(next, e.currentTarget, confirm ? confirm.checked : false) }, 'Start');
       parts.push(h('div', { className: 'sr-runner-main' },
         h('div', { className: 'sr-trial-title' },
@@ -292,7 +407,8 @@ export class RunSheetView {
     fill(this.runner,
       h('div', { className: 'sr-runner-main' },
         h('div', { className: 'sr-trial-title' },
-          h('span', { className: 'sr-rec', id: 'sr-rec', role: 'status' }, h('span', { className: 'sr-rec-dot', 'aria-hidden': 'true' }), 'REC'),
+          h('span', { className: 'sr-rec', id: 'sr-rec', role: 'status', dataset: { state: 'on' } },
+            h('span', { className: 'sr-rec-dot', 'aria-hidden': 'true' }), h('span', {}, 'REC')),
           this.trialTitle(t),
           t.rig && t.rig !== this.rig ? h('span', { className: 'fine' }, ` · on rig ${t.rig}`) : null),
         this.timerEl,
@@ -313,8 +429,8 @@ export class RunSheetView {
       abortForm, error);
     this.penaltyPerPin = penalty;
     this.showPins();
-    this.runner.classList.add('recording');
     this.runner.dataset.trialId = String(t.id);
+    this.showRecording();
   }
 
   resultPanel(t) {
@@ -355,7 +471,7 @@ export class RunSheetView {
   startClock() {
     clearInterval(this.tickTimer);
     clearTimeout(this.watchTimer);
-    if (!this.running) return;
+    if (!this.running || this.unreachable) return;
     const tick = () => {
       if (!this.running || !this.timerEl) return;
       const ms = this.running.baseMs + (performance.now() - this.running.baseAt);
@@ -373,7 +489,7 @@ export class RunSheetView {
     if (!this.alive || !this.running) return;
     const id = this.running.trial.id;
     try {
-      const trial = await api(`/api/study/trials/${id}`);
+      const trial = await api(`/api/study/trials/${id}`, { signal: AbortSignal.timeout(ANSWER_MS) });
       if (!this.alive || !this.running || this.running.trial.id !== id) return;
       this.ctx.reached();
       if (trial.state === 'running' && !this.pinsPending && trial.pins !== this.pins) {
@@ -396,9 +512,11 @@ export class RunSheetView {
         return;
       }
     } catch (err) {
-      if (err.status === 0) this.ctx.setLive('offline');
+      if (err.status === 0) this.serverLost();
     }
-    if (this.alive && this.running) this.watchTimer = setTimeout(() => this.watchRunning(), WATCH_MS);
+    if (this.alive && this.running && !this.unreachable) {
+      this.watchTimer = setTimeout(() => this.watchRunning(), WATCH_MS);
+    }
   }
 
   showPins() {

@@ -52,14 +52,17 @@ export const recordingPanel = {
 
   async poll() {
     clearTimeout(this.pollTimer);
-    let progress = null;
+    let progress;
     try {
+      // {"running": false} while none runs; else the recording's progress.
       progress = await api(rigPath(this.rig, '/recording'));
     } catch (err) {
-      if (err.status !== 404) { this.showError(this.el.startError, err); if (this.running) this.schedulePoll(); return; }
+      this.showError(this.el.startError, err);
+      if (this.running) this.schedulePoll();
+      return;
     }
     if (!this.alive) return;
-    if (progress && progress.state === 'running') {
+    if (progress && progress.running) {
       this.showProgress(progress);
       this.schedulePoll();
       return;
@@ -69,7 +72,8 @@ export const recordingPanel = {
     this.el.stop.hidden = true;
     this.el.start.hidden = false;
     if (finished) {
-      const state = (progress && progress.state) || (finished.stopped ? 'stopped early' : 'finished');
+      const state = (progress && progress.recording === finished.recording && progress.state)
+        || (finished.stopped ? 'stopped early' : 'finished');
       this.el.progress.textContent = `recording ${finished.recording}: ${state}, ${finished.done} / ${finished.total} prompts`;
       await this.loadList();
       if (finished.recording != null) this.open(finished.recording);

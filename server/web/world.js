@@ -201,9 +201,11 @@ export class WorldView {
     this.requestDraw();
   }
 
+  /** Forget the trail: it starts again from where the robot is now. */
   clearTrail() {
     this.trail = [];
     if (this.pose) this.#record(this.pose);
+    this.canvas.dataset.trailPoints = String(this.trail.length);
     this.requestDraw();
   }
 

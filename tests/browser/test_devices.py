@@ -48,3 +48,32 @@ def test_take_control_give_back_and_revoke_from_the_devices_page(browser, server
     with server.client(admin=True) as c:
         assert c.get("/api/devices").json()["devices"][0]["revoked"] is True
     page.close()
+
+
+def say_hello(server, token: str) -> None:
+    """A watch's hello and goodbye, from a thread of its own (as watch_in_thread): the
+    server keeps what the watch said it is and where it connected from."""
+    async def hello() -> None:
+        async with WatchClient(server.ws_url, token):
+            pass
+
+    thread = threading.Thread(target=lambda: asyncio.run(hello()), daemon=True)
+    thread.start()
+    thread.join(30)
+    assert not thread.is_alive()
+
+
+def test_the_devices_page_names_each_watch_and_where_it_last_connected_from(browser, server):
+    first = server.pair()
+    server.pair()  # a second watch that has not connected yet
+    say_hello(server, first)
+    page = open_console(browser, server)
+    page.goto(f"{server.base_url}/console/#/devices")
+    named = page.locator("#devices-table tr[data-device='1']")
+    expect(named.locator("[data-role='device-name']")).to_have_text(
+        "pytest watch")
+    expect(named.locator("[data-role='address']")).to_have_text("from 127.0.0.1")
+    silent = page.locator("#devices-table tr[data-device='2']")
+    expect(silent.locator("[data-role='device']")).to_contain_text("not connected yet")
+    expect(silent.locator("[data-role='address']")).to_have_count(0)
+    page.close()

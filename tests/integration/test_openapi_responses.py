@@ -44,7 +44,7 @@ QUESTIONNAIRE_ENTRY_KEYS = ["interface", "instrument", "due", "answered", "skipp
 SETUP_KEYS = ["course", "hand", "at_start", "estop", "timing"]
 RIG_KEYS = ["rig", "mode", "v", "omega", "pose", "watch", "stale", "estop", "input", "remote",
             "armed", "arming", "wrist", "driver", "fault", "limits", "last_gesture",
-            "templates", "recording", "course", "t"]
+            "templates", "recording", "course", "trial", "t"]
 COURSE_SUMMARY_KEYS = ["name", "kind", "scoring", "pins_touched", "targets_left",
                        "gates_passed", "timer", "finished"]
 TEMPLATE_SET_KEYS = ["id", "created_at", "participant", "hand", "method", "active",
