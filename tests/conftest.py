@@ -16,11 +16,18 @@ that a failure found once is replayed first) is for open-ended search, `make fuz
 search while working on the fuzz tests.
 Choose one with `pytest --hypothesis-profile=NAME` or WRISTPILOT_HYPOTHESIS_PROFILE.
 Neither has a deadline: a round trip to a real server is not a unit of computation.
+
+Counting server starts: with WRISTPILOT_COUNT_STARTS=FILE, every `python -m server.cli`
+subprocess (a `serve` or any other command) and every InProcessServer start appends one
+line to FILE: the kind ("process" or "in-process"), the command, and the test's node id
+(each xdist worker appends to the same file). `python -m tests.support.server_starts FILE`
+sums them per test file.
 """
 
 from __future__ import annotations
 
 import os
+import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -28,7 +35,7 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 from tests.support.postgres import PostgresCluster, PostgresUnavailable
-from tests.support.server import migrate_sqlite
+from tests.support.server import InProcessServer, migrate_sqlite
 
 SUPPRESSED = [HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
               HealthCheck.data_too_large]
@@ -94,3 +101,34 @@ def migrated_sqlite(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A SQLite database with every migration applied, made once per session (per
     worker); InProcessServer copies it, so no test pays for the migrations."""
     return migrate_sqlite(tmp_path_factory.mktemp("template") / "wristpilot.db")
+
+
+def _note_start(kind: str, command: str) -> None:
+    test = os.environ.get("PYTEST_CURRENT_TEST", "(no test)").rsplit(" ", 1)[0]
+    with open(os.environ["WRISTPILOT_COUNT_STARTS"], "a") as f:
+        f.write(f"{kind}\t{command}\t{test}\n")
+
+
+def _count_starts() -> None:
+    """Wraps Popen and InProcessServer.start to log each start (see the docstring)."""
+    popen_init = subprocess.Popen.__init__
+    in_process_start = InProcessServer.start
+
+    def counting_init(self, args, *rest, **kwargs):  # type: ignore[no-untyped-def]
+        argv = [str(a) for a in args] if isinstance(args, (list, tuple)) else [str(args)]
+        if "server.cli" in argv:
+            after = argv[argv.index("server.cli") + 1:]
+            _note_start("process", after[0] if after else "")
+        popen_init(self, args, *rest, **kwargs)
+
+    def counting_start(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+        _note_start("in-process", "serve")
+        return in_process_start(self, *args, **kwargs)
+
+    subprocess.Popen.__init__ = counting_init  # type: ignore[method-assign]
+    InProcessServer.start = counting_start  # type: ignore[method-assign]
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if os.environ.get("WRISTPILOT_COUNT_STARTS"):
+        _count_starts()

@@ -8,27 +8,36 @@ from __future__ import annotations
 import asyncio
 import json
 import subprocess
-import sys
+from collections.abc import Callable
+from pathlib import Path
 
 import httpx
 import pytest
 from websockets.asyncio.client import connect
 
-from tests.support.server import ADMIN_TOKEN, InProcessServer, ServerProcess
+from tests.support.cli import run_process
+from tests.support.server import ADMIN_TOKEN, InProcessServer, ServerProcess, copy_sqlite
 
 PASSWORD = "correct horse battery"
 
 
-def add_user(data_dir, username: str = "alice", password: str = PASSWORD):
-    return subprocess.run([sys.executable, "-m", "server.cli", "user", "add", username,
-                           "--password-stdin", "--data-dir", str(data_dir)],
-                          input=password + "\n", capture_output=True, text=True, timeout=60)
+@pytest.fixture
+def add_user(cli) -> Callable[..., subprocess.CompletedProcess[str]]:
+    """add_user(data_dir, username, password): `wristpilot user add --password-stdin` in
+    this process, the password on its stdin (the HTTPS test runs the real command)."""
+    def add(data_dir: Path, username: str = "alice", password: str = PASSWORD
+            ) -> subprocess.CompletedProcess[str]:
+        return cli("user", "add", username, "--password-stdin", "--data-dir", str(data_dir),
+                   input=password + "\n")
+    return add
 
 
 @pytest.fixture
-def accounts_server(tmp_path):
-    """The app served from this process, over the database `wristpilot user add` made."""
+def accounts_server(tmp_path, add_user, migrated_sqlite):
+    """The app served from this process, over a migrated database to which `wristpilot
+    user add` added alice."""
     data_dir = tmp_path / "data"
+    copy_sqlite(migrated_sqlite, data_dir / "wristpilot.db")
     created = add_user(data_dir)
     assert created.returncode == 0, created.stderr
     server = InProcessServer(data_dir).start()
@@ -42,7 +51,7 @@ def sign_in(server, password: str = PASSWORD) -> tuple[httpx.Client, httpx.Respo
                                                         "password": password})
 
 
-def test_user_add_refuses_bad_choices(tmp_path):
+def test_user_add_refuses_bad_choices(tmp_path, add_user):
     short = add_user(tmp_path / "d", password="short")
     assert short.returncode == 2 and "at least 10" in short.stderr
     assert add_user(tmp_path / "d").returncode == 0
@@ -128,17 +137,17 @@ def test_console_socket_takes_the_cookie_from_this_origin_only(accounts_server):
     assert kind != "state" and code in (4401, None)
 
 
-def test_cors_is_closed_unless_an_origin_is_named(tmp_path):
+def test_cors_is_closed_unless_an_origin_is_named(tmp_path, migrated_sqlite):
     preflight = {"Origin": "http://tablet.example", "Access-Control-Request-Method": "POST",
                  "Access-Control-Request-Headers": "content-type"}
-    closed = ServerProcess(tmp_path / "a").start()
+    closed = InProcessServer(tmp_path / "a", template=migrated_sqlite).start()
     try:
         response = httpx.options(f"{closed.base_url}/api/pair", headers=preflight)
         assert "access-control-allow-origin" not in response.headers
     finally:
         closed.stop()
-    opened = ServerProcess(tmp_path / "b",
-                           extra_args=["--cors-origin", "http://tablet.example"]).start()
+    opened = InProcessServer(tmp_path / "b", template=migrated_sqlite,
+                             cors_origins=("http://tablet.example",)).start()
     try:
         response = httpx.options(f"{opened.base_url}/api/pair", headers=preflight)
         assert response.headers["access-control-allow-origin"] == "http://tablet.example"
@@ -150,8 +159,12 @@ def test_cors_is_closed_unless_an_origin_is_named(tmp_path):
 
 
 def test_cookie_is_secure_over_https(tmp_path):
+    # A process of its own: HTTPS with the certificate `serve` makes; and the account is
+    # added by the real command, its password read from its stdin.
     data_dir = tmp_path / "data"
-    assert add_user(data_dir).returncode == 0
+    added = run_process("user", "add", "alice", "--password-stdin", "--data-dir",
+                        str(data_dir), input=PASSWORD + "\n")
+    assert added.returncode == 0, added.stderr
     server = ServerProcess(data_dir, http=False)
     original = server.client
     server.client = lambda admin=False, **kw: original(admin, verify=False, **kw)

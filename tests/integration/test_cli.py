@@ -1,13 +1,13 @@
 """The `wristpilot` command: HTTPS by default with its own certificate, what it prints,
-a clean Ctrl-C, `db upgrade`, and the Tizen package."""
+a clean Ctrl-C, `db upgrade`, and the Tizen package. `serve` runs as a real process here
+(TLS, Ctrl-C, exit status, the process's log format); the commands whose output and
+files are tested run in this process."""
 
 from __future__ import annotations
 
 import asyncio
 import json
 import ssl
-import subprocess
-import sys
 import zipfile
 
 import httpx
@@ -96,27 +96,22 @@ def test_ctrl_c_stops_a_moving_robot_and_exits_cleanly(tmp_path):
     assert stopped < log.index("watch 1 disconnected")
 
 
-def test_unknown_robot_is_a_clear_error(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "server.cli", "serve", "--robot", "tank",
-                             "--data-dir", str(tmp_path)], capture_output=True, text=True,
-                            timeout=60)
+def test_unknown_robot_is_a_clear_error(tmp_path, cli):
+    result = cli("serve", "--robot", "tank", "--data-dir", str(tmp_path))
     assert result.returncode == 2
     assert "--robot 'tank'" in result.stderr
 
 
-def test_db_upgrade_creates_the_database(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "server.cli", "db", "upgrade",
-                             "--data-dir", str(tmp_path)], capture_output=True, text=True,
-                            timeout=60)
+def test_db_upgrade_creates_the_database(tmp_path, cli):
+    result = cli("db", "upgrade", "--data-dir", str(tmp_path))
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "wristpilot.db").exists()
 
 
-def test_watch_package_writes_a_tizen_widget_with_the_server_url(tmp_path):
+def test_watch_package_writes_a_tizen_widget_with_the_server_url(tmp_path, cli):
     out = tmp_path / "wp.wgt"
-    result = subprocess.run([sys.executable, "-m", "server.cli", "watch-package",
-                             "--server-url", "https://192.0.2.10:8443/ignored", "--out",
-                             str(out)], capture_output=True, text=True, timeout=60)
+    result = cli("watch-package", "--server-url", "https://192.0.2.10:8443/ignored", "--out",
+                 str(out))
     assert result.returncode == 0, result.stderr
     with zipfile.ZipFile(out) as wgt:
         names = set(wgt.namelist())
@@ -125,8 +120,7 @@ def test_watch_package_writes_a_tizen_widget_with_the_server_url(tmp_path):
         config = wgt.read("config.xml").decode()
     assert 'tizen:profile name="wearable"' in config
     assert '<content src="index.html"' in config
-    bad = subprocess.run([sys.executable, "-m", "server.cli", "watch-package", "--server-url",
-                          "192.0.2.10"], capture_output=True, text=True, timeout=60)
+    bad = cli("watch-package", "--server-url", "192.0.2.10")
     assert bad.returncode == 2 and "--server-url" in bad.stderr
 
 

@@ -30,6 +30,8 @@ def slalom_server(tmp_path_factory):
     data_dir = tmp_path_factory.mktemp("courses") / "data"
     (data_dir / "courses").mkdir(parents=True)
     (data_dir / "courses" / "lane.json").write_text(json.dumps(LANE))
+    # A process: in process (the app sharing the test's interpreter) the drive into the
+    # first pin fell short once under the full parallel run; the module shares it anyway.
     process = ServerProcess(data_dir, extra_args=["--course", "slalom"]).start()
     yield process
     process.stop()

@@ -8,13 +8,13 @@ import asyncio
 import time
 from datetime import UTC, datetime
 
-from tests.support.server import ServerProcess
+from tests.support.server import InProcessServer, ServerProcess
 from tests.support.watch import WatchClient
 
 
 def test_an_interrupted_trial_ends_at_its_last_telemetry_not_at_the_restart(tmp_path):
     data_dir = tmp_path / "data"
-    first = ServerProcess(data_dir).start(timeout=120)
+    first = ServerProcess(data_dir).start(timeout=120)  # a process, to kill -9
     try:
         with first.client(admin=True) as api:
             study = api.post("/api/study/studies", json={"name": "Killed"}).json()
@@ -43,7 +43,8 @@ def test_an_interrupted_trial_ends_at_its_last_telemetry_not_at_the_restart(tmp_
         first.kill()
     killed_at = datetime.now(UTC)
 
-    second = ServerProcess(data_dir).start(timeout=120)
+    # The restart needs no process of its own: the app over the same data directory.
+    second = InProcessServer(data_dir).start(timeout=120)
     try:
         with second.client(admin=True) as api:
             after = api.get(f"/api/study/trials/{trial['id']}").json()

@@ -19,7 +19,7 @@ import pytest
 
 from tests.conftest import in_ci, started_postgres
 from tests.support.postgres import PostgresCluster
-from tests.support.server import ServerProcess
+from tests.support.server import InProcessServer, ServerProcess
 
 # Interfaces for which Start needs neither a watch nor the remote (server/study/
 # trial_runner.py), timed Start to Stop: what a crash or fault keeps does not depend on
@@ -51,8 +51,8 @@ def stop_and_check_telemetry(api, trial: dict) -> None:
     assert max(gaps) < 0.5, max(gaps)  # sampled throughout, written later
 
 
-def test_a_locked_database_mid_trial_loses_nothing(tmp_path):
-    server = ServerProcess(tmp_path / "data").start()
+def test_a_locked_database_mid_trial_loses_nothing(tmp_path, migrated_sqlite):
+    server = InProcessServer(tmp_path / "data", template=migrated_sqlite).start()
     try:
         with server.client(admin=True) as api:
             trial = start_a_trial(api, "Locked")
@@ -112,9 +112,9 @@ def fill_disk(directory: Path) -> Path:
     return filler
 
 
-def test_a_full_disk_mid_trial_loses_nothing(tmp_path, small_disk):
+def test_a_full_disk_mid_trial_loses_nothing(tmp_path, small_disk, migrated_sqlite):
     data_dir = small_disk / "data"
-    server = ServerProcess(data_dir, log_dir=tmp_path).start()
+    server = InProcessServer(data_dir, template=migrated_sqlite, log_dir=tmp_path).start()
     try:
         with server.client(admin=True) as api:
             trial = start_a_trial(api, "Full disk")
@@ -157,6 +157,8 @@ def test_postgresql_going_down_mid_trial_loses_nothing(tmp_path, own_postgres):
     requests that change the study get 503 and the robot keeps being controlled; once
     it is back, the server reconnects by itself and writes the telemetry it kept."""
     url = own_postgres.create_database("study")
+    # A process: in process, the ticks' telemetry showed a 0.77 s gap once under the full
+    # parallel run while the database reconnected; the gap check is the point here.
     server = ServerProcess(tmp_path / "data", extra_args=["--database-url", url]).start()
     try:
         with server.client(admin=True) as api:

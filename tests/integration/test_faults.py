@@ -10,25 +10,32 @@ import contextlib
 import json
 import math
 import time
+from typing import TypeVar
 
 from tests.support.arcos_emulator import ArcosEmulator
-from tests.support.server import ServerProcess
+from tests.support.server import InProcessServer, ServerProcess
 from tests.support.streams import drive_stream
 from tests.support.watch import WatchClient
 
 RIG = "robot"
 
 
-def pioneer_server(tmp_path, emu: ArcosEmulator) -> ServerProcess:
-    server = ServerProcess(tmp_path / "data", extra_args=["--robot", f"p2os:{emu.url}"]).start()
+Served = TypeVar("Served", ServerProcess, InProcessServer)
+
+
+def pioneer_server(server: Served) -> Served:
+    """server (ServerProcess or InProcessServer, of a p2os rig) started, its robot on."""
+    server.start()
     state = server.wait_for(lambda s: s["driver"]["status"] == "connected", 10.0, rig=RIG)
     assert state["driver"]["status"] == "connected", state
     return server
 
 
-def test_a_wheel_stalled_for_a_second_stops_teleoperation_with_the_reason(tmp_path):
+def test_a_wheel_stalled_for_a_second_stops_teleoperation_with_the_reason(tmp_path,
+                                                                         migrated_sqlite):
     with ArcosEmulator("tcp", name="stall", subclass="p3at") as emu:
-        server = pioneer_server(tmp_path, emu)
+        server = pioneer_server(InProcessServer(tmp_path / "data", template=migrated_sqlite,
+                                                robots=(f"p2os:{emu.url}",)))
         try:
             token = server.pair(RIG)
             samples, _ = drive_stream(roll_angle=math.radians(30.0), hold=4.0)
@@ -54,7 +61,9 @@ def test_a_wheel_stalled_for_a_second_stops_teleoperation_with_the_reason(tmp_pa
 
 def test_a_server_killed_while_driving_leaves_the_robot_stopped_by_its_watchdog(tmp_path):
     with ArcosEmulator("tcp", name="kill", subclass="p3at") as emu:
-        server = pioneer_server(tmp_path, emu)
+        # A process, to kill -9: nothing of the server is left to stop the robot.
+        server = pioneer_server(ServerProcess(tmp_path / "data",
+                                              extra_args=["--robot", f"p2os:{emu.url}"]))
         token = server.pair(RIG)
         samples, _ = drive_stream(roll_angle=math.radians(30.0), hold=2.0)
 
@@ -74,8 +83,9 @@ def test_a_server_killed_while_driving_leaves_the_robot_stopped_by_its_watchdog(
         assert time.monotonic() - killed_at < 4.0
 
 
-def test_repeated_and_out_of_order_batches_are_dropped_and_the_stream_goes_on(tmp_path):
-    server = ServerProcess(tmp_path / "data").start()
+def test_repeated_and_out_of_order_batches_are_dropped_and_the_stream_goes_on(
+        tmp_path, migrated_sqlite):
+    server = InProcessServer(tmp_path / "data", template=migrated_sqlite).start()
     try:
         token = server.pair()
         samples, _ = drive_stream(roll_angle=math.radians(30.0), hold=1.0)

@@ -3,11 +3,15 @@ asserted loosely: the exact ones are printed by the benchmark)."""
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
+
+import pytest
 
 from tests.support.data import UCR, WIIMOTE_TRAIN_SUBSET
 
@@ -15,12 +19,14 @@ KEYS = {"accuracy", "per_class", "confusion", "labels", "method", "n_train", "n_
         "decision_us"}
 
 
-def run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "server.cli", "gestures", "eval", *args],
-                          capture_output=True, text=True, timeout=300)
+@pytest.fixture
+def run(cli) -> Callable[..., subprocess.CompletedProcess[str]]:
+    """run(ARGS): `wristpilot gestures eval ARGS` in this process (its output and files
+    are what is tested; the closed-pipe test below runs a real one)."""
+    return functools.partial(cli, "gestures", "eval")
 
 
-def test_eval_on_the_pebble_split_prints_and_writes_json(tmp_path):
+def test_eval_on_the_pebble_split_prints_and_writes_json(tmp_path, run):
     out = tmp_path / "result.json"
     result = run("--train", str(UCR / "GesturePebbleZ1" / "GesturePebbleZ1_TRAIN.tsv"),
                  "--test", str(UCR / "GesturePebbleZ1" / "GesturePebbleZ1_TEST.tsv"),
@@ -37,7 +43,7 @@ def test_eval_on_the_pebble_split_prints_and_writes_json(tmp_path):
     assert set(data["per_class"]) == set(data["labels"])
 
 
-def test_eval_with_stratified_folds(tmp_path):
+def test_eval_with_stratified_folds(tmp_path, run):
     out = tmp_path / "folds.json"
     result = run("--train", str(UCR / "GesturePebbleZ2" / "GesturePebbleZ2_TRAIN.tsv"),
                  "--folds", "4", "--seed", "3", "--json", str(out))
@@ -47,7 +53,7 @@ def test_eval_with_stratified_folds(tmp_path):
     assert data["accuracy"] > 0.6
 
 
-def test_eval_errors_name_the_problem(tmp_path):
+def test_eval_errors_name_the_problem(tmp_path, run):
     x = WIIMOTE_TRAIN_SUBSET["X"]
     pebble = UCR / "GesturePebbleZ1" / "GesturePebbleZ1_TRAIN.tsv"
     mismatched = run("--train", f"{x},{pebble}", "--folds", "3")
@@ -72,7 +78,7 @@ def test_eval_errors_name_the_problem(tmp_path):
     assert "Traceback" not in unwritable.stderr
 
 
-def test_best_method_beats_the_targets_loosely_on_pebble(tmp_path):
+def test_best_method_beats_the_targets_loosely_on_pebble(tmp_path, run):
     out = tmp_path / "best.json"
     result = run("--train", str(UCR / "GesturePebbleZ1" / "GesturePebbleZ1_TRAIN.tsv"),
                  "--test", str(UCR / "GesturePebbleZ1" / "GesturePebbleZ1_TEST.tsv"),
@@ -97,7 +103,7 @@ def _as_ts(tsv: Path, out: Path, names: dict[str, str]) -> Path:
     return out
 
 
-def test_a_ts_file_with_word_labels_evaluates_as_its_tsv_does(tmp_path):
+def test_a_ts_file_with_word_labels_evaluates_as_its_tsv_does(tmp_path, run):
     folder = UCR / "GesturePebbleZ1"
     names = {str(i): f"gesture{i}" for i in range(1, 7)}
     train = _as_ts(folder / "GesturePebbleZ1_TRAIN.tsv", tmp_path / "train.ts", names)

@@ -4,10 +4,13 @@ labels longer than the table's header."""
 
 from __future__ import annotations
 
+import functools
 import json
 import subprocess
-import sys
+from collections.abc import Callable
 from pathlib import Path
+
+import pytest
 
 from tests.support.data import UCR
 
@@ -15,9 +18,11 @@ ARFF = Path(__file__).resolve().parents[1] / "data" / "arff"
 PEBBLE = UCR / "GesturePebbleZ1"
 
 
-def run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "server.cli", "gestures", "eval", *args],
-                          capture_output=True, text=True, timeout=300)
+@pytest.fixture
+def run(cli) -> Callable[..., subprocess.CompletedProcess[str]]:
+    """run(ARGS): `wristpilot gestures eval ARGS` in this process (its output and files
+    are what is tested; the closed-pipe test below runs a real one)."""
+    return functools.partial(cli, "gestures", "eval")
 
 
 def _as_arff(tsv: Path, out: Path) -> Path:
@@ -35,7 +40,7 @@ def _as_arff(tsv: Path, out: Path) -> Path:
     return out
 
 
-def test_an_arff_split_evaluates_as_its_tsv_does(tmp_path):
+def test_an_arff_split_evaluates_as_its_tsv_does(tmp_path, run):
     train = _as_arff(PEBBLE / "GesturePebbleZ1_TRAIN.tsv", tmp_path / "train.arff")
     test = _as_arff(PEBBLE / "GesturePebbleZ1_TEST.tsv", tmp_path / "test.arff")
     as_arff, as_tsv = tmp_path / "arff.json", tmp_path / "tsv.json"
@@ -50,7 +55,7 @@ def test_an_arff_split_evaluates_as_its_tsv_does(tmp_path):
     assert arff["confusion"] == tsv["confusion"] and arff["accuracy"] == tsv["accuracy"]
 
 
-def test_a_multivariate_relational_arff_evaluates(tmp_path):
+def test_a_multivariate_relational_arff_evaluates(tmp_path, run):
     out = tmp_path / "mv.json"
     fixture = str(ARFF / "ToyMultivariate_TRAIN.arff")
     result = run("--train", fixture, "--folds", "3", "--json", str(out))
@@ -62,7 +67,7 @@ def test_a_multivariate_relational_arff_evaluates(tmp_path):
     assert data["warnings"] == []
 
 
-def test_a_format_not_read_is_refused_with_the_formats_that_are(tmp_path):
+def test_a_format_not_read_is_refused_with_the_formats_that_are(tmp_path, run):
     sheet = tmp_path / "gestures.xlsx"
     sheet.write_bytes(b"PK\x03\x04 not really a spreadsheet")
     result = run("--train", str(sheet), "--folds", "3")
@@ -84,7 +89,7 @@ DOWN = [3.0, 2.0, 1.0, 0.0, 1.0, 2.0, 3.0]
 FLAT = [1.0, 1.0, 1.1, 1.0, 0.9, 1.0, 1.0]
 
 
-def test_a_test_class_absent_from_training_is_named_in_a_warning(tmp_path):
+def test_a_test_class_absent_from_training_is_named_in_a_warning(tmp_path, run):
     train = _tsv(tmp_path / "train.tsv", [("up", UP), ("up", UP[::-1]),
                                           ("down", DOWN), ("down", DOWN[::-1])])
     test = _tsv(tmp_path / "test.tsv", [("up", UP), ("down", DOWN), ("wave", FLAT),
@@ -104,7 +109,7 @@ def test_a_test_class_absent_from_training_is_named_in_a_warning(tmp_path):
     assert json.loads(out.read_text())["warnings"] == []
 
 
-def test_the_per_class_table_aligns_long_labels(tmp_path):
+def test_the_per_class_table_aligns_long_labels(tmp_path, run):
     long_name = "clockwise_circle_with_the_left_wrist"
     train = _tsv(tmp_path / "train.tsv", [("up", UP), ("up", UP[::-1]),
                                           (long_name, DOWN), (long_name, DOWN[::-1])])

@@ -20,25 +20,28 @@ from server.study.csv_format import (
     MAX_PARTICIPANTS,
     MAX_TRIALS_PER_PARTICIPANT,
 )
-from tests.support.server import ServerProcess
+from tests.support.server import InProcessServer
 
 HEADER = "participant,interface,course,travel_time_s,counted"
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    process = ServerProcess(tmp_path_factory.mktemp("import") / "data").start(timeout=120)
-    yield process
-    process.stop()
+def server(tmp_path_factory, migrated_sqlite):
+    """One app served from this process for the module: each test imports into studies
+    of its own names."""
+    running = InProcessServer(tmp_path_factory.mktemp("import") / "data",
+                              template=migrated_sqlite).start(timeout=120)
+    yield running
+    running.stop()
 
 
-def api(server: ServerProcess) -> httpx.Client:
+def api(server: InProcessServer) -> httpx.Client:
     client = server.client(admin=True)
     client.timeout = httpx.Timeout(120.0)
     return client
 
 
-def refused(server: ServerProcess, study: str, lines: list[str]) -> str:
+def refused(server: InProcessServer, study: str, lines: list[str]) -> str:
     with api(server) as c:
         response = c.post(f"/api/study/import?study={study}",
                           content=("\n".join(lines) + "\n").encode())

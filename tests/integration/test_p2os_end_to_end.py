@@ -1,10 +1,10 @@
-"""End to end: a watch stream -> a real `wristpilot serve --robot p2os:socket://...` ->
-the ARCOS robot emulator. Circle and a forward roll put VEL > 0 on the wire; when the
-stream stops, VEL 0 follows within the dead-man time; a dropped link puts the rig in
-Autonomous and says why on the watch and in the rig state; reconnection commands zero
-first; shutting the server down sends E_STOP, ENABLE 0 and CLOSE. Against each of the
-emulator's handshakes: the firmware's, a MobileSim-family simulator's (strict) and a
-robot left open by an earlier client."""
+"""End to end: a watch stream -> a real `wristpilot serve --robot p2os:socket://...` (or
+the same app served from this process) -> the ARCOS robot emulator. Circle and a forward
+roll put VEL > 0 on the wire; when the stream stops, VEL 0 follows within the dead-man
+time; a dropped link puts the rig in Autonomous and says why on the watch and in the rig
+state; reconnection commands zero first; shutting the server down sends E_STOP, ENABLE 0
+and CLOSE. Against each of the emulator's handshakes: the firmware's, a MobileSim-family
+simulator's (strict) and a robot left open by an earlier client."""
 
 from __future__ import annotations
 
@@ -15,23 +15,33 @@ import time
 import pytest
 
 from tests.support.arcos_emulator import ArcosEmulator
-from tests.support.server import ServerProcess
+from tests.support.server import InProcessServer, ServerApi, ServerProcess
 from tests.support.streams import drive_stream
 from tests.support.watch import WatchClient
 
 RIG = "robot"
 
 
-def wait_state(server: ServerProcess, predicate, timeout: float = 10.0) -> dict:
+def wait_state(server: ServerApi, predicate, timeout: float = 10.0) -> dict:
     return server.wait_for(predicate, timeout, rig=RIG)
 
 
-@pytest.mark.parametrize("mode", ["permissive", "strict", "open"])
-def test_watch_drives_the_pioneer_then_dead_man_link_fault_reconnect_and_shutdown(tmp_path,
-                                                                                   mode):
+# The firmware's handshake against a real `wristpilot serve` process, stopped by Ctrl-C;
+# the other handshakes against the same app served from this process (stopped the same
+# way, without the signal): what they test is the driver's, not the process's.
+@pytest.mark.parametrize(("mode", "served"), [("permissive", "process"),
+                                              ("strict", "in-process"),
+                                              ("open", "in-process")])
+def test_watch_drives_the_pioneer_then_dead_man_link_fault_reconnect_and_shutdown(
+        tmp_path, migrated_sqlite, mode, served):
     with ArcosEmulator("tcp", name="e2e", subclass="p3at", mode=mode) as emu:
-        server = ServerProcess(tmp_path / "data",
-                               extra_args=["--robot", f"p2os:{emu.url}"]).start()
+        server: ServerProcess | InProcessServer
+        if served == "process":
+            server = ServerProcess(tmp_path / "data",
+                                   extra_args=["--robot", f"p2os:{emu.url}"]).start()
+        else:
+            server = InProcessServer(tmp_path / "data", template=migrated_sqlite,
+                                     robots=(f"p2os:{emu.url}",)).start()
         try:
             state = wait_state(server, lambda s: s["driver"]["status"] == "connected")
             assert state["driver"]["status"] == "connected", state

@@ -5,13 +5,14 @@ test_p2os_rig). A ROS robot whose odometry never comes is such a robot too."""
 from __future__ import annotations
 
 from tests.support.rosbridge_peer import RosbridgePeer
-from tests.support.server import ServerProcess, free_port
+from tests.support.server import InProcessServer, free_port
 
 
-def test_mode_switch_is_refused_with_the_reason_while_the_robot_is_unreachable(tmp_path):
+def test_mode_switch_is_refused_with_the_reason_while_the_robot_is_unreachable(
+        tmp_path, migrated_sqlite):
     port = free_port()  # nothing listens there
-    server = ServerProcess(tmp_path / "data",
-                           extra_args=["--robot", f"p2os:socket://127.0.0.1:{port}"]).start()
+    server = InProcessServer(tmp_path / "data", template=migrated_sqlite,
+                             robots=(f"p2os:socket://127.0.0.1:{port}",)).start()
     try:
         with server.client(admin=True) as c:
             rigs = c.get("/api/rigs").json()["rigs"]
@@ -26,12 +27,13 @@ def test_mode_switch_is_refused_with_the_reason_while_the_robot_is_unreachable(t
         server.stop()
 
 
-def test_a_ros_robot_whose_odometry_never_comes_is_a_fault_the_console_is_told(tmp_path):
+def test_a_ros_robot_whose_odometry_never_comes_is_a_fault_the_console_is_told(
+        tmp_path, migrated_sqlite):
     """rosbridge 0.11 reports no failed subscription: the rig stays Autonomous, the
     reason says what to check, teleoperation is refused, and no speed is made up."""
     with RosbridgePeer() as peer:
-        server = ServerProcess(tmp_path / "data", extra_args=[
-            "--robot", f"rosbridge:{peer.url}?odom=/wrong/odom&odom_timeout=1"]).start()
+        server = InProcessServer(tmp_path / "data", template=migrated_sqlite, robots=(
+            f"rosbridge:{peer.url}?odom=/wrong/odom&odom_timeout=1",)).start()
         try:
             state = server.wait_for(lambda s: s["fault"] is not None, timeout=15.0,
                                     rig="robot")
@@ -51,10 +53,10 @@ def test_a_ros_robot_whose_odometry_never_comes_is_a_fault_the_console_is_told(t
 
 
 def test_a_ros_robot_without_odometry_is_driveable_and_its_speed_is_labelled_commanded(
-        tmp_path):
+        tmp_path, migrated_sqlite):
     with RosbridgePeer() as peer:
-        server = ServerProcess(tmp_path / "data", extra_args=[
-            "--robot", f"rosbridge:{peer.url}?odom=none"]).start()
+        server = InProcessServer(tmp_path / "data", template=migrated_sqlite,
+                                 robots=(f"rosbridge:{peer.url}?odom=none",)).start()
         try:
             state = server.wait_for(lambda s: s["driver"]["status"] == "connected",
                                     timeout=15.0, rig="robot")

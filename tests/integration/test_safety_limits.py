@@ -1,9 +1,10 @@
-"""Limits that hold under concurrency, against a real `wristpilot serve` on loopback:
-sign-in attempts counted before their password is checked and password hashes two at a
-time; pairing guesses limited per rig across addresses, the code not replaced by them and
-spent only by a pairing that succeeded; a flooding console socket closed as a watch's is;
-connection churn from one address refused early; security headers on every answer; a
-chunked oversized import refused with 413.
+"""Limits that hold under concurrency, against a real server on loopback (the app served
+from this process, fresh for each test; a `wristpilot serve` process where its memory is
+measured): sign-in attempts counted before their password is checked and password hashes
+two at a time; pairing guesses limited per rig across addresses, the code not replaced by
+them and spent only by a pairing that succeeded; a flooding console socket closed as a
+watch's is; connection churn from one address refused early; security headers on every
+answer; a chunked oversized import refused with 413.
 
 Floods are bounded in count and time; other addresses are other loopback addresses
 (127.0.0.x), as real clients come from their own.
@@ -22,14 +23,27 @@ from websockets.exceptions import ConnectionClosed
 
 from tests.integration.test_limits_and_metrics import metric
 from tests.support.pages import add_account
-from tests.support.server import ADMIN_TOKEN, FIRST_PAIRING_CODE, ServerProcess
+from tests.support.server import (
+    ADMIN_TOKEN,
+    FIRST_PAIRING_CODE,
+    InProcessServer,
+    ServerProcess,
+)
 
 MIB = 2**20
 
 
 @pytest.fixture
-def server(tmp_path):
-    # A process of its own: its memory is measured, its sockets and limits are its own.
+def server(tmp_path, migrated_sqlite):
+    # A fresh server per test: its limits and counters start from nothing.
+    running = InProcessServer(tmp_path / "data", template=migrated_sqlite).start()
+    yield running
+    running.stop()
+
+
+@pytest.fixture
+def server_process(tmp_path):
+    # A process of its own: its memory is measured.
     process = ServerProcess(tmp_path / "data").start(timeout=120)
     yield process
     process.stop()
@@ -88,7 +102,8 @@ def test_forty_simultaneous_wrong_passwords_get_five_checks(server):
         assert right.status_code in (200, 429), right.text
 
 
-def test_password_hashes_run_two_at_a_time(server):
+def test_password_hashes_run_two_at_a_time(server_process):
+    server = server_process
     # Eight addresses, five attempts each, each for its own (unknown) username: the
     # limits let all forty be checked, and each check is an argon2 hash of 64 MiB. Run
     # all at once (six worker threads) they would take six of those together.

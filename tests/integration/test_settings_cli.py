@@ -8,16 +8,14 @@ from __future__ import annotations
 import asyncio
 import json
 import math
-import os
 import socket
-import subprocess
-import sys
 
 import pytest
 
 from server.config import ServerConfig
 from server.settings import SettingError
-from tests.support.server import ServerProcess
+from tests.support.cli import run_process
+from tests.support.server import InProcessServer, ServerApi, ServerProcess
 from tests.support.watch import WatchClient
 
 HEADER_TIMEOUT = 1.0
@@ -34,6 +32,8 @@ def refusal(**changes) -> str:
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
+    # A process: the settings come from the command line, the header timeout's closing
+    # line is in its log.
     process = ServerProcess(tmp_path_factory.mktemp("settings") / "data", extra_args=[
         *EDGES, "--header-timeout", f"{HEADER_TIMEOUT:g}", "--robot", "sim",
         "--robot", "sim"]).start()
@@ -42,10 +42,11 @@ def server(tmp_path_factory):
 
 
 @pytest.mark.parametrize("value", ["100", "-1", "nan", "inf"])
-def test_a_dead_man_timeout_out_of_bounds_is_refused_at_start(tmp_path, value):
-    result = subprocess.run([sys.executable, "-m", "server.cli", "serve", "--http", "--no-qr",
-                             "--data-dir", str(tmp_path / "data"), f"--dead-man={value}"],
-                            capture_output=True, text=True, timeout=120)
+def test_a_dead_man_timeout_out_of_bounds_is_refused_at_start(tmp_path, value, cli):
+    # `serve` run in this process: it refuses before it would serve (the variable's test
+    # below runs the real command).
+    result = cli("serve", "--http", "--no-qr", "--data-dir", str(tmp_path / "data"),
+                 f"--dead-man={value}")
     assert result.returncode == 2
     assert refusal(dead_man_timeout=float(value)) in result.stderr
     assert "must be between 0.1 and 2 s" in result.stderr
@@ -53,10 +54,9 @@ def test_a_dead_man_timeout_out_of_bounds_is_refused_at_start(tmp_path, value):
 
 
 def test_the_variable_is_refused_the_same(tmp_path):
-    environment = dict(os.environ, WRISTPILOT_DEAD_MAN_TIMEOUT="100")
-    result = subprocess.run([sys.executable, "-m", "server.cli", "serve", "--http", "--no-qr",
-                             "--data-dir", str(tmp_path / "data")], capture_output=True,
-                            text=True, timeout=120, env=environment)
+    # A real process: the variable from its environment, its exit status as a shell sees.
+    result = run_process("serve", "--http", "--no-qr", "--data-dir", str(tmp_path / "data"),
+                         env={"WRISTPILOT_DEAD_MAN_TIMEOUT": "100"})
     assert result.returncode == 2
     assert refusal(dead_man_timeout=100.0) in result.stderr
 
@@ -128,7 +128,7 @@ def test_a_websocket_outlives_the_header_timeout(server):
     asyncio.run(connected_past_the_timeout())
 
 
-def wrong_codes(process: ServerProcess, forwarded_for: list[str], rig: str) -> list[int]:
+def wrong_codes(process: ServerApi, forwarded_for: list[str], rig: str) -> list[int]:
     statuses = []
     with process.client() as api:
         for address in forwarded_for:
@@ -144,9 +144,9 @@ def test_x_forwarded_for_from_loopback_is_not_believed_by_default(server):
     assert statuses == [401] * 5 + [429]
 
 
-def test_x_forwarded_for_is_believed_from_a_trusted_proxy(tmp_path):
-    process = ServerProcess(tmp_path / "data",
-                            extra_args=["--trusted-proxy", "127.0.0.1"]).start()
+def test_x_forwarded_for_is_believed_from_a_trusted_proxy(tmp_path, migrated_sqlite):
+    process = InProcessServer(tmp_path / "data", template=migrated_sqlite,
+                              settings={"trusted_proxies": ("127.0.0.1",)}).start()
     try:
         assert wrong_codes(process, [f"10.0.0.{n}" for n in range(1, 7)],
                            rig="sim") == [401] * 6

@@ -8,11 +8,14 @@ import csv
 import io
 import json
 import subprocess
-import sys
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy import stats
+
+from tests.support.cli import run_process
 
 WATCH = {"slalom": [41.2, 38.5, 52.0, 35.1, 44.8, 39.9],
          "targets": [61.0, 55.5, 70.2, 58.3, 66.1, 59.0]}
@@ -21,9 +24,13 @@ REMOTE = {"slalom": [48.0, 36.0, 60.5, 42.2, 47.0, 51.3],
 PINS = [0, 1, 0, 2, 1, 0]
 
 
-def wristpilot(*args: str, data_dir) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "server.cli", *args, "--data-dir",
-                           str(data_dir)], capture_output=True, text=True, timeout=120)
+@pytest.fixture
+def wristpilot(cli) -> Callable[..., subprocess.CompletedProcess[str]]:
+    """wristpilot(ARGS, data_dir=D): `wristpilot ARGS --data-dir D` in this process (the
+    first import below is a real subprocess: the command as a shell runs it)."""
+    def run(*args: str, data_dir: Path) -> subprocess.CompletedProcess[str]:
+        return cli(*args, "--data-dir", str(data_dir))
+    return run
 
 
 def long_csv() -> str:
@@ -35,11 +42,12 @@ def long_csv() -> str:
     return "\n".join(lines) + "\n"
 
 
-def test_import_then_report_gives_the_paper_statistics(tmp_path):
+def test_import_then_report_gives_the_paper_statistics(tmp_path, wristpilot):
     data = tmp_path / "data"
     source = tmp_path / "trials.csv"
     source.write_text(long_csv())
-    imported = wristpilot("study", "import", str(source), "--study", "Villani", data_dir=data)
+    imported = run_process("study", "import", str(source), "--study", "Villani",
+                           "--data-dir", str(data))
     assert imported.returncode == 0, imported.stderr
     assert "24 trials added" in imported.stdout
     out = tmp_path / "report.json"
@@ -87,7 +95,8 @@ def test_import_then_report_gives_the_paper_statistics(tmp_path):
     assert wide.returncode == 0 and "Mean" in wide.stdout and "P06" in wide.stdout
 
 
-def test_bad_files_are_refused_with_row_and_column_and_nothing_is_saved(tmp_path):
+def test_bad_files_are_refused_with_row_and_column_and_nothing_is_saved(tmp_path,
+                                                                        wristpilot):
     data = tmp_path / "data"
     bad = tmp_path / "bad.csv"
     bad.write_text(long_csv().replace("P03,remote,slalom,60.5,0", "P03,remote,slalom,-60.5,0"))
@@ -101,7 +110,8 @@ def test_bad_files_are_refused_with_row_and_column_and_nothing_is_saved(tmp_path
     assert absent.returncode == 2 and "nope.csv" in absent.stderr
 
 
-def test_the_cli_keeps_line_ends_inside_notes_and_refuses_identities_in_wide(tmp_path):
+def test_the_cli_keeps_line_ends_inside_notes_and_refuses_identities_in_wide(tmp_path,
+                                                                            wristpilot):
     data = tmp_path / "data"
     source = tmp_path / "notes.csv"
     notes = "first line\r\nsecond\rthird\n"

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import time
 
-from tests.support.server import ServerProcess
+from tests.support.server import InProcessServer, ServerProcess
 
 # Interfaces for which Start needs neither a watch nor the remote (server/study/
 # trial_runner.py), timed Start to Stop: what a crash or fault keeps does not depend on
@@ -16,7 +16,7 @@ NO_DEVICE_STUDY = {"interfaces": ["keyboard", "mouse"], "timing": "manual"}
 
 def test_sigkill_during_a_trial_keeps_it_interrupted_with_telemetry_and_resumes(tmp_path):
     data_dir = tmp_path / "data"
-    first = ServerProcess(data_dir).start()
+    first = ServerProcess(data_dir).start()  # a process, to SIGKILL
     try:
         with first.client(admin=True) as api:
             study = api.post("/api/study/studies", json={"name": "Crash", **NO_DEVICE_STUDY}).json()
@@ -38,7 +38,7 @@ def test_sigkill_during_a_trial_keeps_it_interrupted_with_telemetry_and_resumes(
     finally:
         first.kill()
 
-    second = ServerProcess(data_dir).start()
+    second = InProcessServer(data_dir).start()  # the restart: the app is enough
     try:
         with second.client(admin=True) as api:
             after = api.get(f"/api/study/trials/{trial['id']}").json()
@@ -67,7 +67,7 @@ def test_sigkill_during_a_trial_keeps_it_interrupted_with_telemetry_and_resumes(
 
 def test_ctrl_c_during_a_trial_writes_its_telemetry_and_marks_it_interrupted(tmp_path):
     data_dir = tmp_path / "data"
-    first = ServerProcess(data_dir).start()
+    first = ServerProcess(data_dir).start()  # a process: Ctrl-C and its exit status
     try:
         with first.client(admin=True) as api:
             study = api.post("/api/study/studies", json={"name": "Stop", **NO_DEVICE_STUDY}).json()
@@ -79,7 +79,7 @@ def test_ctrl_c_during_a_trial_writes_its_telemetry_and_marks_it_interrupted(tmp
             time.sleep(0.5)  # less than a flush interval: only the shutdown writes it
     finally:
         assert first.stop() == 0
-    second = ServerProcess(data_dir).start()
+    second = InProcessServer(data_dir).start()  # the restart: the app is enough
     try:
         with second.client(admin=True) as api:
             after = api.get(f"/api/study/trials/{trial['id']}").json()

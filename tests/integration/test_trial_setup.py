@@ -18,7 +18,7 @@ import pytest
 from server.sim.course import BUILTIN_DIR, load_courses
 from tests.integration.test_remote_control import Console
 from tests.support.arcos_emulator import ArcosEmulator
-from tests.support.server import InProcessServer, ServerProcess, free_port
+from tests.support.server import InProcessServer, free_port
 from tests.support.streams import drive_stream, rest_stream
 from tests.support.watch import WatchClient, arm_at_rest
 
@@ -191,10 +191,10 @@ def test_a_start_while_the_robot_moves_is_refused(server):
         assert_refused(api, answers[0], trial, "the robot is moving")
 
 
-def test_a_start_on_a_faulted_robot_is_refused_with_the_reason(tmp_path):
+def test_a_start_on_a_faulted_robot_is_refused_with_the_reason(tmp_path, migrated_sqlite):
     port = free_port()  # nothing listens there: the driver cannot reach the robot
-    server = ServerProcess(tmp_path / "data",
-                           extra_args=["--robot", f"p2os:socket://127.0.0.1:{port}"]).start()
+    server = InProcessServer(tmp_path / "data", template=migrated_sqlite,
+                             robots=(f"p2os:socket://127.0.0.1:{port}",)).start()
     try:
         with server.client(admin=True) as api:
             trial = trial_of(new_participant(api, ["slalom"], ["keyboard", "mouse"]),
@@ -206,10 +206,10 @@ def test_a_start_on_a_faulted_robot_is_refused_with_the_reason(tmp_path):
 
 
 def test_a_real_robot_starts_only_once_the_experimenter_confirms_it_is_at_the_start(
-        tmp_path):
+        tmp_path, migrated_sqlite):
     with ArcosEmulator("tcp", name="setup", subclass="p3at") as emu:
-        server = ServerProcess(tmp_path / "data",
-                               extra_args=["--robot", f"p2os:{emu.url}"]).start()
+        server = InProcessServer(tmp_path / "data", template=migrated_sqlite,
+                                 robots=(f"p2os:{emu.url}",)).start()
         try:
             server.wait_for(lambda s: s["driver"]["status"] == "connected", 15.0,
                             rig="robot")

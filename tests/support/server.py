@@ -1,10 +1,13 @@
 """Real servers for the tests, on free ports, and small API helpers.
 
 ServerProcess is a real `wristpilot serve` in a subprocess: for what needs a process
-(Ctrl-C, TLS, kill -9, the command line, drivers end to end). InProcessServer is the same
-app, built by create_app, served by uvicorn on a real port from a thread of the test
-process: real HTTP and WebSockets without a process's start-up (about 5 s of imports),
-over a copy of an already migrated SQLite database. Both have the same helpers.
+(Ctrl-C, TLS, kill -9, the command line, its memory, drivers end to end). InProcessServer
+is the same app, built by create_app, served as `serve` serves it (RobotFirstServer, the
+same uvicorn options) on a real port from a thread of the test process: real HTTP and
+WebSockets without a process's start-up (about 5 s of imports), over a copy of an already
+migrated SQLite database (or a database URL it migrates). Its stop() is the Ctrl-C path
+of `serve` without the signal: robots stopped first, then the app shut down. Both have
+the same helpers.
 
 Ports: each pytest-xdist worker takes its ports from its own block below the kernel's
 ephemeral range, so two workers can never be handed the same port, and an outgoing
@@ -219,14 +222,19 @@ def copy_sqlite(source: Path, target: Path) -> None:
 @dataclass
 class InProcessServer(ServerApi):
     """The app of `wristpilot serve --http` served by uvicorn from a thread of this
-    process, on a real port; the database is a copy of `template` (already migrated) or,
-    without one, migrated here. Warnings and errors logged meanwhile go to log_path."""
+    process, on a real port. The database is a copy of `template` (already migrated) or,
+    without one, migrated here; with a database_url in settings, that database, migrated
+    here as `serve` migrates it. settings are more ServerConfig fields (header_timeout,
+    trusted_proxies, dead_man_timeout, ...). Warnings and errors logged meanwhile go to
+    log_path, in log_dir (the data directory unless given)."""
 
     data_dir: Path
     template: Path | None = None
     robots: tuple[str, ...] = ("sim",)
     course: str | None = None
     cors_origins: tuple[str, ...] = ()
+    settings: dict[str, object] = field(default_factory=dict)
+    log_dir: Path | None = None
     port: int = 0
     log_path: Path | None = None
     http: bool = True
@@ -248,37 +256,50 @@ class InProcessServer(ServerApi):
     def database(self) -> Path:
         return self.data_dir / "wristpilot.db"
 
-    def start(self, timeout: float = 120.0, attempts: int = 3) -> InProcessServer:
-        import uvicorn
+    def _prepare_database(self) -> str:
+        """The database URL to serve, migrated."""
+        from server.db.engine import upgrade
 
-        from server.api.app import create_app
-        from server.config import ServerConfig, rig_specs
-        from server.serving import uvicorn_config
-
-        self.data_dir.mkdir(parents=True, exist_ok=True)
+        url = self.settings.get("database_url")
+        if url is not None:
+            if not isinstance(url, str):
+                raise TypeError(f"settings['database_url'] must be a str, not {url!r}")
+            upgrade(url)
+            return url
         if not self.database.exists():
             if self.template is not None:
                 copy_sqlite(self.template, self.database)
             else:
                 migrate_sqlite(self.database)
-        self.log_path = self.data_dir / "server.log"
+        return f"sqlite:///{self.database.resolve()}"
+
+    def start(self, timeout: float = 120.0, attempts: int = 3) -> InProcessServer:
+        from server.api.app import RobotFirstServer, create_app
+        from server.config import ServerConfig, rig_specs
+        from server.serving import uvicorn_config
+
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        database_url = self._prepare_database()
+        self.log_path = (self.log_dir or self.data_dir) / "server.log"
         self._handler = logging.FileHandler(self.log_path)
         self._handler.setLevel(logging.WARNING)
         self._handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
         logging.getLogger().addHandler(self._handler)
+        settings = {"cors_origins": tuple(self.cors_origins), **self.settings,
+                    "database_url": database_url}
         for attempt in range(attempts):
             self.port = free_port()
             config = ServerConfig(host="127.0.0.1", port=self.port, http=True,
                                   robots=rig_specs(list(self.robots)), course=self.course,
-                                  data_dir=self.data_dir,
-                                  database_url=f"sqlite:///{self.database.resolve()}",
-                                  admin_token=ADMIN_TOKEN, pairing_code=FIRST_PAIRING_CODE,
-                                  cors_origins=tuple(self.cors_origins))
+                                  data_dir=self.data_dir, admin_token=ADMIN_TOKEN,
+                                  pairing_code=FIRST_PAIRING_CODE,
+                                  **settings)  # type: ignore[arg-type]
+            app = create_app(config)
             # uvicorn configured as `wristpilot serve` configures it (header timeout,
-            # proxies believed, frame limit), only quieter and quicker to shut down.
-            server = uvicorn.Server(uvicorn_config(
-                create_app(config), config, log_level="warning", log_config=None,
-                timeout_graceful_shutdown=3))
+            # proxies believed, frame limit, robots stopped first), only quieter.
+            server = RobotFirstServer(uvicorn_config(
+                app, config, log_level="warning", log_config=None,
+                timeout_graceful_shutdown=3), app)
             thread = threading.Thread(target=server.run, name=f"server-{self.port}",
                                       daemon=True)
             thread.start()
@@ -299,9 +320,10 @@ class InProcessServer(ServerApi):
         return self.log_path.read_text() if self.log_path and self.log_path.exists() else ""
 
     def stop(self) -> None:
-        """Shuts the app down as Ctrl-C would (robots stopped, trials interrupted)."""
+        """Shuts the app down as Ctrl-C shuts `serve` down (RobotFirstServer's handler:
+        every robot stopped first, then the sockets closed and trials interrupted)."""
         if self._server is not None and self._thread is not None:
-            self._server.should_exit = True
+            self._server.handle_exit(signal.SIGINT, None)  # type: ignore[attr-defined]
             self._thread.join(30)
             alive = self._thread.is_alive()
             self._server = self._thread = None
