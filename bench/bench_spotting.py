@@ -81,6 +81,11 @@ of pure non-gesture motion per seed: Circle recall and precision, false Circles 
 hour of that motion, all gestures' recall and precision, false detections per 10
 minutes, latency p90.
 
+Short runs while iterating: --sets (parts of set names), --methods, --null-minutes (of
+each kind of pure non-gesture motion; the false-detection rate is then rougher) and
+--no-watch (no six-channel watch streams or per-sample path). The targets hold for the
+full run.
+
 The last lines put it in the watch's terms: the rig's whole per-sample path
 (bench_pipeline's measurement) with the synthetic starters (original method) and with
 verified and segmented sets built from the wrist model (20 performances per gesture),
@@ -355,11 +360,13 @@ def embedded_stream(data: LabelledExamples, space: ChannelSpace, rng: np.random.
     return quantise(np.concatenate(pieces), space), truths
 
 
-def null_stream(space: ChannelSpace, rng: np.random.Generator) -> np.ndarray:
-    kinds = [(kind, 60.0) for _ in range(int(NULL_MINUTES_PER_KIND)) for kind in KINDS]
+def null_stream(space: ChannelSpace, rng: np.random.Generator,
+                minutes_per_kind: float = NULL_MINUTES_PER_KIND) -> np.ndarray:
+    kinds = [(kind, 60.0) for _ in range(max(1, math.ceil(minutes_per_kind)))
+             for kind in KINDS]
     rng.shuffle(kinds)
     stream = non_gesture(kinds, space, rng)
-    return quantise(stream[: int(NULL_MINUTES_PER_KIND * len(KINDS) * 60 * RATE_HZ)], space)
+    return quantise(stream[: int(minutes_per_kind * len(KINDS) * 60 * RATE_HZ)], space)
 
 
 def training_data(train: LabelledExamples, space: ChannelSpace, rng: np.random.Generator
@@ -447,7 +454,8 @@ def summary_us(costs: list[int]) -> tuple[float, float]:
 
 
 def evaluate(dataset: Dataset, method: str, seed: int = 0,
-             second_opinion: bool = True) -> dict:
+             second_opinion: bool = True,
+             null_minutes_per_kind: float = NULL_MINUTES_PER_KIND) -> dict:
     """second_opinion=False: the verified method with its DTW check alone."""
     rng = np.random.default_rng(seed)
     train_null, recordings = training_data(dataset.train, dataset.space, rng)
@@ -469,7 +477,7 @@ def evaluate(dataset: Dataset, method: str, seed: int = 0,
     # draws.
     tests = np.random.default_rng(TEST_SEED + seed)
     stream, truths = embedded_stream(dataset.test, dataset.space, tests)
-    null = null_stream(dataset.space, tests)
+    null = null_stream(dataset.space, tests, null_minutes_per_kind)
     detections, costs = run(first, stream)
     result = score(detections, truths)
     found = score(detections, truths, any_label=True)
@@ -652,7 +660,12 @@ def synthetic_watch(seeds: int = SYNTHETIC_SEEDS, methods: tuple[str, ...] = MET
 
 
 def main(data: Path | str | None = None, synthetic_seeds: int = SYNTHETIC_SEEDS,
-         methods: tuple[str, ...] = METHODS) -> None:
+         methods: tuple[str, ...] = METHODS, null_minutes: float = NULL_MINUTES_PER_KIND,
+         sets: tuple[str, ...] = (), watch: bool = True) -> None:
+    """sets: run only the sets whose names contain one of these (all when empty);
+    null_minutes: of each kind of pure non-gesture motion per set; watch: the
+    six-channel watch streams and the watch's per-sample path too (short runs while
+    iterating leave them out)."""
     root = data_dir.resolve(data)
     print("streaming spotting: test examples embedded in non-gesture motion "
           f"(assumed {RATE_HZ:.0f} Hz), event level")
@@ -664,9 +677,12 @@ def main(data: Path | str | None = None, synthetic_seeds: int = SYNTHETIC_SEEDS,
         ([("DTW only", VERIFIED, False)] if VERIFIED in methods else [])
     ceilings, per_gesture, decisions = {}, {}, {}
     for dataset in datasets(root):
+        if sets and not any(s.lower() in dataset.name.lower() for s in sets):
+            continue
         ceilings[dataset.name] = ceiling = naming_ceiling(dataset)
         for label, method, second_opinion in runs:
-            r = evaluate(dataset, method, second_opinion=second_opinion)
+            r = evaluate(dataset, method, second_opinion=second_opinion,
+                         null_minutes_per_kind=null_minutes)
             precision = r["tp"] / r["detections"] if r["detections"] else 0.0
             recall = r["tp"] / r["gestures"]
             found_precision = r["found_tp"] / r["detections"] if r["detections"] else 0.0
@@ -689,7 +705,7 @@ def main(data: Path | str | None = None, synthetic_seeds: int = SYNTHETIC_SEEDS,
           "performed gesture ('repeat': gestures declared more than once in their "
           "window); named recall >= 0.95 x the naming ceiling ('/.95c' >= 1.00), named "
           f"precision >= 0.90; at most 1 false detection per 10 min of non-gesture motion "
-          f"({NULL_MINUTES_PER_KIND * len(KINDS):.0f} min per set); latency p90 <= 0.5 s "
+          f"({null_minutes * len(KINDS):.0f} min per set); latency p90 <= 0.5 s "
           "after the gesture's last sample (a segmented declaration placed where the rig "
           "would make it: after the worker's time, 'dec ms90' its 90th percentile); 'any': "
           "a detection of any gesture in a gesture's window counts (found, whatever it "
@@ -709,6 +725,8 @@ def main(data: Path | str | None = None, synthetic_seeds: int = SYNTHETIC_SEEDS,
         print(f"  {name:<18}{method:<11}" + "  ".join(f"{label} {right}/{total}"
                                                    for label, (right, total)
                                                    in counts.items()))
+    if not watch:
+        return
     print()
     synthetic_watch(synthetic_seeds, methods)
     print()
@@ -728,6 +746,18 @@ if __name__ == "__main__":
                         help="seeds of the six-channel watch streams")
     parser.add_argument("--methods", default=",".join(METHODS),
                         help="comma-separated methods to run (default: all)")
+    parser.add_argument("--null-minutes", type=float, default=NULL_MINUTES_PER_KIND,
+                        help="minutes of each kind of pure non-gesture motion per set "
+                             f"(default {NULL_MINUTES_PER_KIND:g}; fewer for short runs)")
+    parser.add_argument("--sets", default="",
+                        help="comma-separated parts of set names to run (default: all)")
+    parser.add_argument("--no-watch", action="store_true",
+                        help="leave out the six-channel watch streams and the watch's "
+                             "per-sample path")
     arguments = parser.parse_args()
+    if not arguments.null_minutes > 0:
+        parser.error(f"--null-minutes {arguments.null_minutes}: must be more than 0")
     main(arguments.data_dir, arguments.synthetic_seeds,
-         tuple(check_method(m) for m in arguments.methods.split(",")))
+         tuple(check_method(m) for m in arguments.methods.split(",")),
+         arguments.null_minutes, tuple(s for s in arguments.sets.split(",") if s),
+         not arguments.no_watch)

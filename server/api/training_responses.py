@@ -8,7 +8,7 @@ builds (server/training/recording_session.py `progress`, recordings.py `_summary
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
@@ -123,6 +123,12 @@ class SegmenterSettingsView(BaseModel):
     pre_s: Number = Field(description="context kept before the onset, s")
     post_s: Number = Field(description="context kept after the end, s")
     hold_s: Number = Field(description="a segment stays open at least this long, s")
+    energy: Literal["posture", "jerk"] = Field(
+        default="posture", description="what the segmenter measures: the change of posture "
+                                       "from rest, or the jerk (sharp motion) of every "
+                                       "channel; chosen at the build from the recordings")
+    chain_s: Number = Field(default=0.0, description="segments this close may be one "
+                                                     "gesture, s")
 
 
 class CutSegment(BaseModel):

@@ -19,11 +19,22 @@ another posture, which becomes the rest posture). It stays open at least `hold_s
 gesture's slow part may carry what tells it apart). It starts after the last sample
 below ONSET x `off` before the opening (the motion's onset, at most ONSET_S before the
 energy crossed `off`, and not before the previous segment's end) and ends at the last
-sample in motion. Both thresholds rise with the background (an average of the energy
-while closed, over BACKGROUND_TAU_S), so that walking's steady steps raise the bar
-instead of opening segment after segment. Segments shorter than min_s are dropped; one
-longer than max_s is abandoned (nothing is returned for it) and no segment opens until
-its motion has stopped.
+sample in motion (jerk energy: see below). Both thresholds rise with the background
+(an average of the energy while closed, over BACKGROUND_TAU_S), so that walking's
+steady steps raise the bar instead of opening segment after segment. Segments shorter
+than min_s are dropped; one longer than max_s is abandoned (nothing is returned for it)
+and no segment opens until its motion has stopped.
+
+Jerk energy (settings.energy == "jerk"): the squared second difference of every channel,
+in the same channel scale, in place of the posture-relative energy. A posture change
+(moving into a gesture's start, back to rest after it) is smooth and has little of it;
+a gesture's sharp parts have much, so that its segment starts and ends where the sharp
+motion does, not where the wrist began to move towards it. A segment's end is then its
+last sample whose own energy is above END_SHARE of `on` (the smoothed energy trails a
+sharp end by its decay), and `off` is higher (JERK_OFF) and the quiet shorter (JERK_QUIET_S), for a
+decision soon after the gesture: a gesture split at a pause is joined again by
+chaining. Which energy a set uses is chosen at the build, from how well each cuts the
+set's own recordings (segmented.py).
 
 The thresholds are a set's own (fit_settings: from its epochs' and its non-gesture
 stretches' energies), not per data set by hand. push() is O(1) per sample: a few
@@ -50,6 +61,10 @@ ONSET = 0.25  # of `off`: a segment starts where the motion rose from this level
 ONSET_S = 0.2  # ...at most this much before it crossed `off`
 FAST_TAU_S = 0.15  # the recent posture, about which an open segment's motion is measured
 HOLD_SHARE = 0.8  # hold_s: of the shortest epochs' duration (their 10th percentile)
+END_SHARE = 0.3  # jerk energy: a segment ends at its last sample above this of `on`
+JERK_OFF = 10.0  # jerk energy: `off` is `on` over this (chaining joins what it splits)...
+JERK_QUIET_S = 0.15  # ...and this quiet closes a segment: sooner decisions
+ENERGIES = ("posture", "jerk")
 
 
 @dataclass
@@ -62,15 +77,21 @@ class SegmenterSettings:
     pre_s: float = 0.0  # samples kept before the onset (context for the classifier)
     post_s: float = 0.0
     hold_s: float = 0.0  # a segment stays open at least this long (a gesture's slow part)
+    energy: str = "posture"  # or "jerk" (module notes)
+    chain_s: float = 0.0  # segments this close may be one gesture (segmented.py)
 
     def to_json(self) -> dict:
         return asdict(self)
 
     @classmethod
     def from_json(cls, data: dict) -> SegmenterSettings:
-        return cls(**{k: float(v) for k, v in data.items()})
+        numbers = {k: float(v) for k, v in data.items() if k != "energy"}
+        return cls(**numbers, energy=str(data.get("energy", "posture")))
 
     def __post_init__(self) -> None:
+        if self.energy not in ENERGIES:
+            raise ValueError(f"segmenter energy {self.energy!r}: known energies are "
+                             f"{', '.join(ENERGIES)}")
         if not (0.0 < self.off <= self.on) or not math.isfinite(self.on):
             raise ValueError(f"segmenter thresholds: need 0 < off <= on, got on={self.on}, "
                              f"off={self.off}")
@@ -86,6 +107,9 @@ class Segment:
     t_start: float  # s
     t_end: float  # s, time of the last sample
     samples: np.ndarray  # (end - start, channels)
+    # The samples since the previous segment's end, when it ended at most chain_s before
+    # this one began (segmented.py joins the two into one candidate); None otherwise.
+    gap: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -99,8 +123,9 @@ def _alpha(tau_s: float, rate_hz: float) -> float:
 class MotionEnergy:
     """The segmenter's per-sample energy (module notes), O(1) per sample."""
 
-    def __init__(self, channels: int, rate_hz: float) -> None:
+    def __init__(self, channels: int, rate_hz: float, kind: str = "posture") -> None:
         self.channels = channels
+        self.jerk = kind == "jerk"
         self.imu = channels == len(IMU_CHANNEL_SCALE)
         self.accel = 3 if self.imu else channels
         self.scale = (IMU_CHANNEL_SCALE if self.imu else np.ones(channels)).tolist()
@@ -113,8 +138,11 @@ class MotionEnergy:
     def reset(self) -> None:
         self.rest: list[float] | None = None
         self.fast: list[float] = []
+        self._previous: list[float] | None = None  # the last two samples (jerk)
+        self._before: list[float] | None = None
         self.smoothed = 0.0
         self.motion = 0.0  # the same energy about the recent posture (FAST_TAU_S)
+        self.raw = 0.0  # jerk: this sample's energy, before smoothing
 
     def settle(self) -> None:
         """The posture now is the rest posture (a segment has just closed)."""
@@ -128,6 +156,8 @@ class MotionEnergy:
         if len(sample) != self.channels:
             raise ValueError(f"sample has {len(sample)} channels, the segmenter "
                              f"{self.channels}")
+        if self.jerk:
+            return self._push_jerk(sample)
         if self.rest is None:
             self.rest = [sample[c] * scale[c] for c in range(accel)]
             self.fast = list(self.rest)
@@ -150,6 +180,21 @@ class MotionEnergy:
         self.motion += self._smooth_alpha * (motion - self.motion)
         return self.smoothed
 
+    def _push_jerk(self, sample: Sequence[float]) -> float:
+        scale = self.scale
+        now = [sample[c] * scale[c] for c in range(self.channels)]
+        previous = self._previous if self._previous is not None else now
+        before = self._before if self._before is not None else previous
+        energy = 0.0
+        for c in range(self.channels):
+            d = now[c] - 2.0 * previous[c] + before[c]
+            energy += d * d
+        self._before, self._previous = previous, now
+        self.raw = energy
+        self.smoothed += self._smooth_alpha * (energy - self.smoothed)
+        self.motion = self.smoothed
+        return self.smoothed
+
 
 class MotionSegmenter:
     """Push fixed-rate samples; get a Segment when one closes (module notes)."""
@@ -158,7 +203,7 @@ class MotionSegmenter:
         self.channels = channels
         self.rate_hz = rate_hz
         self.settings = settings
-        self.energy = MotionEnergy(channels, rate_hz)
+        self.energy = MotionEnergy(channels, rate_hz, settings.energy)
         self._quiet = max(1, int(round(settings.quiet_s * rate_hz)))
         self._min = max(2, int(round(settings.min_s * rate_hz)))
         self._max = int(round(settings.max_s * rate_hz))
@@ -166,10 +211,11 @@ class MotionSegmenter:
         self._post = int(round(settings.post_s * rate_hz))
         self._onset = int(round(ONSET_S * rate_hz))
         self._hold = int(round(settings.hold_s * rate_hz))
+        self._chain = int(round(settings.chain_s * rate_hz))
         self._background_alpha = _alpha(BACKGROUND_TAU_S, rate_hz)
         # Enough history for the longest segment with its context and quiet tail.
         self._history: deque = deque(maxlen=self._max + self._pre + self._quiet
-                                     + self._post + 2)
+                                     + self._post + self._chain + 2)
         self.reset()
 
     def reset(self) -> None:
@@ -183,6 +229,8 @@ class MotionSegmenter:
         self._last_still = -1
         self._last_quiet = -1
         self._last_end = -1
+        self._returned_end = -1  # one past the last segment returned
+        self._last_strong = 0
         self._background = 0.0
         self.level = 0.0  # the last smoothed energy (for plots and tests)
 
@@ -217,7 +265,7 @@ class MotionSegmenter:
                 # From the onset, unless the wrist never stilled since the last segment.
                 self._start = max(self._last_still, self._last_quiet - self._onset,
                                   self._last_end) + 1
-                self._last_active = index
+                self._last_active = self._last_strong = index
                 return None
             if self._abandoned and index - self._last_active >= self._quiet:
                 self._abandoned = False
@@ -229,6 +277,8 @@ class MotionSegmenter:
         # have gone on, or the gesture ended in another posture).
         if self.energy.motion >= off:
             self._last_active = index
+            if self.energy.raw >= END_SHARE * self.settings.on:
+                self._last_strong = index
             if index - self._start + 1 > self._max:
                 self._open, self._abandoned = False, True
             return None
@@ -238,7 +288,8 @@ class MotionSegmenter:
         self._open = False
         self._last_quiet = index
         self.energy.settle()
-        end = max(self._last_active + 1, self._start + self._hold)
+        last = self._last_strong if self.energy.jerk else self._last_active
+        end = max(last + 1, self._start + self._hold)
         self._last_end = end - 1
         start = max(0, self._start - self._pre)
         end += self._post
@@ -251,7 +302,13 @@ class MotionSegmenter:
         start = max(start, first)
         rows = [self._history[i - first] for i in range(start, end)]
         samples = np.array([r[1] for r in rows], dtype=float).reshape(len(rows), -1)
-        return Segment(start, end, float(rows[0][0]), float(rows[-1][0]), samples)
+        gap = None
+        previous = self._returned_end
+        if self._chain and previous >= max(first, 0) and start - previous <= self._chain:
+            between = [self._history[i - first][1] for i in range(previous, start)]
+            gap = np.array(between, dtype=float).reshape(len(between), self.channels)
+        self._returned_end = end
+        return Segment(start, end, float(rows[0][0]), float(rows[-1][0]), samples, gap)
 
 
 def segment_all(samples: np.ndarray, rate_hz: float, settings: SegmenterSettings,
@@ -267,27 +324,36 @@ def segment_all(samples: np.ndarray, rate_hz: float, settings: SegmenterSettings
     return out
 
 
-def energy_of(samples: np.ndarray, rate_hz: float) -> np.ndarray:
+def energy_of(samples: np.ndarray, rate_hz: float, kind: str = "posture") -> np.ndarray:
     """The smoothed energy of every sample of a stream, the rest posture tracked as
     when no segment is open."""
     samples = np.asarray(samples, dtype=float).reshape(len(samples), -1)
-    energy = MotionEnergy(samples.shape[1], rate_hz)
+    energy = MotionEnergy(samples.shape[1], rate_hz, kind)
     return np.array([energy.push(row, False) for row in samples.tolist()])
 
 
 def fit_settings(epochs: Sequence[np.ndarray], null_stretches: Sequence[np.ndarray],
-                 rate_hz: float) -> SegmenterSettings:
+                 rate_hz: float, energy: str = "posture", on_scale: float = 1.0
+                 ) -> SegmenterSettings:
     """Thresholds from a set's data: `on` between the non-gesture stretches' high
     energy (99th percentile) and the epochs' typical peak (their 20th percentile
     peak), at their geometric mean, so that it is as far from either in ratio; `off`
     twice the non-gesture stretches' 90th percentile, within a fiftieth and a quarter
     of `on`. Durations from the epochs'
-    (their longest twice over at most)."""
-    peaks = [float(energy_of(e, rate_hz).max()) for e in epochs if len(e) >= 2]
+    (their longest twice over at most). energy: which (module notes); with jerk, no hold
+    (a gesture's slow parts are joined by chaining, segmented.py), `off` on/JERK_OFF
+    but above the non-gesture stretches' high jerk (twice their 99th percentile: still
+    is then still), at most half of `on`. on_scale: `on` that many times lower or
+    higher (segmented.py tries several for the jerk energy), a lower one not under
+    four times the stretches' 99th percentile."""
+    if energy not in ENERGIES:
+        raise ValueError(f"segmenter energy {energy!r}: known energies are "
+                         f"{', '.join(ENERGIES)}")
+    peaks = [float(energy_of(e, rate_hz, energy).max()) for e in epochs if len(e) >= 3]
     if not peaks:
         raise ValueError("segmenter: no epochs to set its thresholds from")
     gesture = float(np.percentile(peaks, 20))
-    null = np.concatenate([energy_of(s, rate_hz)[int(rate_hz):] for s in null_stretches
+    null = np.concatenate([energy_of(s, rate_hz, energy)[int(rate_hz):] for s in null_stretches
                            if len(s) > 2 * rate_hz] or [np.zeros(0)])
     if len(null):
         high = float(np.percentile(null, 99))
@@ -299,6 +365,18 @@ def fit_settings(epochs: Sequence[np.ndarray], null_stretches: Sequence[np.ndarr
         on, off = gesture / 10.0, gesture / 40.0
     if not (on > 0 and math.isfinite(on)):
         raise ValueError("segmenter: the epochs have no motion energy")
+    if on_scale < 1.0 and len(null):
+        # Not into the non-gesture stretches' jerk: lower bars than this open on noise.
+        on = max(on * on_scale, min(on, 4.0 * float(np.percentile(null, 99))))
+    else:
+        on *= on_scale
     lengths = [len(e) / rate_hz for e in epochs]
-    return SegmenterSettings(on=on, off=off, max_s=max(2.0, 2.0 * max(lengths)),
+    longest = max(2.0, 2.0 * max(lengths))
+    if energy == "jerk":
+        noise = 2.0 * float(np.percentile(null, 99)) if len(null) else 0.0
+        return SegmenterSettings(on=on, off=min(on / 2.0, max(on / JERK_OFF, noise)),
+                                 quiet_s=JERK_QUIET_S,
+                                 max_s=longest, energy=energy)
+    return SegmenterSettings(on=on, off=min(off * on_scale, on), max_s=longest,
+                             energy=energy,
                              hold_s=HOLD_SHARE * float(np.percentile(lengths, 10)))
