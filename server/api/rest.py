@@ -36,14 +36,22 @@ router = APIRouter(prefix="/api")
 admin = [Depends(require_admin)]
 
 
-def app_state(request: Request) -> WristPilot:
+# The dependencies are coroutines: FastAPI runs a plain def one in a worker thread, a hop
+# per request (and a thread that starts from the web loop's thread inherits its raised
+# priority, server/control/priority.py).
+async def app_state(request: Request) -> WristPilot:
     return request.app.state.wristpilot
 
 
-def get_rig(rig: str, state: Annotated[WristPilot, Depends(app_state)]) -> Rig:
+def rig_of(state: WristPilot, rig: str) -> Rig:
+    """The rig of that name; 404 naming it if the server runs none."""
     if rig not in state.rigs:
         raise HTTPException(404, detail=f"rig: no rig called {rig!r}")
     return state.rigs[rig]
+
+
+async def get_rig(rig: str, state: Annotated[WristPilot, Depends(app_state)]) -> Rig:
+    return rig_of(state, rig)
 
 
 class PairRequest(BaseModel):

@@ -18,7 +18,7 @@ from pydantic import BaseModel, Field
 from server.api.auth import Principal, require_admin
 from server.api.json_stream import columns_response
 from server.api.response_types import streamed_json
-from server.api.rest import app_state, get_rig
+from server.api.rest import app_state, get_rig, rig_of
 from server.api.study_responses import (
     AuditTrail,
     Identity,
@@ -291,7 +291,7 @@ async def get_trial(trial_id: int, state: State) -> dict:
              response_model_exclude_unset=True)
 async def start_trial(trial_id: int, body: StartRequest, state: State,
                       caller: Caller) -> dict:
-    rig = get_rig(body.rig, state)
+    rig = rig_of(state, body.rig)
     return await state.start_trial(trial_id, rig, body.at_start_confirmed,
                                    account=caller.name)
 
