@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import functools
 import subprocess
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import pytest
+from sqlalchemy import Engine
 
 from server.db.engine import make_engine, session_factory, upgrade
 from server.study.study_store import StudyStore
@@ -33,6 +34,15 @@ def app_server(tmp_path, migrated_sqlite):
     running = InProcessServer(tmp_path / "data", template=migrated_sqlite).start()
     yield running
     running.stop()
+
+
+@pytest.fixture
+def engine(database_url: str) -> Iterator[Engine]:
+    """An engine on the test's database (each backend of `database_url`), migrated."""
+    upgrade(database_url)
+    engine = make_engine(database_url)
+    yield engine
+    engine.dispose()
 
 
 @pytest.fixture

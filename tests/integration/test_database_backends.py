@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from collections.abc import Iterator
 from datetime import UTC, datetime, timedelta
 
 import numpy as np
@@ -35,14 +34,6 @@ TABLES_0001_0003 = {"devices", "gesture_log", "recordings", "epochs", "template_
 RATE_HZ = 50.0
 PERFORMED = [("up", 1.0), ("down", 3.0), ("up", 5.0), ("down", 7.0), ("up", 9.0),
              ("down", 11.0)]
-
-
-@pytest.fixture
-def engine(database_url: str) -> Iterator[Engine]:
-    upgrade(database_url)
-    engine = make_engine(database_url)
-    yield engine
-    engine.dispose()
 
 
 def head(url: str) -> str:

@@ -3,27 +3,18 @@ device row (migration 0010) by DeviceStore.find, on both backends, and given by
 GET /api/devices; a device that never connected has neither, and text too long for the
 row is refused naming the field.
 
-The watch socket hands both to the store at each hello once it is wired (server/api/
-watch_socket.py); until then these tests call the store the way it will."""
+The watch socket hands both to the store at each hello (server/api/watch_socket.py; the
+Devices page test in tests/browser/test_devices.py connects a real watch); these tests
+call the store as it does."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import pytest
 from alembic import command
-from sqlalchemy import Engine, inspect
+from sqlalchemy import inspect
 
 from server.db.devices import DeviceStore
 from server.db.engine import alembic_config, make_engine, session_factory, upgrade
-
-
-@pytest.fixture
-def engine(database_url: str) -> Iterator[Engine]:
-    upgrade(database_url)
-    engine = make_engine(database_url)
-    yield engine
-    engine.dispose()
 
 
 def test_the_device_text_and_address_are_kept_per_device(engine):

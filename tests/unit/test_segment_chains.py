@@ -16,6 +16,7 @@ from server.recognition.segmenter import (
     segment_all,
 )
 from server.recognition.synthetic import min_jerk
+from tests.unit.test_segmenter import events  # the stream fed sample by sample, at RATE
 
 RATE = 50.0
 BURST_S = 0.5
@@ -154,17 +155,6 @@ def recognizer():
     built = build_recognizer("segmented", epochs, RATE, null_stretches(rng),
                              [(np.arange(len(recording)) / RATE, recording, labelled)])
     return make_spotter(built, RATE)
-
-
-def events(recognizer, stream: np.ndarray) -> list:
-    recognizer.reset()
-    out = []
-    for i, row in enumerate(stream.tolist()):
-        event = recognizer.push(row, i / RATE)
-        recognizer.wait_idle()
-        if event is not None:
-            out.append(event)
-    return out
 
 
 def test_a_gesture_split_at_a_pause_is_named_once_as_a_whole(recognizer):
