@@ -15,7 +15,6 @@ import { h, showError } from './dom.js';
 import { DASH, clock, title as titleCase } from './format.js';
 
 const POLL_MS = 500;
-const RUNNING_POLL_MS = 1000;  // TrialWatch's fallback, while the rig's state has no `trial`
 
 let catalogue = null; // Promise of GET /api/courses (the courses do not change while the server runs)
 
@@ -103,70 +102,30 @@ export class CourseFeed {
 /**
  * The trial running on a rig, for the views that show it (REC) and start the robot's
  * trail afresh at a trial's Start (the runner puts the robot on the course's start; the
- * previous trial's path meant nothing there). The rig's state says which trial runs
- * (`trial`: null, or {id, number, participant, ...}) where the server puts it there;
- * from a server whose state has no `trial` key, GET /api/study/rigs/{rig}/running is
- * asked every `intervalMs` instead.
+ * previous trial's path meant nothing there), from the rig's state frames (`trial`:
+ * null, or {id, number, participant, ...}).
  * onTrial(trial, started): called when the running trial changes (trial null: none runs);
  * started: a trial other than the last one seen began (not the one running at the first
- * answer: the page was opened during it).
+ * frame: the page was opened during it).
  */
 export class TrialWatch {
-  constructor(rig, onTrial, { intervalMs = RUNNING_POLL_MS } = {}) {
-    this.rig = rig;
+  constructor(onTrial) {
     this.onTrial = onTrial;
-    this.intervalMs = intervalMs;
-    this.id = undefined;       // the running trial's id (null: none; undefined: not known yet)
+    this.id = undefined;       // the running trial's id (null: none; undefined: no frame yet)
     this.trial = null;
-    this.fromState = false;    // the state frames carry `trial`: no polling
-    this.timer = null;
-    this.inflight = false;
-    this.stopped = true;
   }
 
-  start() {
-    this.stopped = false;
-    this.#poll();
-  }
-
-  stop() {
-    this.stopped = true;
-    clearTimeout(this.timer);
-  }
-
-  /** A state frame (or a part of one) of the rig. */
+  /** A state frame of the rig. */
   noteState(state) {
     if (!state || typeof state !== 'object' || !('trial' in state)) return;
-    if (!this.fromState) {
-      this.fromState = true;
-      clearTimeout(this.timer);
-    }
-    this.#set(state.trial);
-  }
-
-  #set(trial) {
-    const running = trial && typeof trial === 'object' && trial.id != null ? trial : null;
+    const running = state.trial && typeof state.trial === 'object' && state.trial.id != null
+      ? state.trial : null;
     const id = running ? running.id : null;
-    if (id === this.id) {
-      this.trial = running;
-      return;
-    }
-    const started = id !== null && this.id !== undefined;
+    const changed = id !== this.id;
+    const started = changed && id !== null && this.id !== undefined;
     this.id = id;
     this.trial = running;
-    this.onTrial(running, started);
-  }
-
-  async #poll() {
-    if (this.stopped || this.fromState || this.inflight) return;
-    this.inflight = true;
-    try {
-      const answer = await api(`/api/study/rigs/${encodeURIComponent(this.rig)}/running`);
-      if (!this.stopped && !this.fromState) this.#set(answer ? answer.trial : null);
-    } catch { /* the next poll tries again */ } finally {
-      this.inflight = false;
-      if (!this.stopped && !this.fromState) this.timer = setTimeout(() => this.#poll(), this.intervalMs);
-    }
+    if (changed) this.onTrial(running, started);
   }
 }
 

@@ -139,7 +139,7 @@ export class LivePage {
       onState: (state) => this.world.setCourseState(viewState(state)),
     });
     this.courseFeed.start();
-    this.trials = new TrialWatch(this.rig, (trial, started) => {
+    this.trials = new TrialWatch((trial, started) => {
       // The runner put the robot on the course's start: the old path means nothing there.
       if (started) this.world.clearTrail();
       this.#showRec();
@@ -165,7 +165,6 @@ export class LivePage {
       onError: (msg) => this.ctx.notify(msg.detail || msg.code || 'server error', 'error'),
     });
     this.socket.start();
-    this.trials.start();
     this.#refreshPairing();
     this.pairingTimer = setInterval(() => this.#refreshPairing(), PAIRING_REFRESH_MS);
     this.tickTimer = setInterval(() => this.#tick(), 1000);
@@ -177,7 +176,6 @@ export class LivePage {
   unmount() {
     this.socket?.stop();
     this.courseFeed?.stop();
-    this.trials?.stop();
     this.world?.destroy();
     clearInterval(this.pairingTimer);
     clearInterval(this.tickTimer);

@@ -39,7 +39,6 @@ import { q, qa, showError } from './dom.js';
 import { finite, fixed } from './format.js';
 
 const SEND_MS = 40;              // 25 Hz while claimed
-const RUNNING_POLL_MS = 2000;
 const PAD_DEAD_ZONE = 0.12;      // of the stick's travel: a stick at rest is not at 0
 const PAD_TRIGGER = 0.5;
 const KEY_FORWARD = 0.6;
@@ -205,6 +204,11 @@ export class RemotePage {
     this.#on(this.el.estop, 'click', () => this.#postEstop(!(this.state && this.state.estop)));
     for (const b of this.el.viewButtons) this.#on(b, 'click', () => { this.viewChoice = b.dataset.view; this.#showViews(); });
 
+    this.trials = new TrialWatch((trial, started) => {
+      // The runner put the robot on the course's start: the old path means nothing there.
+      if (started) this.world.clearTrail();
+      this.#runningTrial(trial);
+    });
     this.socket = new LiveSocket(this.rig, this.ctx.token, {
       onState: (s) => this.#apply(s),
       onStatus: (status, detail) => {
@@ -227,12 +231,6 @@ export class RemotePage {
     }).catch(() => {});
     if (this.ctx.initialState) this.#apply(this.ctx.initialState);
     this.timers.push(setInterval(() => this.#tick(), SEND_MS));
-    this.trials = new TrialWatch(this.rig, (trial, started) => {
-      // The runner put the robot on the course's start: the old path means nothing there.
-      if (started) this.world.clearTrail();
-      this.#runningTrial(trial);
-    }, { intervalMs: RUNNING_POLL_MS });
-    this.trials.start();
     this.#showViews();
     this.#showControl();
     this.#showCommand();
@@ -249,7 +247,6 @@ export class RemotePage {
     this.listeners = [];
     this.socket?.stop();
     this.courseFeed?.stop();
-    this.trials?.stop();
     this.world?.destroy();
     this.eye?.destroy();
     this.joystick?.destroy();
