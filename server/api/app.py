@@ -31,6 +31,7 @@ from server.api import (
 from server.api.http_guard import HttpGuard
 from server.app import WristPilot
 from server.config import ServerConfig
+from server.control.priority import raise_web_loop
 from server.control.rig import Rig
 from server.db.engine import TextError, default_url, make_engine, session_factory
 from server.db.pairing import PairingCodes
@@ -94,6 +95,10 @@ def create_app(config: ServerConfig) -> FastAPI:
         if interrupted:
             log.warning("trials %s were running when the server last stopped: marked "
                         "interrupted", interrupted)
+        # The watch's samples arrive on this loop: it runs ahead of the machine's other
+        # work where permitted, and /api/metrics shows how late it runs.
+        raise_web_loop()
+        state.metrics.probe_loop("web")
         for rig in state.rigs.values():
             await rig.start()
         try:
@@ -102,6 +107,7 @@ def create_app(config: ServerConfig) -> FastAPI:
             # Robots are stopped before anything else goes away.
             for rig in state.rigs.values():
                 await rig.close()
+            state.metrics.stop_probe("web")
             await state.interrupt_trials("the server was shut down during the trial")
             # The worker of heavy work (an export's encoding) goes with the app, rather
             # than holding the interpreter's exit until its piece is done.

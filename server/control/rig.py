@@ -33,7 +33,6 @@ from server.control.control_thread import ControlThread
 from server.control.controller import Controller, ControllerSettings
 from server.control.modes import Mode, Transition
 from server.control.pipeline import SamplePipeline
-from server.control.priority import raise_web_loop
 from server.control.rig_publisher import RigPublisher, Sender, send_quietly
 from server.metrics import Metrics
 from server.recognition.methods import make_spotter
@@ -162,8 +161,6 @@ class Rig:
     async def start(self) -> None:
         """Start the rig's control thread, then the driver and the loop on it."""
         self.publisher.bind(asyncio.get_running_loop())
-        raise_web_loop()  # the watch's samples arrive on it
-        self.metrics.probe_loop("web")
         self._control = ControlThread(f"rig-{self.name}")
         self._control.start()
         await self._control.run(self._start_on_control())
@@ -187,7 +184,6 @@ class Rig:
         finally:
             if self._control is not None:
                 await asyncio.to_thread(self._control.stop)
-            self.metrics.stop_probe("web")
             self.publisher.cancel_all()
 
     async def _close_on_control(self) -> None:
