@@ -22,6 +22,7 @@ import logging
 import multiprocessing
 import os
 import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import BrokenExecutor, ProcessPoolExecutor
 from typing import TypeVar
@@ -36,15 +37,27 @@ T = TypeVar("T")
 # ends is a failure of its own).
 OFFLOAD_NICE = 5
 WORKERS = 1
+PARENT_CHECK_S = 1.0  # how often the worker looks whether its server is still there
 
 _pool: ProcessPoolExecutor | None = None
 _pool_lock = threading.Lock()
 _unavailable = False  # the pool could not be started here: threads from now on
 
 
-def _lower_priority(nice: int) -> None:
+def _start_worker(nice: int) -> None:
+    """In the worker: its priority, and its end with the server's. A pool's worker
+    outlives a server killed outright (kill -9, out of memory), waiting on its queue for
+    good, and keeps the resource tracker alive with it."""
     with contextlib.suppress(OSError, AttributeError):
         os.setpriority(os.PRIO_PROCESS, 0, nice)
+    server = os.getppid()
+
+    def end_with_server() -> None:
+        while os.getppid() == server:
+            time.sleep(PARENT_CHECK_S)
+        os._exit(0)
+
+    threading.Thread(target=end_with_server, name="end-with-server", daemon=True).start()
 
 
 def _get_pool() -> ProcessPoolExecutor | None:
@@ -55,9 +68,11 @@ def _get_pool() -> ProcessPoolExecutor | None:
                 # spawn, not fork: the server has threads (and their locks) by now. The
                 # nice value absolute, not relative: the process is started from the web
                 # loop's thread, which may run ahead of the rest and would pass that on.
-                nice = min(19, base_nice() + OFFLOAD_NICE)
+                # Never ahead of the server's normal work, even in a process that was
+                # started ahead of it (base_nice() is then the raised value).
+                nice = min(19, max(base_nice(), 0) + OFFLOAD_NICE)
                 _pool = ProcessPoolExecutor(WORKERS, mp_context=multiprocessing.get_context(
-                    "spawn"), initializer=_lower_priority, initargs=(nice,))
+                    "spawn"), initializer=_start_worker, initargs=(nice,))
             except (OSError, ValueError, NotImplementedError) as exc:
                 _unavailable = True
                 log.warning("no worker process for heavy work (%s): it runs in threads", exc)

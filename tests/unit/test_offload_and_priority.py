@@ -45,7 +45,36 @@ def test_heavy_work_runs_in_another_process_at_a_lower_priority() -> None:
 
     pid, nice = asyncio.run(scenario())
     assert pid != os.getpid()
-    assert nice == min(19, priority.base_nice() + offload.OFFLOAD_NICE)
+    assert nice == min(19, max(priority.base_nice(), 0) + offload.OFFLOAD_NICE)
+    assert nice > 0  # behind the server's normal work, whatever the server's own priority
+
+
+# A server that made its worker, then died without shutting it down (kill -9).
+_DYING_SERVER = """
+import asyncio, os
+from server import offload
+print(asyncio.run(offload.run(os.getpid)), flush=True)
+os._exit(0)
+"""
+
+
+def test_the_worker_ends_with_a_server_killed_outright() -> None:
+    import subprocess
+    import sys
+    import time
+
+    done = subprocess.run([sys.executable, "-c", _DYING_SERVER], capture_output=True,
+                          text=True, timeout=120, check=True)
+    worker = int(done.stdout.split()[-1])
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    os.kill(worker, signal.SIGKILL)
+    raise AssertionError(f"the worker {worker} outlived its server by 30 s")
 
 
 def test_a_worker_that_dies_costs_no_answer() -> None:
