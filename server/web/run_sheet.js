@@ -806,7 +806,7 @@ export class RunSheetView {
     }
     return h('tr', { className: ['sr-row', `state-${t.state}`, isNext ? 'sr-next' : ''].join(' '),
       dataset: { trialId: String(t.id), state: t.state } },
-    h('td', { className: 'num' }, String(i + 1)),
+    h('td', { className: 'num sr-number' }, String(t.number)),  // the number the notices, history and exports use
     h('td', {}, title(t.interface)),
     h('td', {}, title(t.course)),
     h('td', { className: 'num' }, String(t.attempt)),
