@@ -107,7 +107,7 @@ async def watch_socket(websocket: WebSocket) -> None:
 
     async def close(why: str) -> None:
         """Within socket_io.CLOSE_GRACE, whatever the watch does: the console waits on it."""
-        rig.detach_watch(session)  # the robot stops now, not when the socket is gone
+        await rig.detach_watch(session)  # the robot stops now, not when the socket is gone
         if why == "control_taken":
             kind, code, reason = ("control_taken", CLOSE_CONTROL_TAKEN,
                                   "the console took control of the rig")
@@ -129,7 +129,7 @@ async def watch_socket(websocket: WebSocket) -> None:
         watches.dec()
         if state.watch_connections.get(rig.name, (None,))[0] == device_id:
             del state.watch_connections[rig.name]
-        rig.detach_watch(session)
+        await rig.detach_watch(session)
         log.info("watch %s disconnected from rig %s", device_id, rig_name)
 
 

@@ -74,6 +74,7 @@ class WatchSession:
     last_seq: int = 0
     lost_batches: int = 0
     last_arrival: float | None = None  # server monotonic time of the last imu batch
+    leaving: bool = False  # being detached: its samples no longer count
 
 
 @dataclass
@@ -235,14 +236,21 @@ class Rig:
         self._notify()
         return session
 
-    def detach_watch(self, session: WatchSession) -> None:
+    async def detach_watch(self, session: WatchSession) -> None:
+        """Watch gone: Autonomous, and the robot told to stop before the rig shows the
+        watch as gone (a state that says 'not connected' never shows the robot driven by
+        it); the zero is also pending for the next tick should the driver not take it."""
         with self._lock:
-            if self.watch is not session:
+            if self.watch is not session or session.leaving:
                 return
-            self.watch = None
-            # Watch gone: Autonomous and stop.
+            session.leaving = True
             self.controller.set_watch_connected(False)
-        self._notify()
+        try:
+            await self._on_control(self.driver.stop())  # now, not at the next tick
+        finally:
+            with self._lock:
+                self.watch = None
+            self._notify()
         if self.recording is not None and self._recording_task is not None:
             self._recording_task.cancel()  # saved as aborted, nothing lost
         self._broadcast_state(force=True)
@@ -287,7 +295,7 @@ class Rig:
                     if transition is not None:
                         transitions.append((self._without_robot(transition), event.score))
         with self._lock:
-            if self.watch is not session:
+            if self.watch is not session or session.leaving:
                 return  # detached meanwhile: its samples no longer count
             self.controller.on_attitude(session.clock.to_server(newest), pipeline.up,
                                         pipeline.angular_rate, pipeline.attitude_error, now)
