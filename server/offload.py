@@ -8,10 +8,12 @@ wake-up and each system call. A process has its own lock; and its nice value
 (OFFLOAD_NICE) makes it yield the CPU to the server's own threads on a busy machine: the
 export waits, not the robot.
 
-`await run(fn, *args)`: fn(*args) in the pool, fn a module-level function, args and
-result picklable. One worker: pieces of concurrent requests queue and interleave rather
-than take both cores. If the pool cannot be started, or its worker died, the work runs in
-a thread as before (logged), so a request is answered either way.
+`await run(fn, *args)` from the event loop, or `call(fn, *args)` from a worker thread:
+fn(*args) in the pool, fn a module-level function, args, result and exceptions picklable
+(arrays rather than long lists: unpickling runs in the server, holding the lock). One
+worker: pieces of concurrent requests queue and interleave rather than take both cores.
+If the pool cannot be started, or its worker died, the work runs in a thread as before
+(logged), so a request is answered either way.
 """
 
 from __future__ import annotations
@@ -100,6 +102,23 @@ async def run(fn: Callable[..., T], *args: object) -> T:
         except RuntimeError:  # shut down under us (interpreter exit)
             pass
     return await asyncio.to_thread(fn, *args)
+
+
+def call(fn: Callable[..., T], *args: object) -> T:
+    """fn(*args) in the worker process, from a worker thread of the server (a request's
+    database work, say, that must parse a large file first): the thread waits without the
+    interpreter lock. In the calling thread if there is no worker."""
+    pool = _get_pool()
+    if pool is not None:
+        try:
+            return pool.submit(fn, *args).result()
+        except BrokenExecutor:
+            log.warning("the worker process for heavy work died; this piece runs in a "
+                        "thread")
+            _discard(pool)
+        except RuntimeError:  # shut down under us (interpreter exit)
+            pass
+    return fn(*args)
 
 
 def shutdown() -> None:

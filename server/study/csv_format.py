@@ -131,6 +131,10 @@ class CsvImportError(ValueError):
             where = f"row {row} (spreadsheet row {row + 1})"
         super().__init__(f"{where}, column {column or '-'}: {message}")
 
+    def __reduce__(self) -> tuple:
+        # Raised in the offload worker, unpickled in the server: rebuilt from its parts.
+        return type(self), (self.row, self.column, self.message)
+
 
 @dataclass(frozen=True)
 class ImportedTrial:

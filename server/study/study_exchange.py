@@ -14,6 +14,7 @@ from sqlalchemy import Dialect, Executable, Table, bindparam, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from server import offload
 from server.db.engine import TextError
 from server.db.models import (
     Participant,
@@ -213,13 +214,14 @@ class StudyExchange(StoreBase):
         and trial number) is not added again. A trial exported while it ran comes in
         interrupted: it did not end where it ran, and cannot end here.
 
-        Linear in the rows. The file is read and checked before the transaction; inside
+        Linear in the rows. The file is read and checked before the transaction, in the
+        offload worker process (the server's web loop keeps its interpreter lock); inside
         it the study's trials are read once and the new ones written in bulk, so other
         writers (pairing, a running trial's telemetry) wait a moment, not the import.
         One audit entry, under `account`, records the import."""
         existing = self.find_study(study_name)
         penalty = existing["penalty_per_pin_s"] if existing is not None else 5.0
-        imported = parse_long_csv(text, penalty)
+        imported = offload.call(parse_long_csv, text, penalty)
         if not imported:
             raise StudyError("the file has no trials")
         named = list(dict.fromkeys(row.study for row in imported if row.study))
@@ -240,7 +242,7 @@ class StudyExchange(StoreBase):
             timing = definition.get("study_timing")
             if "study_penalty_per_pin_s" in definition:
                 penalty = check_penalty(float(definition["study_penalty_per_pin_s"]))
-                imported = parse_long_csv(text, penalty)
+                imported = offload.call(parse_long_csv, text, penalty)
             new_study["penalty_per_pin_s"] = penalty
             # The definition is checked now, not under the lock.
             check_conditions("interfaces", new_study["interfaces"])

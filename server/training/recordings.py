@@ -13,6 +13,7 @@ import numpy as np
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
+from server import offload
 from server.csv_cells import safe_text
 from server.db.models import GESTURE_NAME_MAX, Epoch, Recording
 from server.recognition.datasets import CSV_COLUMNS, parse_recordings_csv
@@ -21,6 +22,14 @@ from server.recognition.epochs import EpochProposal
 EPOCH_STATES = ("proposed", "accepted", "rejected")
 IMPORT_GAP_MS = 1000.0  # imported examples are laid end to end with this gap between
 ROW_BYTES = 7 * 8  # t_ms and six channels, float64
+
+
+def parse_to_arrays(text: str) -> list[tuple[str, str, np.ndarray]]:
+    """parse_recordings_csv's examples with their rows as (n, 7) arrays: run in the
+    offload worker, whose answer the server unpickles (an array at once, where lists of
+    floats would hold its interpreter lock float by float)."""
+    return [(example, label, np.array(rows, dtype=float))
+            for example, label, rows in parse_recordings_csv(text)]
 
 
 class RecordingError(ValueError):
@@ -170,14 +179,14 @@ class RecordingStore:
         gesture names, compared without case or surrounding spaces ("Circle" is the
         circle)."""
         parsed = [(example, label.strip().lower(), samples)
-                  for example, label, samples in parse_recordings_csv(text)]
+                  for example, label, samples in offload.call(parse_to_arrays, text)]
         for example, label, _ in parsed:
             if len(label) > GESTURE_NAME_MAX:
                 raise RecordingError(f"label: example {example}: {label[:40]!r}... is longer "
                                      f"than {GESTURE_NAME_MAX} characters")
         rows, epochs, prompts, offset = [], [], [], 0.0
         for index, (_, label, samples) in enumerate(parsed):
-            block = np.array(samples, dtype=float)
+            block = samples
             block[:, 0] += offset - block[0, 0]
             rows.append(block)
             epochs.append(Epoch(index=index, gesture=label, start_ms=float(block[0, 0]),

@@ -1,8 +1,9 @@
 """Heavy work off the server's interpreter lock, and the safety threads ahead of the rest:
 
 - server/offload.py runs work in a process of its own, at a lower priority than the
-  server's other work, and a worker that dies costs no answer (json_stream's pieces come
-  out whole);
+  server's other work, from the event loop or from a worker thread, with the worker's
+  errors (a bad import file's) coming back as they were raised, and a worker that dies
+  costs no answer (json_stream's pieces come out whole);
 - server/control/priority.py: a rig's control thread, and the web loop that receives the
   watch's samples, run at SAFETY_NICE where the system permits it (else where they were),
   and the web loop's worker threads stay at the server's own priority.
@@ -17,6 +18,7 @@ import signal
 import threading
 
 import numpy as np
+import pytest
 
 from server import offload
 from server.api.json_stream import ROWS_PER_CHUNK, rows_response
@@ -47,6 +49,33 @@ def test_heavy_work_runs_in_another_process_at_a_lower_priority() -> None:
     assert pid != os.getpid()
     assert nice == min(19, max(priority.base_nice(), 0) + offload.OFFLOAD_NICE)
     assert nice > 0  # behind the server's normal work, whatever the server's own priority
+
+
+def test_a_thread_parses_an_import_in_the_worker_and_gets_its_errors_whole() -> None:
+    from server.study.csv_format import CsvImportError, parse_long_csv
+    from server.training.recordings import parse_to_arrays
+
+    recording = ("example,label,t_ms,ax,ay,az,gx,gy,gz\n"
+                 + "".join(f"1,circle,{20 * k},0,0,9.8,0,0,0\n" for k in range(4)))
+
+    def in_a_thread() -> tuple[int, list]:
+        return offload.call(os.getpid), offload.call(parse_to_arrays, recording)
+
+    async def scenario() -> tuple[int, list]:
+        return await asyncio.to_thread(in_a_thread)
+
+    pid, parsed = asyncio.run(scenario())
+    assert pid != os.getpid()
+    [(example, label, rows)] = parsed
+    assert (example, label, rows.shape) == ("1", "circle", (4, 7))
+    assert rows[:, 0].tolist() == [0.0, 20.0, 40.0, 60.0]
+
+    bad = "participant,interface,course,travel_time_s\nP01,watch,slalom,fast\n"
+    with pytest.raises(CsvImportError) as raised:
+        offload.call(parse_long_csv, bad, 5.0)
+    assert (raised.value.row, raised.value.column) == (1, "travel_time_s")
+    assert "'fast' is not a number" in str(raised.value)
+    assert "spreadsheet row 2" in str(raised.value)
 
 
 # A server that made its worker, then died without shutting it down (kill -9).
