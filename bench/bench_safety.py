@@ -34,7 +34,7 @@ device of its own on the lab network; the server and the load generators at the 
 this process was started with. The server raises its own web loop and control threads
 when permitted (server/control/priority.py); their nice values are printed.
 
-    python bench/bench_safety.py [--runs 3] [--load-seconds 14]
+    python bench/bench_safety.py [--runs 3] [--load-seconds 14] [--loads export,flood]
 """
 
 from __future__ import annotations
@@ -353,17 +353,21 @@ def server_priorities(pid: int) -> str:
     return ", ".join(f"{n} at nice {nice}" for nice, n in sorted(count.items())) or "unknown"
 
 
-def start_loads(server: ServerProcess, seconds: float, recording: int) -> list:
+def start_loads(server: ServerProcess, seconds: float, recording: int,
+                kinds: tuple[str, ...] = LOADS) -> list:
     return [subprocess.Popen([sys.executable, __file__, "--load", kind, "--base",
                               server.base_url, "--seconds", str(seconds), "--recording",
                               str(recording), "--nice", str(LOAD_NICE)],
                              stdout=subprocess.PIPE, text=True, cwd=ROOT)
-            for kind in LOADS]
+            for kind in kinds]
 
 
-def main(runs: int = 3, load_seconds: float = 14.0, recording_mb: float = 16.0) -> None:
+def main(runs: int = 3, load_seconds: float = 14.0, recording_mb: float = 16.0,
+         kinds: tuple[str, ...] = LOADS) -> None:
     print("Safety under load: stop delay after the watch falls silent "
           f"(target <= {TARGET_S} s, 0 false dead-man trips)")
+    if kinds != LOADS:
+        print(f"loads: {', '.join(kinds)} only (the target is for all of them at once)")
     with tempfile.TemporaryDirectory() as tmp:
         server = ServerProcess(Path(tmp) / "data", extra_args=["--robot", "sim"]).start(60.0)
         print(watch_priority())
@@ -378,7 +382,7 @@ def main(runs: int = 3, load_seconds: float = 14.0, recording_mb: float = 16.0) 
             rows = []
             for case in ("quiet", "loaded"):
                 for run in range(1, runs + 1):
-                    loads = start_loads(server, load_seconds, recording) \
+                    loads = start_loads(server, load_seconds, recording, kinds) \
                         if case == "loaded" else []
                     if loads:
                         time.sleep(1.5)  # the loads are going before the drive starts
@@ -392,7 +396,7 @@ def main(runs: int = 3, load_seconds: float = 14.0, recording_mb: float = 16.0) 
                               f"when permitted): {server_priorities(server.process.pid)}")
                     rows.append((case, run, drive,
                                  at_end["overruns"] - at_start["overruns"],
-                                 dict(zip(LOADS, done, strict=False))))
+                                 dict(zip(kinds, done, strict=False))))
         finally:
             server.stop()
     print(f"{'case':8} {'run':>3} {'stop delay':>11} {'false trips':>12} {'overruns':>9}"
@@ -437,6 +441,9 @@ if __name__ == "__main__":
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--load-seconds", type=float, default=14.0)
     parser.add_argument("--recording-mb", type=float, default=16.0)
+    parser.add_argument("--loads", default=",".join(LOADS),
+                        help="the loads to run together, comma-separated (default: all; "
+                        "one at a time tells which one costs the dead man)")
     parser.add_argument("--load", choices=LOADS, help=argparse.SUPPRESS)
     parser.add_argument("--base", help=argparse.SUPPRESS)
     parser.add_argument("--seconds", type=float, help=argparse.SUPPRESS)
@@ -446,4 +453,9 @@ if __name__ == "__main__":
     if args.load:
         generator_main(args.load, args.base, args.seconds, args.recording, args.nice)
     else:
-        main(args.runs, args.load_seconds, args.recording_mb)
+        kinds = tuple(k for k in LOADS if k in args.loads.split(","))
+        unknown = set(args.loads.split(",")) - set(LOADS)
+        if unknown or not kinds:
+            parser.error(f"--loads: {', '.join(sorted(unknown)) or 'none given'}; "
+                         f"choose from {', '.join(LOADS)}")
+        main(args.runs, args.load_seconds, args.recording_mb, kinds)

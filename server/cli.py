@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import os
 import secrets
 import sys
@@ -293,6 +294,12 @@ def serve(args: argparse.Namespace) -> int:
     server = RobotFirstServer(uvicorn_config(app, config, log_level="info",
                                              log_config=None,
                                              timeout_graceful_shutdown=3, **ssl), app)
+    # The modules and the app are loaded for good: the garbage collector leaves them out
+    # of its full collections from now on. Each full pass would otherwise walk them all
+    # (about 90 ms, interpreter lock held) whenever a request creates many objects, as a
+    # large import does: a pause for the web loop that takes the watch's samples.
+    gc.collect()
+    gc.freeze()
     # uvicorn re-raises the captured Ctrl-C once it has shut down cleanly.
     with contextlib.suppress(KeyboardInterrupt):
         server.run()

@@ -8,7 +8,8 @@ wake-up and each system call. A process has its own lock; and its nice value
 (OFFLOAD_NICE) makes it yield the CPU to the server's own threads on a busy machine: the
 export waits, not the robot.
 
-`await run(fn, *args)` from the event loop, or `call(fn, *args)` from a worker thread:
+`await run(fn, *args)` from the event loop, or `call(fn, *args)` (`call_list` for a long
+list) from a worker thread:
 fn(*args) in the pool, fn a module-level function, args, result and exceptions picklable
 (arrays rather than long lists: unpickling runs in the server, holding the lock). One
 worker: pieces of concurrent requests queue and interleave rather than take both cores.
@@ -23,6 +24,7 @@ import contextlib
 import logging
 import multiprocessing
 import os
+import pickle
 import threading
 import time
 from collections.abc import Callable
@@ -39,6 +41,7 @@ T = TypeVar("T")
 # ends is a failure of its own).
 OFFLOAD_NICE = 5
 WORKERS = 1
+PIECE_ITEMS = 500  # a list's items per piece in call_list: a few ms to unpickle each
 PARENT_CHECK_S = 1.0  # how often the worker looks whether its server is still there
 
 _pool: ProcessPoolExecutor | None = None
@@ -119,6 +122,21 @@ def call(fn: Callable[..., T], *args: object) -> T:
         except RuntimeError:  # shut down under us (interpreter exit)
             pass
     return fn(*args)
+
+
+def call_list(fn: Callable[..., list[T]], *args: object) -> list[T]:
+    """call() for work that returns a long list (a parsed file's rows): the list comes
+    back pickled in pieces of PIECE_ITEMS, each unpickled on its own. Unpickling is one
+    C call that keeps the interpreter lock throughout: 20,000 parsed trials in one piece
+    held it for 0.3 to 0.4 s, and the web loop and the control threads with it."""
+    pieces = call(_in_pieces, fn, *args)
+    return [item for piece in pieces for item in pickle.loads(piece)]
+
+
+def _in_pieces(fn: Callable[..., list[T]], *args: object) -> list[bytes]:
+    items = fn(*args)
+    return [pickle.dumps(items[start:start + PIECE_ITEMS], pickle.HIGHEST_PROTOCOL)
+            for start in range(0, len(items), PIECE_ITEMS)]
 
 
 def shutdown() -> None:

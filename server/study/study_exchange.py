@@ -221,7 +221,7 @@ class StudyExchange(StoreBase):
         One audit entry, under `account`, records the import."""
         existing = self.find_study(study_name)
         penalty = existing["penalty_per_pin_s"] if existing is not None else 5.0
-        imported = offload.call(parse_long_csv, text, penalty)
+        imported = offload.call_list(parse_long_csv, text, penalty)
         if not imported:
             raise StudyError("the file has no trials")
         named = list(dict.fromkeys(row.study for row in imported if row.study))
@@ -242,7 +242,7 @@ class StudyExchange(StoreBase):
             timing = definition.get("study_timing")
             if "study_penalty_per_pin_s" in definition:
                 penalty = check_penalty(float(definition["study_penalty_per_pin_s"]))
-                imported = offload.call(parse_long_csv, text, penalty)
+                imported = offload.call_list(parse_long_csv, text, penalty)
             new_study["penalty_per_pin_s"] = penalty
             # The definition is checked now, not under the lock.
             check_conditions("interfaces", new_study["interfaces"])

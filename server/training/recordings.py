@@ -179,7 +179,7 @@ class RecordingStore:
         gesture names, compared without case or surrounding spaces ("Circle" is the
         circle)."""
         parsed = [(example, label.strip().lower(), samples)
-                  for example, label, samples in offload.call(parse_to_arrays, text)]
+                  for example, label, samples in offload.call_list(parse_to_arrays, text)]
         for example, label, _ in parsed:
             if len(label) > GESTURE_NAME_MAX:
                 raise RecordingError(f"label: example {example}: {label[:40]!r}... is longer "
