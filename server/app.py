@@ -52,6 +52,10 @@ class WristPilot:
     # A device the console took control from may not control the rig again until the
     # console allows it.
     locked_out: dict[str, int] = field(default_factory=dict)
+    # Until when (time.monotonic()) an address whose console socket flooded is refused
+    # a new one: otherwise it reconnects at once and floods again, each connection
+    # costing the web loop hundreds of frames before it is closed.
+    console_floods: dict[str, float] = field(default_factory=dict)
     courses: dict[str, Course] = field(default_factory=dict)  # the catalogue, by name
     auto_scorers: dict[str, AutoScorer] = field(default_factory=dict)  # by rig
     start_locks: dict[str, asyncio.Lock] = field(default_factory=dict)  # by rig

@@ -10,14 +10,16 @@ and its session cookie authenticates it, provided the page is one of this server
 (browsers open WebSockets cross-site without asking, cookies included).
 
 Frames beyond the rate limit are dropped and a flood is disconnected (1008), as on the
-watch's socket (socket_io.FrameRateLimit); every send has a deadline (SEND_TIMEOUT), past
-which a console that does not read is dropped.
+watch's socket (socket_io.FrameRateLimit), and its address is refused a new console
+socket for FLOOD_COOLDOWN_S (1008 again, saying how long); every send has a deadline
+(SEND_TIMEOUT), past which a console that does not read is dropped.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import time
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
@@ -30,6 +32,7 @@ from server.api.protocol import (
     parse_remote,
 )
 from server.api.socket_io import (
+    CLOSE_FLOOD,
     Flood,
     FrameRateLimit,
     FrameSender,
@@ -45,12 +48,32 @@ router = APIRouter()
 CLOSE_NO_SUCH_RIG = 4404
 SEND_TIMEOUT = 2.0  # s; state goes out at 10 Hz, so a console this far behind is not reading
 CONSOLE_TYPES = frozenset({"remote", "remote_claim", "remote_release"})
+FLOOD_COOLDOWN_S = 10.0  # an address that flooded its console socket waits this long
+
+
+def _address(websocket: WebSocket) -> str:
+    return websocket.client.host if websocket.client else "unknown"
+
+
+def _cooling(state: WristPilot, address: str) -> float:
+    """Seconds this address must still wait after its flood (0: none)."""
+    now = time.monotonic()
+    for known, until in list(state.console_floods.items()):
+        if until <= now:
+            del state.console_floods[known]
+    return max(0.0, state.console_floods.get(address, now) - now)
 
 
 @router.websocket("/ws/console/{rig_name}")
 async def console_socket(websocket: WebSocket, rig_name: str) -> None:
     state: WristPilot = websocket.app.state.wristpilot
     await websocket.accept()
+    wait = _cooling(state, _address(websocket))
+    if wait > 0:
+        await refuse(websocket, ProtocolError("rate_limited", f"this address flooded a "
+                                               f"console socket: wait {wait:.0f} s"),
+                     CLOSE_FLOOD)
+        return
     rig = state.rigs.get(rig_name)
     if rig is None:
         await refuse(websocket, ProtocolError("invalid_message", f"rig: no rig called "
@@ -123,6 +146,8 @@ async def _read(websocket: WebSocket, sender: FrameSender, state: WristPilot, ri
                         state.metrics.dropped.labels(socket="console").inc()
                         continue
                 except Flood as flood:
+                    state.console_floods[_address(websocket)] = (time.monotonic()
+                                                                 + FLOOD_COOLDOWN_S)
                     await close_flood(sender, flood, state.metrics.error)
                     return
                 except ProtocolError:

@@ -188,6 +188,18 @@ def test_a_console_socket_flood_is_disconnected(server):
             reader.cancel()
             return ws.close_code, received
 
+    async def reconnect(address: str) -> tuple[dict, int | None]:
+        """The first frame a new console socket from this address gets, and its close."""
+        async with connect(f"{server.ws_url}/ws/console/sim",
+                           local_addr=(address, 0)) as ws:
+            try:  # refused at once, before its hello
+                first = json.loads(await asyncio.wait_for(ws.recv(), 2))
+                await asyncio.wait_for(ws.wait_closed(), 10)
+            except TimeoutError:  # waiting for its hello
+                await ws.send(json.dumps({"type": "hello", "token": ADMIN_TOKEN}))
+                first = json.loads(await asyncio.wait_for(ws.recv(), 10))
+            return first, ws.close_code
+
     code, received = asyncio.run(scenario())
     assert code == 1008
     closing = [m for m in received if m.get("code") == "rate_limited"
@@ -195,6 +207,12 @@ def test_a_console_socket_flood_is_disconnected(server):
     assert len(closing) == 1, received[-3:]
     # Far fewer answers than frames: the flood was not answered frame by frame.
     assert len(received) < 1500
+    # Its address may not come straight back to flood again; another address may.
+    again, again_code = asyncio.run(reconnect("127.0.0.1"))
+    assert again["code"] == "rate_limited" and "flooded" in again["detail"], again
+    assert again_code == 1008
+    other, other_code = asyncio.run(reconnect("127.0.0.5"))
+    assert other["type"] == "state" and other_code is None, other
     engaged = server.post("/api/rigs/sim/estop", {"engaged": True})
     assert engaged.status_code == 200 and engaged.json()["estop"] is True
 
