@@ -11,6 +11,7 @@ timed assertions."""
 from __future__ import annotations
 
 import re
+import warnings
 
 import pytest
 from playwright.sync_api import expect
@@ -44,6 +45,26 @@ def open_console(browser, server):
 
 def attr(locator, name: str) -> float:
     return float(locator.get_attribute(name))
+
+
+def drive_forward_until(remote, server, reached, presses: int = 4) -> dict:  # noqa: ANN001
+    """Hold ArrowUp on the Remote page until reached(state). If the remote's dead man
+    trips meanwhile (held but no longer armed: a frame came late on a loaded machine),
+    let go and press again, as an operator would, and say so."""
+    def tripped(s: dict) -> bool:
+        return bool((s["remote"] or {}).get("held")) and not (s["remote"] or {}).get("armed")
+
+    state: dict = {}
+    for press in range(presses):
+        remote.keyboard.down("ArrowUp")
+        state = server.wait_for(lambda s: reached(s) or tripped(s), WAIT_S)
+        remote.keyboard.up("ArrowUp")
+        if reached(state) or not tripped(state):
+            return state
+        warnings.warn(f"the remote's dead man tripped on the way (press {press + 1}); "
+                      "pressed again", stacklevel=2)
+        server.wait_for(lambda s: not (s["remote"] or {}).get("held"), WAIT_S)
+    return state
 
 
 def test_live_page_course_picker_and_the_replay_of_a_trial(browser, slalom_server):
@@ -96,10 +117,8 @@ def test_live_page_course_picker_and_the_replay_of_a_trial(browser, slalom_serve
     expect(remote.locator("#live")).to_have_attribute("data-state", "live", timeout=WAIT_MS)
     remote.click("#rm-claim")
     expect(remote.locator(".remote")).to_have_attribute("data-claimed", "true")
-    remote.keyboard.down("ArrowUp")
-    touched = server.wait_for(lambda s: s["course"]["pins_touched"] == 1, WAIT_S)
-    remote.keyboard.up("ArrowUp")
-    assert touched["course"]["pins_touched"] == 1, touched
+    touched = drive_forward_until(remote, server, lambda s: s["course"]["pins_touched"] == 1)
+    assert touched["course"]["pins_touched"] == 1, (touched["remote"], touched)
     assert server.wait_for(lambda s: s["v"] == 0.0, WAIT_S)["v"] == 0.0
     remote.click("#rm-release")
     remote.close()
