@@ -3,7 +3,8 @@ them within a deadline, closing a socket that can always be taken back, and the 
 rate limit that ends a flood.
 
 Every socket shares the one web event loop with the controlling watch, so none may hold
-it: a frame is received one per turn of the loop (receive_text), a socket's reads are
+it: a frame is received one per turn of the loop (receive_text; the controlling watch's
+a few per turn, its backlog being the dead man's), a socket's reads are
 small (keep_buffers_small), and a frame over the rate limit is dropped without an answer
 but the first in a while (FrameRateLimit). A flood read in as thousands of frames at once
 was otherwise answered frame by frame before the loop turned again, and the watch's
@@ -49,16 +50,33 @@ DROP_ANSWER_EVERY = 1.0  # s: a client over the limit is told so once in this lo
 CLOSE_FLOOD = 1008  # policy violation (RFC 6455): the watch app reconnects after a pause
 
 
-async def receive_text(websocket: WebSocket) -> str | bytes:
+async def receive_text(websocket: WebSocket, turn: bool = True) -> str | bytes:
     """The next frame, after one turn of the event loop: a frame already queued would
     otherwise come back at once, and a peer with a backlog would be served to its end
-    before anything else on the loop (the watch's samples, the E-stop) ran."""
-    await asyncio.sleep(0)
+    before anything else on the loop (the watch's samples, the E-stop) ran. turn=False
+    takes a queued frame without that turn (TurnTaking: the controlling watch's, a few at a
+    time, see watch_socket.WATCH_FRAMES_PER_TURN)."""
+    if turn:
+        await asyncio.sleep(0)
     message = await websocket.receive()
     if message["type"] == "websocket.disconnect":
         raise WebSocketDisconnect(message.get("code", 1000))
     text = message.get("text")
     return text if text is not None else message.get("bytes", b"")
+
+
+class TurnTaking:
+    """A socket's frames received `per_turn` at a time before the loop turns (receive_text
+    with turn=True once every per_turn frames); 1 is receive_text's one per turn."""
+
+    def __init__(self, websocket: WebSocket, per_turn: int = 1) -> None:
+        self.websocket = websocket
+        self.per_turn = max(1, per_turn)
+        self._taken = 0
+
+    async def receive(self) -> str | bytes:
+        self._taken = (self._taken + 1) % self.per_turn
+        return await receive_text(self.websocket, turn=self._taken == 0)
 
 
 def transport_of(send: Callable) -> asyncio.Transport | None:

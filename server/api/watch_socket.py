@@ -38,6 +38,7 @@ from server.api.socket_io import (
     Flood,
     FrameRateLimit,
     FrameSender,
+    TurnTaking,
     close_flood,
     receive_text,
     refuse,
@@ -49,6 +50,10 @@ log = logging.getLogger(__name__)
 router = APIRouter()
 
 HELLO_TIMEOUT = 10.0
+# Frames of the controlling watch taken in one turn of the loop: a backlog of a third of
+# a second (8 batches at 25 a second) is caught up at once, and a flooding watch still
+# lets every other socket and request run between each 8 frames.
+WATCH_FRAMES_PER_TURN = 8
 KNOWN_TYPES = frozenset({"imu", "ping", "hello"})
 
 
@@ -138,8 +143,13 @@ async def _serve(websocket: WebSocket, sender: FrameSender, rig, session) -> Non
     send = sender.send
     last_t_ms = float("-inf")
     metrics = rig.metrics
+    # The watch's frames that queued up while the loop was busy are taken a few per turn:
+    # one per turn, behind every other socket and request each time, a backlog of batches
+    # drained so slowly on a crowded loop that the newest sample aged past the dead-man
+    # time although the watch sent on time.
+    frames = TurnTaking(websocket, WATCH_FRAMES_PER_TURN)
     while True:
-        raw = await receive_text(websocket)
+        raw = await frames.receive()
         try:
             try:
                 if not limit.admit():

@@ -1,7 +1,9 @@
 """No socket holds the web event loop with its backlog (server/api/socket_io.py): a frame
 is received one per turn of the loop, so another socket's frame is handled between a
-flood's; and a socket is read a little at a time, so one read cannot bring in thousands
-of frames to be parsed in one go. Orders and sizes, no timing.
+flood's; the controlling watch's backlog is caught up a few frames a turn, not one a turn
+behind everyone else, yet still lets the others run; and a socket is read a little at a
+time, so one read cannot bring in thousands of frames to be parsed in one go. Orders and
+sizes, no timing.
 """
 
 from __future__ import annotations
@@ -9,7 +11,13 @@ from __future__ import annotations
 import asyncio
 import socket
 
-from server.api.socket_io import SOCKET_READ_BYTES, keep_buffers_small, receive_text
+from server.api.socket_io import (
+    SOCKET_READ_BYTES,
+    TurnTaking,
+    keep_buffers_small,
+    receive_text,
+)
+from server.api.watch_socket import WATCH_FRAMES_PER_TURN
 
 
 class QueuedSocket:
@@ -39,6 +47,29 @@ def test_a_frame_of_another_socket_is_handled_between_a_backlogs_frames() -> Non
     asyncio.run(both())
     assert len(handled) == 1001
     assert handled.index("watch0") < 3, handled[:5]  # not after the flood's 1000
+
+
+def test_the_watchs_backlog_is_caught_up_a_few_frames_a_turn() -> None:
+    handled: list[str] = []
+
+    async def serve(websocket: QueuedSocket, per_turn: int) -> None:
+        frames = TurnTaking(websocket, per_turn)  # type: ignore[arg-type]
+        for _ in range(len(websocket.frames)):
+            handled.append(str(await frames.receive()))
+
+    async def both() -> None:
+        await asyncio.gather(serve(QueuedSocket(1000, "other"), 1),
+                             serve(QueuedSocket(4 * WATCH_FRAMES_PER_TURN, "watch"),
+                                   WATCH_FRAMES_PER_TURN))
+
+    asyncio.run(both())
+    watch = [k for k, frame in enumerate(handled) if frame.startswith("watch")]
+    assert len(watch) == 4 * WATCH_FRAMES_PER_TURN
+    # Caught up within a few turns of the other socket's, not one frame per its frame...
+    others_meanwhile = watch[-1] - watch[0] + 1 - len(watch)
+    assert others_meanwhile <= 5, handled[:60]
+    # ...and never all at once: the other socket ran between each few of the watch's.
+    assert others_meanwhile >= 3, handled[:60]
 
 
 def test_a_socket_is_read_a_little_at_a_time() -> None:
