@@ -9,7 +9,13 @@
 - WebSocket connections per client address are capped (close 4429), and so is the rate
   of connection attempts from one address (connect, hello, disconnect churn): beyond it
   the upgrade is refused with 429 before the app sees the socket;
-- every HTTP error answered is counted by status in the metrics.
+- every HTTP error answered is counted by status in the metrics;
+- at most REQUESTS_PER_TURN HTTP requests start in one turn of the event loop, the
+  others the turns after (PerTurnGate), except the robot's safety requests (E-stop, mode,
+  take and give back control, revoke). A request runs to its first wait in one go, so a
+  burst of a hundred (40 simultaneous sign-ins from each of three addresses) ran in one
+  turn of about half a second, and the watch's samples, arriving on the same loop,
+  waited behind all of it, past the dead-man time.
 
 For WebSockets it also gives the app (scope extension socket_io.ABORT_EXTENSION) a way
 to drop a connection whose peer does not read, which a close handshake cannot do, and
@@ -18,10 +24,12 @@ keeps the socket's send buffer small so that such a peer is noticed soon.
 
 from __future__ import annotations
 
+import asyncio
 import json
 import re
 import time
 from collections import Counter as Tally
+from collections import deque
 
 from server.api.socket_io import (
     ABORT_EXTENSION,
@@ -40,6 +48,10 @@ CLOSE_TOO_MANY_CONNECTIONS = 4429
 CONNECT_RATE = 30.0  # per second, sustained
 CONNECT_BURST = 120.0
 MAX_TRACKED_CLIENTS = 10_000  # connection-attempt buckets kept before the idle ones go
+
+REQUESTS_PER_TURN = 4  # HTTP requests started per turn of the loop (a few ms each)
+# Requests that act on the robot's safety: never queued behind a burst of others.
+SAFETY_PATHS = re.compile(r"^/api/(rigs/[^/]+/(estop|mode|control)|devices/[^/]+/revoke)$")
 
 CONTENT_SECURITY_POLICY = (
     "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; "
@@ -66,6 +78,45 @@ def security_headers(scope: dict) -> list[tuple[bytes, bytes]]:
     return [(b"content-security-policy", policy), *SECURITY_HEADERS]
 
 
+class PerTurnGate:
+    """Lets at most `per_turn` callers through in one turn of the running event loop; the
+    others wait, in order, for the turns after. Between turns the loop runs everything
+    else that is ready (sockets, timers)."""
+
+    def __init__(self, per_turn: int) -> None:
+        self.per_turn = per_turn
+        self._passed = 0  # this turn
+        self._waiting: deque[asyncio.Future[None]] = deque()
+        self._turn_scheduled = False
+
+    async def enter(self) -> None:
+        if self._passed < self.per_turn and not self._waiting:
+            self._passed += 1
+            self._next_turn_soon()
+            return
+        waiter = asyncio.get_running_loop().create_future()
+        self._waiting.append(waiter)
+        self._next_turn_soon()
+        await waiter
+
+    def _next_turn_soon(self) -> None:
+        if not self._turn_scheduled:
+            self._turn_scheduled = True
+            # Run at the next turn: callbacks scheduled during a turn wait for the next.
+            asyncio.get_running_loop().call_soon(self._new_turn)
+
+    def _new_turn(self) -> None:
+        self._turn_scheduled = False
+        self._passed = 0
+        while self._waiting and self._passed < self.per_turn:
+            waiter = self._waiting.popleft()
+            if not waiter.done():  # a caller that gave up (cancelled) is passed over
+                waiter.set_result(None)
+                self._passed += 1
+        if self._waiting or self._passed:
+            self._next_turn_soon()
+
+
 class HttpGuard:
     def __init__(self, app, metrics: Metrics, max_body: int = MAX_BODY_BYTES,  # noqa: ANN001
                  max_upload: int = MAX_UPLOAD_BYTES,
@@ -81,6 +132,7 @@ class HttpGuard:
         self.connect_burst = connect_burst
         self.sockets: Tally[str] = Tally()
         self.attempts: dict[str, TokenBucket] = {}
+        self.gate = PerTurnGate(REQUESTS_PER_TURN)
 
     async def __call__(self, scope, receive, send) -> None:  # noqa: ANN001
         if scope["type"] == "websocket":
@@ -149,6 +201,8 @@ class HttpGuard:
         await send({"type": "websocket.http.response.body", "body": body})
 
     async def _http(self, scope, receive, send) -> None:  # noqa: ANN001
+        if not SAFETY_PATHS.match(scope["path"]):
+            await self.gate.enter()
         limit = self.max_upload if scope["path"].endswith("/import") else self.max_body
         declared = dict(scope.get("headers") or ()).get(b"content-length")
         if declared is not None and (not declared.isdigit() or int(declared) > limit):
