@@ -32,6 +32,23 @@ def parse_to_arrays(text: str) -> list[tuple[str, str, np.ndarray]]:
             for example, label, rows in parse_recordings_csv(text)]
 
 
+def format_csv(recording_id: int, samples: np.ndarray,
+               epochs: list[tuple[int, str, float, float]]) -> str:
+    """The CSV of a recording's examples: epochs as (index, gesture, start_ms, end_ms)."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    for index, gesture, start_ms, end_ms in epochs:
+        inside = samples[(samples[:, 0] >= start_ms) & (samples[:, 0] <= end_ms)]
+        for row in inside:
+            # repr: the shortest text that reads back as the same float. t_ms from
+            # performance.now() is large (8e7 after a day's session): six digits would
+            # round away the sample spacing.
+            writer.writerow([f"{recording_id}-{index}", safe_text(gesture),
+                             *(repr(float(v)) for v in row)])
+    return out.getvalue()
+
+
 class RecordingError(ValueError):
     """A request that the data cannot satisfy: an impossible change, too few epochs."""
 
@@ -150,28 +167,16 @@ class RecordingStore:
         return self.get(recording_id, with_samples=False)
 
     def export_csv(self, recording_id: int) -> str:
-        """The accepted epochs as examples, in the documented CSV format."""
+        """The accepted epochs as examples, in the documented CSV format (written in the
+        offload worker: a large recording's rows would hold the interpreter lock)."""
         with self.sessions.begin() as session:
             recording = session.get(Recording, recording_id)
             if recording is None:
                 raise RecordingNotFound(f"recording {recording_id}: not found")
             samples = unpack(recording.samples)
-            out = io.StringIO()
-            writer = csv.writer(out, lineterminator="\n")
-            writer.writerow(CSV_COLUMNS)
-            for epoch in recording.epochs:
-                if epoch.status != "accepted":
-                    continue
-                inside = samples[(samples[:, 0] >= epoch.start_ms)
-                                 & (samples[:, 0] <= epoch.end_ms)]
-                for row in inside:
-                    # repr: the shortest text that reads back as the same float. t_ms
-                    # from performance.now() is large (8e7 after a day's session): six
-                    # digits would round away the sample spacing.
-                    writer.writerow([f"{recording_id}-{epoch.index}",
-                                     safe_text(epoch.gesture),
-                                     *(repr(float(v)) for v in row)])
-            return out.getvalue()
+            accepted = [(epoch.index, epoch.gesture, epoch.start_ms, epoch.end_ms)
+                        for epoch in recording.epochs if epoch.status == "accepted"]
+        return offload.call(format_csv, recording_id, samples, accepted)
 
     def import_csv(self, text: str, rig: str, participant: str | None,
                    hand: str = "right") -> int:
