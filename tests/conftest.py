@@ -132,3 +132,34 @@ def _count_starts() -> None:
 def pytest_configure(config: pytest.Config) -> None:
     if os.environ.get("WRISTPILOT_COUNT_STARTS"):
         _count_starts()
+
+
+# The test files that take longest (seconds of one worker, measured on this 2-core machine
+# on 2026-12-21), run first: pytest-xdist hands out files in collection order, one at a
+# time as a worker becomes free, and the longest last left one worker alone for a minute
+# or more at the end (the soak and the watch's slalom were the last two files).
+LONGEST_FIRST = (
+    "tests/browser/test_remote.py",  # 205
+    "tests/integration/test_soak.py",  # 85
+    "tests/browser/test_watch_slalom.py",  # 76
+    "tests/unit/test_verified_recognition.py",  # 60
+    "tests/integration/test_p2os_driver.py",  # 50
+    "tests/unit/test_spotter.py",  # 45
+    "tests/integration/test_watch_protocol.py",  # 44
+    "tests/integration/test_cli.py",  # 43
+    "tests/integration/test_template_sets.py",  # 42
+    "tests/integration/test_trial_setup.py",  # 39
+)
+
+
+def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config,
+                                  items: list[pytest.Item]) -> None:
+    rank = {path: k for k, path in enumerate(LONGEST_FIRST)}
+    root = config.rootpath
+
+    def key(item: pytest.Item) -> int:
+        path = item.path.relative_to(root).as_posix() if item.path.is_relative_to(root) \
+            else str(item.path)
+        return rank.get(path, len(rank))
+
+    items.sort(key=key)  # stable: the rest keep their order, and each file its own
