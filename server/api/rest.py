@@ -186,9 +186,9 @@ async def pairing_code(rig: Annotated[Rig, Depends(get_rig)],
              response_model_exclude_unset=True)
 async def set_mode(body: ModeRequest, rig: Annotated[Rig, Depends(get_rig)]) -> dict:
     mode = Mode(body.mode)
-    if mode is Mode.TELEOPERATED and not rig.driver.status.ready:
-        raise HTTPException(409, detail=f"mode: cannot switch to {mode}: "
-                                        f"{rig.robot_reason or 'the robot is not connected'}")
+    refusal = rig.drive_refusal() if mode is Mode.TELEOPERATED else None
+    if refusal is not None:
+        raise HTTPException(409, detail=f"mode: cannot switch to {mode}: {refusal}")
     if not await rig.request_mode(mode):
         reason = ("the e-stop is engaged" if rig.controller.modes.estop
                   else "a gesture recording is running on this rig" if rig.recording

@@ -510,6 +510,12 @@ class Rig:
 
     # The driver ---------------------------------------------------------------------
 
+    def drive_refusal(self) -> str | None:
+        """Why the robot cannot be driven, from the driver's status as of now (robot_reason
+        is the last tick's, which may not have seen a change of a moment ago); None when
+        it can be."""
+        return self._reason(self.driver.status)
+
     @staticmethod
     def _reason(status: DriverStatus) -> str | None:
         """Why the robot cannot be driven, in words for the watch and the console."""

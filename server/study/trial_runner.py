@@ -51,14 +51,6 @@ def input_of(interface: str) -> str | None:
     return None
 
 
-def _driver_problem(rig: Rig) -> str | None:
-    status = rig.driver.status
-    if status.ready:
-        return None
-    reason = rig.robot_reason
-    if not reason:
-        reason = f"robot {status.status}" + (f": {status.detail}" if status.detail else "")
-    return reason
 
 
 async def prepare_trial(app: WristPilot, trial_id: int, rig: Rig,
@@ -89,7 +81,7 @@ async def prepare_trial(app: WristPilot, trial_id: int, rig: Rig,
                             f"which this server does not have (it has: "
                             f"{', '.join(app.courses) or 'none'}); add the course to the "
                             "data directory's courses/ and restart")
-    problem = _driver_problem(rig)
+    problem = rig.drive_refusal()
     if problem is not None:
         raise StudyConflict(f"{where}: the robot cannot run the trial: {problem}")
     if not standing_still(rig):

@@ -162,3 +162,32 @@ def test_consoles_hear_the_state_from_the_control_thread(blocked_s: float):
     messages = run(scenario())
     assert all(message["type"] == "state" for message in messages)
     assert any(message["input"] == "remote" for message in messages)
+
+
+class FaultingDriver(NotingDriver):
+    """Connected until told otherwise; then a fault, with its reason."""
+
+    fault: str | None = None
+
+    @property
+    def status(self) -> DriverStatus:
+        if self.fault is None:
+            return DriverStatus(self.kind, "connected")
+        return DriverStatus(self.kind, "fault", self.fault)
+
+
+def test_why_the_robot_cannot_be_driven_is_told_as_of_now_not_of_the_last_tick():
+    """The mode switch and a trial's start refuse a robot that cannot be driven with the
+    driver's reason; a fault that came after the last control tick is the one named (the
+    last tick's reason still said the robot was fine, or named an older state)."""
+    driver = FaultingDriver()
+
+    async def scenario() -> tuple[str | None, str | None]:
+        rig = Rig("sim", driver)
+        await rig._tick(time.monotonic(), 0.02)  # the last tick: connected
+        driver.fault = "no odometry on /odom after 1 s: check the topic and its type"
+        return rig.robot_reason, rig.drive_refusal()
+
+    last_tick, now = run(scenario())
+    assert last_tick is None
+    assert now == "robot fault: no odometry on /odom after 1 s: check the topic and its type"
