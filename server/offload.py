@@ -92,16 +92,21 @@ def _discard(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
+def _worker_died(pool: ProcessPoolExecutor) -> None:
+    """The worker died (killed, out of memory): this piece runs in a thread, and the next
+    one gets a new worker."""
+    log.warning("the worker process for heavy work died; this piece runs in a thread")
+    _discard(pool)
+
+
 async def run(fn: Callable[..., T], *args: object) -> T:
     """fn(*args) in the worker process (a thread if there is none)."""
     pool = _get_pool()
     if pool is not None:
         try:
             return await asyncio.wrap_future(pool.submit(fn, *args))
-        except BrokenExecutor:  # the worker died (killed, out of memory): a new one next
-            log.warning("the worker process for heavy work died; this piece runs in a "
-                        "thread")
-            _discard(pool)
+        except BrokenExecutor:
+            _worker_died(pool)
         except RuntimeError:  # shut down under us (interpreter exit)
             pass
     return await asyncio.to_thread(fn, *args)
@@ -116,9 +121,7 @@ def call(fn: Callable[..., T], *args: object) -> T:
         try:
             return pool.submit(fn, *args).result()
         except BrokenExecutor:
-            log.warning("the worker process for heavy work died; this piece runs in a "
-                        "thread")
-            _discard(pool)
+            _worker_died(pool)
         except RuntimeError:  # shut down under us (interpreter exit)
             pass
     return fn(*args)
